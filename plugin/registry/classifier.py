@@ -66,18 +66,20 @@ from lensprint.plugin.registry.openset import (
     rejected_as_unknown,
 )
 
-# /4: weighted product (SubModelSummary.weights); /3: one SVM per feature group,
-# product-rule fusion; /2: open-set profiles changed (openset.ClassProfile.space).
+# /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
+# product (SubModelSummary.weights); /3: one SVM per feature group, product-rule fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/4"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/5"
 MAX_CV_FOLDS = 5
 # Every class needs this many images in a sub-model: calibration needs at least
 # two stratified folds, each holding one image of every class.
 MIN_IMAGES_PER_CLASS = 2
 # A small grid keeps the paper's repeated-split protocol fast. Features are
 # standardised, so gamma is given relative to sklearn's "scale" (1 / n_features).
-C_GRID = (1.0, 10.0, 100.0, 1000.0)
-GAMMA_FACTORS = (0.1, 1.0, 10.0)
+# The 34 Kharrazi columns want near-linear kernels (gamma factor 0.01-0.1) and
+# larger C: on the benchmark that grid gained 3 points over (0.1, 1, 10) x 1e3.
+C_GRID = (1.0, 10.0, 100.0, 1000.0, 10000.0)
+GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
 # Candidate weights of the Kharrazi group's log-likelihood ratio in the fused
 # posterior (the distortion group's weight is 1); 1 is the plain product rule,
 # 0 ignores the statistics where k is measured. Chosen per sub-model by the

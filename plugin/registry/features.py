@@ -4,7 +4,9 @@ Feature sets (SPEC §2 ``--features``): ``distortion`` = (k1, k2) as in Choi et
 al. 2006 §4, plus the EXIF focal length when zoom profiles are on (distortion
 depends on focal length, and focal length, unlike a zoom interval, means the same
 thing for every camera); ``kharrazi`` = the 34 statistics of Kharrazi et al. 2004;
-``all`` = both.
+``all`` = both.  Both enter in the classifier coordinates of
+`stabilise` (k1, k2 as relative displacements at two radii, scale statistics
+as logarithms).
 
 Columns come in groups that are present or absent together: an image whose k
 could not be measured lacks the ``distortion`` group, one without EXIF focal
@@ -20,7 +22,13 @@ from enum import Enum
 
 import numpy as np
 
-DISTORTION_COLUMNS = ("k1", "k2")
+from lensprint.plugin.registry.stabilise import (
+    DISPLACEMENT_COLUMNS,
+    kharrazi_columns,
+    relative_displacements,
+    stabilised_kharrazi,
+)
+
 FOCAL_COLUMNS = ("focal_length_mm",)
 
 
@@ -172,23 +180,25 @@ def build_feature_table(
     group_index: dict[FeatureGroup, tuple[int, ...]] = {}
     for group in groups:
         names = {
-            FeatureGroup.DISTORTION: DISTORTION_COLUMNS,
+            FeatureGroup.DISTORTION: DISPLACEMENT_COLUMNS,
             FeatureGroup.FOCAL: FOCAL_COLUMNS,
-            FeatureGroup.KHARRAZI: tuple(kharrazi_names or ()),
+            FeatureGroup.KHARRAZI: kharrazi_columns(kharrazi_names or ()),
         }[group]
         group_index[group] = tuple(range(len(columns), len(columns) + len(names)))
         columns.extend(names)
     values = np.full((len(measurements), len(columns)), np.nan)
     for row, m in enumerate(measurements):
         if FeatureGroup.DISTORTION in group_index and m.has_distortion:
-            values[row, list(group_index[FeatureGroup.DISTORTION])] = (m.k1, m.k2)
+            values[row, list(group_index[FeatureGroup.DISTORTION])] = relative_displacements(
+                m.k1, m.k2
+            )
         if FeatureGroup.FOCAL in group_index and m.focal_length_mm is not None:
             values[row, group_index[FeatureGroup.FOCAL][0]] = m.focal_length_mm
         if FeatureGroup.KHARRAZI in group_index and m.kharrazi is not None:
             # A partly missing Kharrazi vector stays NaN and marks the group absent.
-            values[row, list(group_index[FeatureGroup.KHARRAZI])] = [
-                m.kharrazi.get(name, np.nan) for name in kharrazi_names or ()
-            ]
+            values[row, list(group_index[FeatureGroup.KHARRAZI])] = stabilised_kharrazi(
+                m.kharrazi, kharrazi_names or ()
+            )
     return FeatureTable(values=values, columns=tuple(columns), groups=group_index)
 
 

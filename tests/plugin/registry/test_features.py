@@ -22,8 +22,10 @@ def _measurements():
 
 def test_all_with_zoom_columns_and_missing_groups_stay_nan():
     table = build_feature_table(_measurements(), "all", NAMES, zoom_profiles=True)
-    assert table.columns == ("k1", "k2", "focal_length_mm", "a", "b", "c")
-    assert table.values[0].tolist() == [0.05, -0.01, 7.8, 1, 2, 3]
+    assert table.columns == ("displacement_r1", "displacement_r0.5", "focal_length_mm",
+                             "a", "b", "c")
+    # k1 r^2 + k2 r^4 at r = 1 and 1/2; names outside the Kharrazi scheme stay linear.
+    np.testing.assert_allclose(table.values[0], [0.04, 0.05 / 4 - 0.01 / 16, 7.8, 1, 2, 3])
     assert np.isnan(table.values[1, :2]).all()
     assert table.pattern_of(0) == frozenset(FeatureGroup)
     assert table.pattern_of(1) == {FeatureGroup.FOCAL, FeatureGroup.KHARRAZI}
@@ -33,7 +35,7 @@ def test_all_with_zoom_columns_and_missing_groups_stay_nan():
 
 def test_distortion_set_without_zoom_has_two_columns():
     table = build_feature_table(_measurements(), "distortion")
-    assert table.columns == ("k1", "k2")
+    assert table.columns == ("displacement_r1", "displacement_r0.5")
     assert table.available()[:, 0].tolist() == [True, False, True]
 
 
