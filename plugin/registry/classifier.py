@@ -67,7 +67,8 @@ from lensprint.plugin.registry.openset import (
 )
 
 # /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
-# product (SubModelSummary.weights); /3: one SVM per feature group, product-rule fusion; /2: open-set profiles changed (openset.ClassProfile.space).
+# product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
+# fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
 MODEL_VERSION = "registry-svm-rbf-sigmoid-product/5"
 MAX_CV_FOLDS = 5
@@ -76,8 +77,8 @@ MAX_CV_FOLDS = 5
 MIN_IMAGES_PER_CLASS = 2
 # A small grid keeps the paper's repeated-split protocol fast. Features are
 # standardised, so gamma is given relative to sklearn's "scale" (1 / n_features).
-# The 34 Kharrazi columns want near-linear kernels (gamma factor 0.01-0.1) and
-# larger C: on the benchmark that grid gained 3 points over (0.1, 1, 10) x 1e3.
+# The 34 Kharrazi columns want near-linear kernels (factor 0.01) and larger C: on
+# the benchmark (seed 2024) this grid gained 3 points over (0.1, 1, 10) x (1..1e3).
 C_GRID = (1.0, 10.0, 100.0, 1000.0, 10000.0)
 GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
 # Candidate weights of the Kharrazi group's log-likelihood ratio in the fused
