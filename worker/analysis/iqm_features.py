@@ -18,6 +18,8 @@ phase.
 
 from __future__ import annotations
 
+import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -78,15 +80,16 @@ class ImageQualityMeasures:
     hvs_normalised_mean_square_error: float
 
 
-def denoise(channel: np.ndarray) -> np.ndarray:
-    """The denoised copy Ĉ of a float32 channel (3x3 Gaussian, sigma 0.5 px).
+def denoise(channel: np.ndarray, dst: np.ndarray | None = None) -> np.ndarray:
+    """The denoised copy Ĉ of a float32 channel (3x3 Gaussian, sigma 0.5 px),
+    written into ``dst`` when given.
 
     Kept as float32, not rounded back to 8 bits: rounding would add its own
     quantisation noise to the difference being measured.
     """
     return cv2.GaussianBlur(
         channel, (DENOISE_KERNEL_PX, DENOISE_KERNEL_PX), DENOISE_SIGMA_PX,
-        borderType=DENOISE_BORDER,
+        dst=dst, borderType=DENOISE_BORDER,
     )
 
 
@@ -151,12 +154,14 @@ def _hvs_weights(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return weights, weights * (np.float32(1.0) - gain)
 
 
-def _hvs_ratios(channel: np.ndarray) -> tuple[float, float]:
+def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     """(sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2) of a channel.
 
     DCT(Ĉ) = gain * DCT(C) exactly (:func:`_denoise_dct_gain`), so the
     difference image needs no transform of its own; the L2 ratio follows from
-    Parseval, the L1 ratio from the two band-limited inverse transforms.
+    Parseval, the L1 ratio from the two band-limited inverse transforms.  The
+    inverse transforms are made one strip of rows at a time so that each
+    product lands in cache and is summed there, never written out whole.
     """
     rows, cols = channel.shape
     weights, difference_weights = _hvs_weights(rows, cols)
@@ -169,23 +174,34 @@ def _hvs_ratios(channel: np.ndarray) -> tuple[float, float]:
         float(np.square(filtered_difference, dtype=np.float64).sum()),
         float(np.square(filtered, dtype=np.float64).sum()),
     )
-    # Both inverse transforms in one product: [U{C} | U{C}-U{Ĉ}] column blocks.
-    left = row_basis.T @ np.hstack([filtered, filtered_difference])
-    band = weights.shape[1]
-    absolute_ratio = _safe_ratio(
-        float(cv2.norm(left[:, band:] @ col_basis, cv2.NORM_L1)),
-        float(cv2.norm(left[:, :band] @ col_basis, cv2.NORM_L1)),
-    )
-    return absolute_ratio, square_ratio
+    strip = scratch("hvs_strip", (_STRIP_ROWS, cols))
+    norms = []
+    for band in (filtered_difference, filtered):
+        left = row_basis.T @ band
+        total = 0.0
+        for start in range(0, rows, _STRIP_ROWS):
+            part = left[start : start + _STRIP_ROWS]
+            out = np.matmul(part, col_basis, out=strip[: part.shape[0]])
+            total += cv2.norm(out, cv2.NORM_L1)
+        norms.append(total)
+    return _safe_ratio(norms[0], norms[1]), square_ratio
+
+
+#: Rows of one strip in the strip-wise passes (HVS inverse transforms,
+#: whole-image spectrum): the strip's temporaries stay in the processor cache.
+_STRIP_ROWS = 96
+
+#: Block rows per strip of the block-spectral pass (4 x 32 rows, as above).
+_STRIP_BLOCK_ROWS = 4
 
 
 class _Scratch:
-    """Work arrays reused for every channel and every tiling of one call.
+    """Work arrays reused for every channel and every strip of one call.
 
     Fresh multi-megabyte temporaries cost their first-touch page faults each
     time (about a third of the run time when measured).  Each named buffer is
     one flat allocation, grown when a larger shape is asked for and handed out
-    as a reshaped view, so the whole-image and the block passes share memory.
+    as a reshaped view, so the whole-image and the strip passes share memory.
     """
 
     def __init__(self) -> None:
@@ -193,10 +209,34 @@ class _Scratch:
 
     def __call__(self, name: str, shape: tuple[int, ...], dtype=np.float32) -> np.ndarray:
         key = (name, np.dtype(dtype))
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         if key not in self._buffers or self._buffers[key].size < size:
             self._buffers[key] = np.empty(size, dtype)
         return self._buffers[key][:size].reshape(shape)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the pool."""
+        return sum(buffer.nbytes for buffer in self._buffers.values())
+
+    def clear(self) -> None:
+        """Release every buffer."""
+        self._buffers.clear()
+
+
+#: A thread's pool is kept between calls (a worker analyses image after image
+#: of similar sizes) unless it grew past this; 1600x1200 needs about 70 MB.
+_SCRATCH_KEEP_BYTES = 256 * 2**20
+
+_LOCAL = threading.local()
+
+
+def _thread_scratch() -> _Scratch:
+    """This thread's :class:`_Scratch` (created on first use)."""
+    scratch = getattr(_LOCAL, "scratch", None)
+    if scratch is None:
+        scratch = _LOCAL.scratch = _Scratch()
+    return scratch
 
 
 def _unpack_ccs_column(packed: np.ndarray) -> np.ndarray:
@@ -216,133 +256,184 @@ def _unpack_ccs_column(packed: np.ndarray) -> np.ndarray:
     return column
 
 
-def _half_spectrum_planes(
-    centred: np.ndarray, scratch: _Scratch
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Real and imaginary planes of the rfft half-spectra of a (n, rows, cols)
-    stack, as contiguous (n*rows, cols//2+1) float32, and the factor that turns
-    their squared magnitudes into those of the unitary DFT.
-
-    One large tile goes through ``cv2.dft`` (real input, OpenCV's packed CCS
-    output: Re and Im of columns 1..cols/2-1 interleaved in each row, columns 0
-    and cols/2 as 1-D CCS vectors), the fastest transform at hand; many small
-    tiles through scipy's batched, already unitary rfft2.
-    """
-    n_tiles, rows, cols = centred.shape
-    flat_shape = (n_tiles * rows, cols // 2 + 1)
-    real, imag = scratch("real", flat_shape), scratch("imag", flat_shape)
-    if n_tiles > 1:
-        spectrum = scipy.fft.rfft2(centred, norm="ortho").reshape(flat_shape)
-        np.copyto(real, spectrum.real)
-        np.copyto(imag, spectrum.imag)
-        return real, imag, 1.0
-    packed = cv2.dft(centred[0], dst=scratch("packed", (rows, cols)))
-    n_inner = (cols - 1) // 2
-    np.copyto(real[:, 1 : 1 + n_inner], packed[:, 1 : 1 + 2 * n_inner : 2])
-    np.copyto(imag[:, 1 : 1 + n_inner], packed[:, 2 : 2 + 2 * n_inner : 2])
-    edge_columns = [(0, 0)] + ([(cols // 2, cols - 1)] if cols % 2 == 0 else [])
-    for target, source in edge_columns:
-        column = _unpack_ccs_column(packed[:, source])
-        real[:, target], imag[:, target] = column.real, column.imag
-    return real, imag, 1.0 / (rows * cols)
+def _polar(spectrum: np.ndarray, tag: str, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+    """Magnitude and angle (``cv2.cartToPolar``, [0, 2 pi)) of a 2-D complex64
+    array (any strides), as contiguous float32 arrays of its shape."""
+    shape = spectrum.shape
+    real, imag = scratch("real", shape), scratch("imag", shape)
+    np.copyto(real, spectrum.real)
+    np.copyto(imag, spectrum.imag)
+    return cv2.cartToPolar(real, imag, magnitude=scratch(f"magnitude{tag}", shape),
+                           angle=scratch(f"angle{tag}", shape))
 
 
-def _tile_means(image: np.ndarray, tile_px: int | None) -> np.ndarray:
-    """Mean of each tile as an (n tile rows, n tile cols) array: the whole image
-    when ``tile_px`` is None, else its full tile_px squares (exact box means
-    from OpenCV's area resampling at an integer factor)."""
-    if tile_px is None:
-        return np.array([[cv2.mean(image)[0]]], np.float32)
-    rows, cols = image.shape[0] // tile_px, image.shape[1] // tile_px
-    cropped = image[: rows * tile_px, : cols * tile_px]
-    return cv2.resize(cropped, (cols, rows), interpolation=cv2.INTER_AREA)
-
-
-def _centred_tiles(
-    image: np.ndarray, means: np.ndarray, tile_px: int | None, out: np.ndarray
-) -> np.ndarray:
-    """The tiles minus their means, written into ``out`` as a contiguous
-    (n tiles, rows, cols) stack in one pass (no separate copy of the blocks)."""
-    if tile_px is None:
-        return np.subtract(image, means[0, 0], out=out.reshape(image.shape)).reshape(out.shape)
-    n_rows, n_cols = means.shape
-    cropped = image[: n_rows * tile_px, : n_cols * tile_px]
-    tiles = cropped.reshape(n_rows, tile_px, n_cols, tile_px).transpose(0, 2, 1, 3)
-    np.subtract(tiles, means[:, :, None, None], out=out.reshape(n_rows, n_cols, tile_px, tile_px))
-    return out
-
-
-def _tile_spectral_errors(
-    channel: np.ndarray,
-    denoised: np.ndarray,
-    difference: np.ndarray,
-    tile_px: int | None,
+def _bin_errors(
+    polar: tuple[np.ndarray, np.ndarray],
+    polar_hat: tuple[np.ndarray, np.ndarray],
+    tolerance,
+    view_shape: tuple[int, ...],
     scratch: _Scratch,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-bin means of (M - M̂)^2 and (φ - φ̂)^2 of each tile's own unitary DFT.
+    """Per-bin (M - M̂)^2 and (φ - φ̂)^2, the phase difference wrapped to
+    [0, pi] and counted as 0 where M or M̂ is at most ``tolerance``.
 
-    The tiles are the whole channel (``tile_px`` None) or its full
-    ``tile_px`` squares, partial ones at the right and bottom edges left out;
-    ``denoised`` is Ĉ and ``difference`` C - Ĉ.  Returns two float64 arrays,
-    one value per tile.  Each tile is centred first so its large DC term
-    cannot leak float32 rounding into the other bins; the DC bin's magnitude
-    error is then added exactly from the mean difference and its phase error
-    is 0 (both means are >= 0).  A bin whose magnitude in either image is at
-    most PHASE_MAGNITUDE_TOLERANCE of the tile's RMS has no meaningful phase
-    and adds no phase error.  The phase difference is wrapped to [0, pi];
-    angles come from ``cv2.cartToPolar`` (within 2e-4 rad of atan2,
-    measured), far faster than numpy's atan2 and well below the phase
-    differences being averaged.
+    The inputs are 2-D float32 arrays from :func:`_polar` (overwritten);
+    ``view_shape`` is the shape under which ``tolerance`` broadcasts.  Both
+    results are float32 arrays of ``view_shape``.
     """
-    rows, cols = channel.shape if tile_px is None else (tile_px, tile_px)
-    mean_difference = _tile_means(difference, tile_px).ravel().astype(np.float64)
-    n_tiles = mean_difference.size
-    n_bins = rows * cols
-    half_shape = (n_tiles, rows, cols // 2 + 1)
-    flat_shape = (n_tiles * rows, cols // 2 + 1)
-    polar = []
-    for index, image in enumerate((channel, denoised)):
-        centred = _centred_tiles(image, _tile_means(image, tile_px), tile_px,
-                                 scratch("centred", (n_tiles, rows, cols)))
-        real, imag, power_scale = _half_spectrum_planes(centred, scratch)
-        polar.append(cv2.cartToPolar(real, imag, magnitude=scratch(f"magnitude{index}", flat_shape),
-                                     angle=scratch(f"angle{index}", flat_shape)))
-    (magnitude, angle), (magnitude_hat, angle_hat) = polar
-    magnitude_error = cv2.subtract(magnitude, magnitude_hat, dst=scratch("real", flat_shape))
+    (magnitude, angle), (magnitude_hat, angle_hat) = polar, polar_hat
+    shape = magnitude.shape
+    magnitude_error = cv2.subtract(magnitude, magnitude_hat, dst=scratch("magnitude_error", shape))
     cv2.multiply(magnitude_error, magnitude_error, dst=magnitude_error)
-    turn = cv2.absdiff(angle, angle_hat, dst=scratch("imag", flat_shape))
+    turn = cv2.absdiff(angle, angle_hat, dst=scratch("turn", shape))
     other_way = np.subtract(np.float32(2.0 * np.pi), turn, out=angle)
     phase_error = cv2.min(turn, other_way, dst=turn)
     cv2.multiply(phase_error, phase_error, dst=phase_error)
-    # Parseval: the tile's AC RMS from its own spectrum.
-    magnitude_squared = np.square(magnitude, out=angle_hat)
-    rms = np.sqrt(_half_spectrum_sum(magnitude_squared.reshape(half_shape), cols) / n_bins)
-    tolerance = (PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32)[:, None, None]
-    smaller = cv2.min(magnitude, magnitude_hat, dst=angle_hat).reshape(half_shape)
-    meaningful = np.greater(smaller, tolerance, out=scratch("meaningful", half_shape, bool))
-    phase_error = phase_error.reshape(half_shape)
+    smaller = cv2.min(magnitude, magnitude_hat, dst=angle_hat).reshape(view_shape)
+    meaningful = np.greater(smaller, tolerance, out=scratch("meaningful", view_shape, bool))
+    phase_error = phase_error.reshape(view_shape)
     np.multiply(phase_error, meaningful, out=phase_error)
-    magnitude_error = magnitude_error.reshape(half_shape)
-    magnitude_sum = power_scale * _half_spectrum_sum(magnitude_error, cols)
-    phase_sum = _half_spectrum_sum(phase_error, cols)
-    magnitude_sum += n_bins * np.square(mean_difference) - power_scale * magnitude_error[:, 0, 0]
-    phase_sum -= phase_error[:, 0, 0]
+    return magnitude_error.reshape(view_shape), phase_error
+
+
+def _whole_spectral_errors(
+    centred: np.ndarray, centred_hat: np.ndarray, mean_difference: float, scratch: _Scratch
+) -> tuple[float, float]:
+    """Per-bin means of (M - M̂)^2 and (φ - φ̂)^2 over the channel's unitary DFT.
+
+    ``centred`` is C minus its mean, ``centred_hat`` Ĉ minus a constant;
+    ``mean_difference`` the mean of C - Ĉ.  Centring keeps the large DC term
+    from leaking float32 rounding into the other bins; the DC bin's magnitude
+    error is then added exactly from the mean difference and its phase error
+    is 0 (both means are >= 0).  A bin whose magnitude in either image is at
+    most PHASE_MAGNITUDE_TOLERANCE of C's AC RMS (from Parseval) has no
+    meaningful phase and adds no phase error.  The phase difference is wrapped
+    to [0, pi]; angles come from ``cv2.cartToPolar`` (within 2e-4 rad of
+    atan2, measured), far faster than numpy's atan2 and well below the phase
+    differences being averaged.
+
+    Both spectra come from ``cv2.dft`` (real input, OpenCV's packed CCS
+    layout, the fastest transform at hand): columns 1..cols/2-1 of the half
+    spectrum are Re/Im pairs of each row, read in place as complex numbers and
+    processed a strip of rows at a time; columns 0 and cols/2 are 1-D CCS
+    vectors (:func:`_unpack_ccs_column`).
+    """
+    rows, cols = centred.shape
+    n_bins = rows * cols
+    # Unnormalised spectra: sum |Y|^2 = N sum C^2, so the AC RMS of |Y| is
+    # sqrt(sum C^2).
+    tolerance = np.float32(PHASE_MAGNITUDE_TOLERANCE * np.sqrt(cv2.norm(centred, cv2.NORM_L2SQR)))
+    spectra = [cv2.dft(image, dst=scratch(f"spectrum{index}", (rows, cols)))
+               for index, image in enumerate((centred, centred_hat))]
+    n_inner = (cols - 1) // 2
+    inner = [s[:, 1 : 1 + 2 * n_inner].view(np.complex64) for s in spectra]
+    magnitude_sum = phase_sum = 0.0
+    for start in range(0, rows, _STRIP_ROWS):
+        polar = [_polar(s[start : start + _STRIP_ROWS], str(i), scratch)
+                 for i, s in enumerate(inner)]
+        magnitude_error, phase_error = _bin_errors(*polar, tolerance, polar[0][0].shape, scratch)
+        # Each inner column stands for itself and its mirror image.
+        # cv2.sumElems accumulates in float64.
+        magnitude_sum += 2.0 * cv2.sumElems(magnitude_error)[0]
+        phase_sum += 2.0 * cv2.sumElems(phase_error)[0]
+    edge_columns = [0] + ([cols - 1] if cols % 2 == 0 else [])
+    edges = [np.stack([_unpack_ccs_column(s[:, c]) for c in edge_columns]) for s in spectra]
+    polar = [_polar(e, str(i), scratch) for i, e in enumerate(edges)]
+    magnitude_error, phase_error = _bin_errors(*polar, tolerance, polar[0][0].shape, scratch)
+    magnitude_sum += cv2.sumElems(magnitude_error)[0] - float(magnitude_error[0, 0])
+    phase_sum += cv2.sumElems(phase_error)[0] - float(phase_error[0, 0])
+    magnitude_sum = magnitude_sum / n_bins + n_bins * mean_difference**2
     return magnitude_sum / n_bins, phase_sum / n_bins
 
 
-def _half_spectrum_sum(values: np.ndarray, cols: int) -> np.ndarray:
-    """Per-tile sum over the full spectrum of a real tile from its rfft half.
+def _block_spectral_errors(
+    centred: np.ndarray, centred_hat: np.ndarray, difference: np.ndarray, scratch: _Scratch
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-bin means of (M - M̂)^2 and (φ - φ̂)^2 of each block's own unitary DFT.
 
-    ``values`` is (n tiles, rows, cols // 2 + 1), contiguous.  Columns other
-    than 0 and the Nyquist one stand for themselves and their mirror image, so
-    they count twice.  float32 pairwise sums, returned as float64.
+    The blocks are the full BLOCK_SIZE_PX squares of the channel, partial
+    ones at the right and bottom edges left out, in row-major order; the
+    inputs are C and Ĉ, each less any constant, and C - Ĉ.  Returns two
+    float64 arrays, one value per block, with the conventions of
+    :func:`_whole_spectral_errors` applied per block (each block centred on
+    its own mean, tolerance from its own AC RMS).  Strips of
+    _STRIP_BLOCK_ROWS block rows are transformed at once by scipy's batched
+    unitary rfft2 over the block axes of the image's own layout (no copy into
+    a block stack) and processed while in cache.
     """
-    n_tiles = values.shape[0]
-    total = 2.0 * values.reshape(n_tiles, -1).sum(axis=1).astype(np.float64)
-    total -= values[:, :, 0].sum(axis=1)
-    if cols % 2 == 0:
-        total -= values[:, :, -1].sum(axis=1)
-    return total
+    size = BLOCK_SIZE_PX
+    n_rows, n_cols = centred.shape[0] // size, centred.shape[1] // size
+    n_bins, half = size * size, size // 2 + 1
+    magnitude_out = np.empty((n_rows, n_cols))
+    phase_out = np.empty((n_rows, n_cols))
+    for first in range(0, n_rows, _STRIP_BLOCK_ROWS):
+        last = min(first + _STRIP_BLOCK_ROWS, n_rows)
+        count = last - first
+        region = (slice(first * size, last * size), slice(0, n_cols * size))
+        blocks_shape = (count, size, n_cols, size)
+        view_shape = (count, size, n_cols, half)
+        mean_difference = _block_means(difference[region], count, n_cols).astype(np.float64)
+        polar = []
+        for index, image in enumerate((centred, centred_hat)):
+            strip = image[region]
+            blocks = np.subtract(strip.reshape(blocks_shape),
+                                 _block_means(strip, count, n_cols)[:, None, :, None],
+                                 out=scratch("blocks", blocks_shape))
+            spectrum = scipy.fft.rfft2(blocks, axes=(1, 3), norm="ortho")
+            polar.append(_polar(spectrum.reshape(-1, half), str(index), scratch))
+        magnitude_squared = np.square(polar[0][0], out=scratch("square", polar[0][0].shape))
+        rms = np.sqrt(_block_spectrum_sum(magnitude_squared.reshape(view_shape)) / n_bins)
+        tolerance = (PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32)[:, None, :, None]
+        magnitude_error, phase_error = _bin_errors(*polar, tolerance, view_shape, scratch)
+        magnitude_sum = _block_spectrum_sum(magnitude_error)
+        magnitude_sum += n_bins * np.square(mean_difference) - magnitude_error[:, 0, :, 0]
+        phase_sum = _block_spectrum_sum(phase_error) - phase_error[:, 0, :, 0]
+        magnitude_out[first:last] = magnitude_sum / n_bins
+        phase_out[first:last] = phase_sum / n_bins
+    return magnitude_out.ravel(), phase_out.ravel()
+
+
+def _block_means(strip: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
+    """(n_rows, n_cols) float32 means of the full blocks of a strip (exact box
+    means from OpenCV's area resampling at an integer factor)."""
+    return cv2.resize(strip, (n_cols, n_rows), interpolation=cv2.INTER_AREA)
+
+
+def _block_spectrum_sum(values: np.ndarray) -> np.ndarray:
+    """Per-block sum over the full spectrum of a real block from its rfft half.
+
+    ``values`` is (block rows, u, block cols, v), contiguous, with v the
+    size // 2 + 1 rfft columns.  Columns other than 0 and the Nyquist one stand
+    for themselves and their mirror image, so they count twice: a weighted sum
+    over v (one BLAS matrix-vector product), then float64 sums over u.
+    """
+    weights = _half_spectrum_weights(values.shape[-1], BLOCK_SIZE_PX)
+    per_row = values.reshape(-1, values.shape[-1]) @ weights
+    return per_row.reshape(values.shape[:-1]).sum(axis=1, dtype=np.float64)
+
+
+@lru_cache(maxsize=4)
+def _half_spectrum_weights(n_half: int, size: int) -> np.ndarray:
+    """How often each rfft column counts in the full spectrum of length ``size``."""
+    weights = np.full(n_half, 2.0, np.float32)
+    weights[0] = 1.0
+    if size % 2 == 0:
+        weights[-1] = 1.0
+    return weights
+
+
+def _largest(values: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` largest entries of a 2-D array, in no particular order.
+
+    They lie in the rows whose maximum is at least the count-th largest row
+    maximum, so only those rows are partitioned, not the whole image.
+    """
+    row_max = values.max(axis=1)
+    count_rows = min(count, row_max.size)
+    threshold = np.partition(row_max, row_max.size - count_rows)[row_max.size - count_rows]
+    candidates = values[row_max >= threshold].ravel()
+    count = min(count, candidates.size)
+    return np.partition(candidates, candidates.size - count)[-count:]
 
 
 def _safe_ratio(numerator: float, denominator: float) -> float:
@@ -385,47 +476,66 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
     n_channels = len(planes)
     rows, cols = planes[0].shape
     n_pixels = rows * cols
+    shape = (rows, cols)
 
     absolute_error = square_error = cross_correlation = 0.0
     spectral_magnitude = spectral_phase = 0.0
     hvs_absolute = hvs_square = 0.0
-    deviation_sq_sum = np.zeros((rows, cols), np.float32)
-    absdiff_sum = np.zeros((rows, cols), np.float32)
-    total_sum = np.zeros((rows, cols), np.float32)
     block_magnitude = block_phase = 0.0
-    scratch = _Scratch()
-    for plane in planes:
-        channel = plane.astype(np.float32)
-        denoised = denoise(channel)
-        difference = cv2.subtract(channel, denoised)
+    scratch = _thread_scratch()
+    # Per-pixel sums over the channels: sum_k (C-Ĉ)^2, sum_k |C-Ĉ|, sum_k (C+Ĉ).
+    deviation_sq_sum = scratch("deviation_sq_sum", shape)
+    absdiff_sum = scratch("absdiff_sum", shape)
+    total_sum = scratch("total_sum", shape)
+    for index, plane in enumerate(planes):
+        channel = scratch("channel", shape)
+        np.copyto(channel, plane)
+        denoised = denoise(channel, dst=scratch("denoised", shape))
+        difference = cv2.subtract(channel, denoised, dst=scratch("difference", shape))
         absolute_error += cv2.norm(difference, cv2.NORM_L1) / n_pixels
         square_error += cv2.norm(difference, cv2.NORM_L2SQR) / n_pixels
         energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
-        # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed exactly.
-        cross = energy - float(cv2.sumElems(cv2.multiply(channel, difference))[0])
+        # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
+        cross = energy - float(np.dot(channel.ravel(), difference.ravel()))
         cross_correlation += cross / energy if energy > 0.0 else 1.0
-        cv2.accumulateSquare(difference, deviation_sq_sum)
-        cv2.accumulate(cv2.absdiff(channel, denoised), absdiff_sum)
-        cv2.accumulate(cv2.add(channel, denoised), total_sum)
+        if index == 0:
+            cv2.multiply(difference, difference, dst=deviation_sq_sum)
+            cv2.absdiff(channel, denoised, dst=absdiff_sum)
+            cv2.add(channel, denoised, dst=total_sum)
+        else:
+            cv2.accumulateSquare(difference, deviation_sq_sum)
+            # The first spectrum's buffer is free until the spectral pass.
+            cv2.accumulate(cv2.absdiff(channel, denoised, dst=scratch("spectrum0", shape)),
+                           absdiff_sum)
+            cv2.accumulate(channel, total_sum)
+            cv2.accumulate(denoised, total_sum)
 
-        magnitude, phase = _tile_spectral_errors(channel, denoised, difference, None, scratch)
-        spectral_magnitude += float(magnitude[0])
-        spectral_phase += float(phase[0])
-        magnitude_blocks, phase_blocks = _tile_spectral_errors(
-            channel, denoised, difference, BLOCK_SIZE_PX, scratch
+        absolute_ratio, square_ratio = _hvs_ratios(channel, scratch)
+        hvs_absolute += absolute_ratio
+        hvs_square += square_ratio
+
+        # Centred in place (C and Ĉ keep the same mean): the spectral passes
+        # need no separate copies.
+        mean = cv2.mean(channel)[0]
+        centred = cv2.subtract(channel, mean, dst=channel)
+        centred_hat = cv2.subtract(denoised, mean, dst=denoised)
+        mean_difference = float(np.float32(cv2.mean(difference)[0]))
+        magnitude, phase = _whole_spectral_errors(centred, centred_hat, mean_difference, scratch)
+        spectral_magnitude += magnitude
+        spectral_phase += phase
+        magnitude_blocks, phase_blocks = _block_spectral_errors(
+            centred, centred_hat, difference, scratch
         )
         block_magnitude = block_magnitude + magnitude_blocks
         block_phase = block_phase + phase_blocks
 
-        absolute_ratio, square_ratio = _hvs_ratios(channel)
-        hvs_absolute += absolute_ratio
-        hvs_square += square_ratio
-
-    deviations = (deviation_sq_sum / n_channels).ravel()
-    count = min(INFINITY_NORM_COUNT, deviations.size)
-    largest = np.partition(deviations, deviations.size - count)[-count:]
+    count = min(INFINITY_NORM_COUNT, n_pixels)
+    largest = _largest(deviation_sq_sum, count) / np.float32(n_channels)
     # sum_k |C-Ĉ| <= sum_k (C+Ĉ), so a pixel black in both images gives 0 / tiny = 0.
-    czekanowski = cv2.divide(absdiff_sum, cv2.max(total_sum, float(np.finfo(np.float32).tiny)))
+    cv2.max(total_sum, float(np.finfo(np.float32).tiny), dst=total_sum)
+    czekanowski = float(cv2.mean(cv2.divide(absdiff_sum, total_sum, dst=absdiff_sum))[0])
+    if scratch.nbytes > _SCRATCH_KEEP_BYTES:
+        scratch.clear()
     block_magnitude = block_magnitude / n_channels
     block_phase = block_phase / n_channels
     lam = SPECTRAL_PHASE_WEIGHT
@@ -436,7 +546,7 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
         mean_square_error_level2=square_error / n_channels,
         modified_infinity_norm_level=float(np.sqrt(largest.mean(dtype=np.float64))),
         normalised_cross_correlation=cross_correlation / n_channels,
-        czekanowski_correlation=float(cv2.mean(czekanowski)[0]),
+        czekanowski_correlation=czekanowski,
         spectral_magnitude_error_level2=spectral_magnitude,
         spectral_phase_error_rad2=spectral_phase,
         spectral_phase_magnitude_error=lam * spectral_phase + (1 - lam) * spectral_magnitude,
