@@ -6,6 +6,13 @@ threads limited), measured in the same run.  The photo is a real camera JPEG
 from the development corpus (Canon PowerShot G2, 1600x1200), re-encoded at
 quality 92 here; the bench also times each feature group.
 
+It also times a *floor*: the transforms that any exact implementation of the
+whole-image spectral measures must make whatever else it saves, one real 2-D
+DFT of each float channel (``cv2.dft``, the fastest transform at hand; the
+denoised copy's spectrum would come on top unless derived from it).  When the
+floor alone exceeds the target, the target cannot be met with the definitions
+of ``kharrazi-1`` at full resolution.
+
 Timed with this process's CPU time (the machine is shared; wall-clock figures
 are recorded beside them).  Run: ``python bench/features.py``; prints the figures and writes
 ``bench/results/features.json``.
@@ -78,6 +85,12 @@ def _group_timings(rgb: np.ndarray) -> dict[str, float]:
     }
 
 
+def _floor_ms(rgb: np.ndarray) -> float:
+    """Three real 2-D DFTs of the float32 channels (see the module docstring)."""
+    channels = [p.astype(np.float32) for p in cv2.split(rgb)]
+    return _best_ms(lambda: [cv2.dft(c) for c in channels])
+
+
 def main() -> None:
     cv2.setNumThreads(1)
     with threadpool_limits(limits=1):
@@ -87,11 +100,16 @@ def main() -> None:
         # which, once large blocks have been freed, serves the next ones without
         # fresh page faults; a worker analysing many images runs in this state.
         compute_kharrazi(rgb)
-        decode = lambda: cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
-        features = lambda: compute_kharrazi(rgb)
+        def decode():
+            return cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
+
+        def features():
+            return compute_kharrazi(rgb)
+
         decode_ms, features_ms = _best_pair_ms(decode, features)
         decode_wall_ms, features_wall_ms = _best_pair_ms(decode, features, clock=time.perf_counter)
         groups = _group_timings(rgb)
+        floor_ms = _floor_ms(rgb)
     ratio = features_ms / decode_ms
     results = {
         "algorithm_version": KHARRAZI_VERSION,
@@ -109,6 +127,9 @@ def main() -> None:
         "target_ratio": TARGET_RATIO,
         "meets_target": bool(ratio <= TARGET_RATIO),
         "group_ms": {name: round(ms, 2) for name, ms in groups.items()},
+        "floor": {"what": "one cv2.dft per float32 channel, 3 in all",
+                  "ms": round(floor_ms, 2),
+                  "ratio_to_imdecode": round(floor_ms / decode_ms, 2)},
         "python": platform.python_version(),
         "opencv": cv2.__version__,
         "numpy": np.__version__,
@@ -123,6 +144,7 @@ def main() -> None:
           f"ratio {features_wall_ms / decode_wall_ms:.2f}")
     for name, ms in groups.items():
         print(f"  {name:26s}: {ms:8.2f} ms")
+    print(f"floor: 3 channel DFTs    : {floor_ms:8.2f} ms = {floor_ms / decode_ms:.2f}x imdecode")
     print(f"wrote {RESULTS.relative_to(ROOT)}")
 
 
