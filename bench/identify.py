@@ -15,9 +15,12 @@ each real camera, optical centre off the image centre per unit, k jittered per s
    Targets: distortion >= 97 % (paper 91.5 %), all >= 99 % (paper 91.4 %).
 2. ``wide5``: the same plus Canon IXUS 55 and Olympus C-50Z (hard links of the
    ``wide3`` files, so they are analysed once). Target: all >= 97 % (paper 89.2 %).
-   ``k_measured``: ``distortion`` and ``all`` again on the images whose k was
-   measured only (the ~18 % without k are scored by Kharrazi statistics alone with
-   ``all`` and counted as errors with ``distortion``).
+   The simulator's default scene mix makes a fifth of the shots line-poor (SPEC
+   ``simulate``): they are scored by Kharrazi statistics alone with ``all`` and
+   counted as errors with ``distortion``.  So every set is also evaluated on two
+   subsets: ``line_rich`` (scenes the manifest calls facade or interior: the
+   paper analogue, since Choi et al. photographed scenes with straight lines) and
+   ``k_measured`` (the images whose k was measured).
 3. ``zoom``: 5 zoom intervals x 20 images per camera (the five cameras), 40 training
    images, ``--zoom-profiles``. Distortion is compared with the *bound the true k
    allow*: the same protocol on the simulator's true k1, k2 and focal length from
@@ -67,6 +70,7 @@ from lensprint.plugin.registry.rejection_evaluation import leave_one_camera_out
 from lensprint.plugin.report.rows import find_case
 from lensprint.plugin.simulate import generate_dataset
 from lensprint.plugin.simulate.dataset import resolve_camera
+from lensprint.plugin.simulate.scenes import LINE_RICH_SCENES
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem
 
@@ -222,20 +226,32 @@ def _bound(dataset: Path, features: str, train: int, repeats: int, zoom_profiles
     return _brief(result)
 
 
-def _k_measured(url: str, dataset: Path, features: str, train: int, repeats: int,
-                zoom_profiles: bool, seed: int) -> dict:
-    """The protocol on the images whose k was measured only (training and test), so
-    that ``all`` (late fusion) and ``distortion`` are compared on the same images."""
+def _subset_protocol(url: str, dataset: Path, features: str, train: int, repeats: int,
+                     zoom_profiles: bool, seed: int, subset: str) -> dict:
+    """The protocol on a subset of the dataset's images (training and test).
+
+    ``subset`` is ``k_measured`` (the images whose k was measured, so that ``all``
+    and ``distortion`` are compared on the same images) or ``line_rich`` (the
+    images whose simulated scene is line-rich by the manifest, the analogue of
+    Choi et al.'s photographs of scenes with straight lines; chosen by scene, not
+    by the estimator's success, and images there without k still count as errors
+    with ``distortion``).
+    """
     measurements, labels = _measurements(url, dataset)
-    kept = [i for i, m in enumerate(measurements) if m.has_distortion]
+    scenes = [row["scene"] for row in _manifest_rows(dataset)]
+    if subset == "k_measured":
+        kept = [i for i, m in enumerate(measurements) if m.has_distortion]
+    else:
+        kept = [i for i, scene in enumerate(scenes) if scene in LINE_RICH_SCENES]
     result = evaluate_protocol([measurements[i] for i in kept], [labels[i] for i in kept],
                                features, train, repeats=repeats, seed=seed,
                                zoom_profiles=zoom_profiles,
                                kharrazi_names=default_kharrazi_names())
+    n_unmeasured = sum(not measurements[i].has_distortion for i in kept)
     print(f"  {dataset.name:6s} {features:10s} zoom_profiles={zoom_profiles!s:5s} "
-          f"k measured only: accuracy {100 * result['accuracy']:.1f} % "
-          f"({len(kept)} images)", flush=True)
-    return _brief(result)
+          f"{subset}: accuracy {100 * result['accuracy']:.1f} % "
+          f"({len(kept)} images, k unmeasured {n_unmeasured})", flush=True)
+    return {**_brief(result), "n_unmeasured": n_unmeasured}
 
 
 def _open_set(url: str, dataset: Path, features: str, train: int, zoom_profiles: bool,
@@ -380,15 +396,16 @@ def main() -> None:
                                              False, s)
     results["zoom"]["true_k_bound_zoom_profiles"] = _bound(zoom, "distortion", plan.train_zoom,
                                                            repeats, True, s)
-    # ``all`` against ``distortion`` on the same images (those with k measured).
-    results["k_measured"] = {
-        "wide3": {f: _k_measured(url, wide3, f, plan.train, repeats, False, s)
-                  for f in ("distortion", "all")},
-        "wide5": {f: _k_measured(url, wide5, f, plan.train, repeats, False, s)
-                  for f in ("distortion", "all")},
-        "zoom": {f"{f}_zoom_profiles": _k_measured(url, zoom, f, plan.train_zoom, repeats,
-                                                   True, s) for f in ("distortion", "all")},
-    }
+    for subset in ("line_rich", "k_measured"):
+        results[subset] = {
+            "wide3": {f: _subset_protocol(url, wide3, f, plan.train, repeats, False, s, subset)
+                      for f in ("distortion", "all")},
+            "wide5": {f: _subset_protocol(url, wide5, f, plan.train, repeats, False, s, subset)
+                      for f in ("distortion", "all")},
+            "zoom": {f"{f}_zoom_profiles": _subset_protocol(url, zoom, f, plan.train_zoom,
+                                                            repeats, True, s, subset)
+                     for f in ("distortion", "all")},
+        }
     results["open_set"] = [
         _open_set(url, wide5, "all", plan.train, False, s),
         _open_set(url, wide5, "distortion", plan.train, False, s),
