@@ -89,17 +89,16 @@ def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
     distribution; the channel's mean value is returned instead, the centre of
     mass of all its pixels.
     """
-    counts = np.zeros(255, dtype=np.float64)
+    # Exact integer sums with SIMD element-wise passes; no histogram needed.
+    n_pairs = 0
+    lower_sum = 0.0
     for first, second in ((plane[:, :-1], plane[:, 1:]), (plane[:-1, :], plane[1:, :])):
-        not_a_step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_NE)
-        # The lower value of a step of one is at most 254, so 255 can mark the
-        # other pairs: one unmasked histogram is much faster than a masked one.
-        lower_or_255 = cv2.bitwise_or(cv2.min(first, second), not_a_step)
-        counts += cv2.calcHist([lower_or_255], [0], None, [256], [0, 256]).ravel()[:255]
-    total = counts.sum()
-    if total == 0.0:
+        step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_EQ)
+        n_pairs += cv2.countNonZero(step)
+        lower_sum += cv2.sumElems(cv2.bitwise_and(cv2.min(first, second), step))[0]
+    if n_pairs == 0:
         return float(cv2.mean(plane)[0])
-    return float(np.dot(counts, np.arange(255) + 0.5) / total)
+    return lower_sum / n_pairs + 0.5
 
 
 def energy_ratios(planes: Sequence[np.ndarray]) -> list[float]:

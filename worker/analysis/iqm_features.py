@@ -26,7 +26,6 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-import scipy.fft
 
 #: Denoiser: Gaussian low-pass, 3x3, sigma 0.5 px, as in Avcibas et al.'s
 #: steganalysis.  Half-sample symmetric borders (OpenCV BORDER_REFLECT) make it
@@ -357,9 +356,8 @@ def _block_spectral_errors(
     float64 arrays, one value per block, with the conventions of
     :func:`_whole_spectral_errors` applied per block (each block centred on
     its own mean, tolerance from its own AC RMS).  Strips of
-    _STRIP_BLOCK_ROWS block rows are transformed at once by scipy's batched
-    unitary rfft2 over the block axes of the image's own layout (no copy into
-    a block stack) and processed while in cache.
+    _STRIP_BLOCK_ROWS block rows are centred, transformed
+    (:func:`_block_spectra`) and reduced while in cache.
     """
     size = BLOCK_SIZE_PX
     n_rows, n_cols = centred.shape[0] // size, centred.shape[1] // size
@@ -379,8 +377,11 @@ def _block_spectral_errors(
             blocks = np.subtract(strip.reshape(blocks_shape),
                                  _block_means(strip, count, n_cols)[:, None, :, None],
                                  out=scratch("blocks", blocks_shape))
-            spectrum = scipy.fft.rfft2(blocks, axes=(1, 3), norm="ortho")
-            polar.append(_polar(spectrum.reshape(-1, half), str(index), scratch))
+            real, imag = _block_spectra(blocks, scratch)
+            polar.append(cv2.cartToPolar(
+                real.reshape(-1, half), imag.reshape(-1, half),
+                magnitude=scratch(f"magnitude{index}", (real.size // half, half)),
+                angle=scratch(f"angle{index}", (real.size // half, half))))
         magnitude_squared = np.square(polar[0][0], out=scratch("square", polar[0][0].shape))
         rms = np.sqrt(_block_spectrum_sum(magnitude_squared.reshape(view_shape)) / n_bins)
         tolerance = (PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32)[:, None, :, None]
@@ -391,6 +392,51 @@ def _block_spectral_errors(
         magnitude_out[first:last] = magnitude_sum / n_bins
         phase_out[first:last] = phase_sum / n_bins
     return magnitude_out.ravel(), phase_out.ravel()
+
+
+@lru_cache(maxsize=2)
+def _block_dft_matrices(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The unitary 2-D rfft of a size x size block as real matrix products.
+
+    Along a block row, A = X @ cos and B = X @ sin (columns v = 0..size/2)
+    give the 1-D spectrum A - iB; down the block, Re Y = C A - S B and
+    Im Y = -S A - C B with C, S the cosines and sines of 2 pi u n / size.
+    Returns (cos, sin, [C, -S], [-S, -C]), float32, each stage scaled by
+    1 / sqrt(size).
+    """
+    n = np.arange(size, dtype=np.float64)
+    scale = 1.0 / np.sqrt(size)
+    along = 2.0 * np.pi * np.outer(n, np.arange(size // 2 + 1)) / size
+    down = 2.0 * np.pi * np.outer(n, n) / size
+    cos, sin = np.cos(down) * scale, np.sin(down) * scale
+    return tuple(m.astype(np.float32) for m in (
+        np.cos(along) * scale, np.sin(along) * scale,
+        np.hstack([cos, -sin]), np.hstack([-sin, -cos]),
+    ))
+
+
+def _block_spectra(blocks: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+    """Real and imaginary parts of the unitary rfft2 of every block of a strip.
+
+    ``blocks`` is (block rows, size, block cols, size) in the image's own
+    layout; the results are contiguous float32 (block rows, u, block cols, v),
+    v = 0..size/2.  Four batched BLAS products (:func:`_block_dft_matrices`):
+    for 32 x 32 blocks they beat a batched FFT, and they give the real and
+    imaginary planes apart, as ``cv2.cartToPolar`` needs them.
+    """
+    n_rows, size, n_cols, _ = blocks.shape
+    half = size // 2 + 1
+    cos, sin, real_rows, imag_rows = _block_dft_matrices(size)
+    along = scratch("along", (n_rows, 2, size, n_cols, half))
+    rows = blocks.reshape(n_rows, size * n_cols, size)
+    np.matmul(rows, cos, out=along[:, 0].reshape(n_rows, size * n_cols, half))
+    np.matmul(rows, sin, out=along[:, 1].reshape(n_rows, size * n_cols, half))
+    stacked = along.reshape(n_rows, 2 * size, n_cols * half)
+    shape = (n_rows, size, n_cols, half)
+    real, imag = scratch("real", shape), scratch("imag", shape)
+    np.matmul(real_rows, stacked, out=real.reshape(n_rows, size, n_cols * half))
+    np.matmul(imag_rows, stacked, out=imag.reshape(n_rows, size, n_cols * half))
+    return real, imag
 
 
 def _block_means(strip: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
