@@ -153,35 +153,64 @@ def _hvs_weights(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return weights, weights * (np.float32(1.0) - gain)
 
 
+@lru_cache(maxsize=4)
+def _folded_basis(length: int, n_coefficients: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The band-limited DCT basis split by the parity of the index k, on the
+    first half of the samples (rows of even k are symmetric about the middle
+    sample, rows of odd k antisymmetric, so the other half adds nothing new).
+
+    Returns (even rows, odd rows) on samples 0..length//2-1 and, for odd
+    lengths, the middle sample's column (else an empty column), all
+    contiguous float32.
+    """
+    basis = _dct_basis(length, n_coefficients)
+    half = length // 2
+    middle = basis[:, half : half + 1] if length % 2 else basis[:, :0]
+    return (np.ascontiguousarray(basis[0::2, :half]), np.ascontiguousarray(basis[1::2, :half]),
+            np.ascontiguousarray(middle))
+
+
 def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     """(sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2) of a channel.
 
     DCT(Ĉ) = gain * DCT(C) exactly (:func:`_denoise_dct_gain`), so the
     difference image needs no transform of its own; the L2 ratio follows from
-    Parseval, the L1 ratio from the two band-limited inverse transforms.  The
-    inverse transforms are made one strip of rows at a time so that each
-    product lands in cache and is summed there, never written out whole.
+    Parseval, the L1 ratio from the two band-limited inverse transforms.
+
+    The inverse transform's long product (over the image columns) is folded:
+    rows of the basis with even index k are symmetric about the middle
+    column, odd ones antisymmetric: with P the even-k and Q the odd-k part
+    of a row on columns m < M/2, the row holds P + Q at m and P - Q at
+    M-1-m, so sum |U| = sum |P - Q| + sum |P + Q| from half-width products
+    (half the multiply-adds).  It runs a strip of rows at a time so that each
+    product is summed while in cache.
     """
     rows, cols = channel.shape
     weights, difference_weights = _hvs_weights(rows, cols)
     row_basis = _dct_basis(rows, weights.shape[0])
-    col_basis = _dct_basis(cols, weights.shape[1])
-    coefficients = row_basis @ channel @ col_basis.T
+    coefficients = row_basis @ channel @ _dct_basis(cols, weights.shape[1]).T
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
     square_ratio = _safe_ratio(
         float(np.square(filtered_difference, dtype=np.float64).sum()),
         float(np.square(filtered, dtype=np.float64).sum()),
     )
-    strip = scratch("hvs_strip", (_STRIP_ROWS, cols))
+    even, odd, middle = _folded_basis(cols, weights.shape[1])
+    half = cols // 2
+    p_strip = scratch("hvs_even", (_STRIP_ROWS, half))
+    q_strip = scratch("hvs_odd", (_STRIP_ROWS, half))
     norms = []
     for band in (filtered_difference, filtered):
         left = row_basis.T @ band
-        total = 0.0
+        left_even = np.ascontiguousarray(left[:, 0::2])
+        left_odd = np.ascontiguousarray(left[:, 1::2])
+        total = float(np.abs(left @ middle).sum(dtype=np.float64)) if middle.size else 0.0
         for start in range(0, rows, _STRIP_ROWS):
-            part = left[start : start + _STRIP_ROWS]
-            out = np.matmul(part, col_basis, out=strip[: part.shape[0]])
-            total += cv2.norm(out, cv2.NORM_L1)
+            n = min(_STRIP_ROWS, rows - start)
+            p = np.matmul(left_even[start : start + n], even, out=p_strip[:n])
+            q = np.matmul(left_odd[start : start + n], odd, out=q_strip[:n])
+            total += cv2.norm(p, q, cv2.NORM_L1)
+            total += cv2.norm(p, np.negative(q, out=q), cv2.NORM_L1)
         norms.append(total)
     return _safe_ratio(norms[0], norms[1]), square_ratio
 
