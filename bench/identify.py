@@ -56,6 +56,7 @@ import numpy as np
 from sqlalchemy import select
 
 from lensprint.plugin import api
+from lensprint.plugin.cases import find_case
 from lensprint.plugin.datasets import read_dataset
 from lensprint.plugin.demo import forge_exif
 from lensprint.plugin.errors import LensprintError
@@ -67,7 +68,6 @@ from lensprint.plugin.registry.features import (
 )
 from lensprint.plugin.registry.protocol import evaluate_protocol
 from lensprint.plugin.registry.rejection_evaluation import leave_one_camera_out
-from lensprint.plugin.report.rows import find_case
 from lensprint.plugin.simulate import generate_dataset
 from lensprint.plugin.simulate.dataset import resolve_camera
 from lensprint.plugin.simulate.scenes import LINE_RICH_SCENES

@@ -5,10 +5,11 @@ from __future__ import annotations
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from lensprint.plugin.cases import case_named
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.registry.names import CameraName, parse_camera_argument
 from lensprint.schema.database import transaction
-from lensprint.schema.evidence import Case, CaseItem
+from lensprint.schema.evidence import CaseItem
 from lensprint.schema.registry import Camera, ReferenceImage
 
 
@@ -49,7 +50,7 @@ def link_reference_images(factory: sessionmaker[Session], name: CameraName) -> i
     """
     with transaction(factory) as session:
         camera = get_or_create_camera(session, name)
-        case = session.scalar(select(Case).where(Case.name == reference_case_name(name)))
+        case = case_named(session, reference_case_name(name))
         if case is None:
             return 0
         linked = set(session.scalars(select(ReferenceImage.file_id)

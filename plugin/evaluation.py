@@ -7,11 +7,11 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from lensprint.plugin.cases import find_case
 from lensprint.plugin.datasets import LabelledDataset
 from lensprint.plugin.measurements import load_analysed
 from lensprint.plugin.registry.features import default_kharrazi_names
 from lensprint.plugin.registry.protocol import evaluate_protocol
-from lensprint.plugin.report.rows import find_case
 from lensprint.schema.evidence import CaseItem
 from lensprint.schema.jobs import AnalysisJob
 from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION

@@ -14,6 +14,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from lensprint.plugin.cases import get_or_create_case
 from lensprint.plugin.walk import FoundPath, walk_files
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import Case, CaseItem, EvidenceFile, IngestProblem
@@ -60,17 +61,6 @@ def hash_and_sniff(path: str) -> _Hashed:
     """Stream a file's SHA-256 (read-only) and detect its format from its first bytes."""
     sha256, size, head = hash_file(path)
     return _Hashed(path, sha256, size, sniff_format(head))
-
-
-def get_or_create_case(session: Session, name: str) -> Case:
-    """Return the case called ``name``, creating it if needed."""
-    name = name.strip()
-    case = session.scalar(select(Case).where(Case.name == name))
-    if case is None:
-        case = Case(name=name)
-        session.add(case)
-        session.flush()
-    return case
 
 
 def _register_batch(session: Session, case_id: int, batch: list[_Hashed],

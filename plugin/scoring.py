@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from lensprint.plugin.cases import find_case
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.measurements import StoredImage, load_analysed
 from lensprint.plugin.registry import consistency
@@ -22,7 +23,6 @@ from lensprint.plugin.registry.classifier import CameraModel, ModelFormatError
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.plugin.registry.zoom import ZoomRange
-from lensprint.plugin.report.rows import find_case
 from lensprint.plugin.training import current_model, load_reference_set
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem

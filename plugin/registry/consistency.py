@@ -21,7 +21,7 @@ from enum import StrEnum
 
 from lensprint.plugin.registry.names import CameraName, same_camera
 from lensprint.worker.analysis import lensfun_check
-from lensprint.worker.analysis.lensfun_check import compare_with_lensfun, worst_radius
+from lensprint.worker.analysis.lensfun_check import compare_with_lensfun
 
 # A probability the classifier must reach before its top answer may contradict EXIF
 # (used when the claimed camera's own probability is not given).

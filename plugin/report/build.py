@@ -18,13 +18,14 @@ from pathlib import Path
 
 from sqlalchemy.orm import Session
 
+from lensprint.plugin.cases import find_case
 from lensprint.plugin.report.case_summary import summarise_case
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.report.html import to_html
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import current_model, load_registry
 from lensprint.plugin.report.render import to_csv, to_json, to_table
-from lensprint.plugin.report.rows import case_rows, find_case
+from lensprint.plugin.report.rows import case_rows
 
 FORMATS = ("table", "csv", "json", "html")
 SIDECAR_SUFFIX = ".provenance.json"

@@ -17,8 +17,8 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from lensprint.plugin.errors import LensprintError
-from lensprint.schema.evidence import Case, CaseItem, EvidenceFile
+from lensprint.plugin.cases import find_case
+from lensprint.schema.evidence import CaseItem, EvidenceFile
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
 from lensprint.schema.registry import Camera, CameraModelRow, Match
@@ -39,14 +39,6 @@ _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
 _EXIF_COLUMNS = ("make", "model", "focal_length_mm", "software", "datetime_original")
 _ESTIMATE_COLUMNS = ("status", "k1", "k2", "k1_std", "k2_std", "n_lines", "residual_px",
                      "reason")
-
-
-def find_case(session: Session, name: str) -> Case:
-    """Return the case called ``name`` or raise a :class:`LensprintError` naming it."""
-    case = session.scalar(select(Case).where(Case.name == name.strip()))
-    if case is None:
-        raise LensprintError(f"no case named {name!r} in this database")
-    return case
 
 
 def _by_file(session: Session, model, columns: tuple[str, ...], file_ids,
