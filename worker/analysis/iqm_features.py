@@ -553,7 +553,7 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
     n_pixels = rows * cols
     shape = (rows, cols)
 
-    absolute_error = square_error = cross_correlation = 0.0
+    cross_correlation = 0.0
     spectral_magnitude = spectral_phase = 0.0
     hvs_absolute = hvs_square = 0.0
     block_magnitude = block_phase = 0.0
@@ -567,8 +567,6 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
         np.copyto(channel, plane)
         denoised = denoise(channel, dst=scratch("denoised", shape))
         difference = cv2.subtract(channel, denoised, dst=scratch("difference", shape))
-        absolute_error += cv2.norm(difference, cv2.NORM_L1) / n_pixels
-        square_error += cv2.norm(difference, cv2.NORM_L2SQR) / n_pixels
         energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
         # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
         cross = energy - float(np.dot(channel.ravel(), difference.ravel()))
@@ -591,7 +589,7 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
 
         # Centred in place (C and Ĉ keep the same mean): the spectral passes
         # need no separate copies.
-        mean = cv2.mean(channel)[0]
+        mean = cv2.mean(plane)[0]
         centred = cv2.subtract(channel, mean, dst=channel)
         centred_hat = cv2.subtract(denoised, mean, dst=denoised)
         mean_difference = float(np.float32(cv2.mean(difference)[0]))
@@ -604,6 +602,10 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
         block_magnitude = block_magnitude + magnitude_blocks
         block_phase = block_phase + phase_blocks
 
+    # The channel sums of the mean absolute and square errors, from the
+    # per-pixel sums (cv2.sumElems accumulates in float64).
+    absolute_error = cv2.sumElems(absdiff_sum)[0] / n_pixels
+    square_error = cv2.sumElems(deviation_sq_sum)[0] / n_pixels
     count = min(INFINITY_NORM_COUNT, n_pixels)
     largest = _largest(deviation_sq_sum, count) / np.float32(n_channels)
     # sum_k |C-Ĉ| <= sum_k (C+Ĉ), so a pixel black in both images gives 0 / tiny = 0.
