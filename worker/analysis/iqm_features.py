@@ -399,12 +399,16 @@ def _block_spectral_errors(
         region = (slice(first * size, last * size), slice(0, n_cols * size))
         blocks_shape = (count, size, n_cols, size)
         view_shape = (count, size, n_cols, half)
-        mean_difference = _block_means(difference[region], count, n_cols).astype(np.float64)
+        mean_difference = _block_means(difference[region], count, n_cols)
+        means = _block_means(centred[region], count, n_cols)
+        # Ĉ's block means from C's less the exact mean differences (only the
+        # centring uses them; the DC bin is handled apart).
+        means_hat = means - mean_difference
         polar = []
-        for index, image in enumerate((centred, centred_hat)):
-            strip = image[region]
-            blocks = np.subtract(strip.reshape(blocks_shape),
-                                 _block_means(strip, count, n_cols)[:, None, :, None],
+        for index, (image, image_means) in enumerate(((centred, means),
+                                                      (centred_hat, means_hat))):
+            blocks = np.subtract(image[region].reshape(blocks_shape),
+                                 image_means[:, None, :, None],
                                  out=scratch("blocks", blocks_shape))
             real, imag = _block_spectra(blocks, scratch)
             polar.append(cv2.cartToPolar(
@@ -416,7 +420,8 @@ def _block_spectral_errors(
         tolerance = (PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32)[:, None, :, None]
         magnitude_error, phase_error = _bin_errors(*polar, tolerance, view_shape, scratch)
         magnitude_sum = _block_spectrum_sum(magnitude_error)
-        magnitude_sum += n_bins * np.square(mean_difference) - magnitude_error[:, 0, :, 0]
+        magnitude_sum += (n_bins * np.square(mean_difference.astype(np.float64))
+                          - magnitude_error[:, 0, :, 0])
         phase_sum = _block_spectrum_sum(phase_error) - phase_error[:, 0, :, 0]
         magnitude_out[first:last] = magnitude_sum / n_bins
         phase_out[first:last] = phase_sum / n_bins
