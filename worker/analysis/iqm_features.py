@@ -571,33 +571,41 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
         channel = scratch("channel", shape)
         np.copyto(channel, plane)
         denoised = denoise(channel, dst=scratch("denoised", shape))
-        difference = cv2.subtract(channel, denoised, dst=scratch("difference", shape))
-        energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
-        # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
-        cross = energy - float(np.dot(channel.ravel(), difference.ravel()))
-        cross_correlation += cross / energy if energy > 0.0 else 1.0
-        if index == 0:
-            cv2.multiply(difference, difference, dst=deviation_sq_sum)
-            cv2.absdiff(channel, denoised, dst=absdiff_sum)
-            cv2.add(channel, denoised, dst=total_sum)
-        else:
-            cv2.accumulateSquare(difference, deviation_sq_sum)
-            # The first spectrum's buffer is free until the spectral pass.
-            cv2.accumulate(cv2.absdiff(channel, denoised, dst=scratch("spectrum0", shape)),
-                           absdiff_sum)
-            cv2.accumulate(channel, total_sum)
-            cv2.accumulate(denoised, total_sum)
-
+        difference = scratch("difference", shape)
         absolute_ratio, square_ratio = _hvs_ratios(channel, scratch)
         hvs_absolute += absolute_ratio
         hvs_square += square_ratio
 
-        # Centred in place (C and Ĉ keep the same mean): the spectral passes
-        # need no separate copies.
+        # The per-pixel passes run a strip of rows at a time, so that each
+        # strip is read from memory once for all of them.
         mean = cv2.mean(plane)[0]
-        centred = cv2.subtract(channel, mean, dst=channel)
-        centred_hat = cv2.subtract(denoised, mean, dst=denoised)
-        mean_difference = float(np.float32(cv2.mean(difference)[0]))
+        energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
+        cross_term = difference_total = 0.0
+        for start in range(0, rows, _STRIP_ROWS):
+            part = slice(start, start + _STRIP_ROWS)
+            c, c_hat = channel[part], denoised[part]
+            d = cv2.subtract(c, c_hat, dst=difference[part])
+            cross_term += float(np.dot(c.ravel(), d.ravel()))
+            difference_total += cv2.sumElems(d)[0]
+            if index == 0:
+                cv2.multiply(d, d, dst=deviation_sq_sum[part])
+                cv2.absdiff(c, c_hat, dst=absdiff_sum[part])
+                cv2.add(c, c_hat, dst=total_sum[part])
+            else:
+                cv2.accumulateSquare(d, deviation_sq_sum[part])
+                absdiff = cv2.absdiff(c, c_hat, dst=scratch("absdiff", c.shape))
+                cv2.accumulate(absdiff, absdiff_sum[part])
+                cv2.accumulate(c, total_sum[part])
+                cv2.accumulate(c_hat, total_sum[part])
+            # Centred in place (C and Ĉ have the same mean) for the spectral
+            # passes, once the pixel measures are done with the strip.
+            cv2.subtract(c, mean, dst=c)
+            cv2.subtract(c_hat, mean, dst=c_hat)
+        # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
+        cross = energy - cross_term
+        cross_correlation += cross / energy if energy > 0.0 else 1.0
+        centred, centred_hat = channel, denoised
+        mean_difference = float(np.float32(difference_total / n_pixels))
         magnitude, phase = _whole_spectral_errors(centred, centred_hat, mean_difference, scratch)
         spectral_magnitude += magnitude
         spectral_phase += phase
