@@ -1,4 +1,5 @@
-"""Per-task time and memory limits really fire in the local pool; the batch goes on.
+"""Per-task time and memory limits really fire, in the local pool and in a Celery
+``lensprint worker``; the batch goes on.
 
 A 24-megapixel photo of lines is a legitimate but heavy file (about 8 s and
 over 2 GB of memory to analyse here, the small photos about 0.2 s): under a 3 s
@@ -11,8 +12,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from cli_runner import run_cli
 from evidence_folder import synthetic_jpeg
 from faults import read_books
+from worker_process import WorkerProcess
 
 from lensprint.plugin import api
 
@@ -45,10 +48,13 @@ def _outcome(url):
 SMALL_DONE = {f"small{i}.jpg": ("done", None) for i in range(3)}
 
 
-@pytest.mark.parametrize(("variable", "value", "code"), [
+LIMITS = [
     ("LENSPRINT_TASK_TIME_LIMIT", "3", "time_limit"),
     ("LENSPRINT_TASK_MEMORY_MB", "1000", "memory_limit"),
-])
+]
+
+
+@pytest.mark.parametrize(("variable", "value", "code"), LIMITS)
 def test_limit_fails_the_heavy_file_and_the_batch_goes_on(heavy_batch, sqlite_url, monkeypatch,
                                                           variable, value, code):
     monkeypatch.setenv(variable, value)
@@ -60,3 +66,24 @@ def test_limit_fails_the_heavy_file_and_the_batch_goes_on(heavy_batch, sqlite_ur
     assert heavy.attempts == 1  # failed by the limit, not by a lost process
     if code == "time_limit":
         assert heavy.duration_s < 3 + 10  # stopped near the limit, not after the full run
+
+
+@pytest.mark.parametrize(("variable", "value", "code"), LIMITS)
+def test_celery_worker_limit_fails_the_heavy_file_and_the_batch_goes_on(
+        heavy_batch, postgres_url, redis_server, tmp_path, variable, value, code):
+    # The limit is the worker's own environment: Celery's soft time limit and the
+    # pool child's address-space limit, not the ingesting machine's settings.
+    env = {"LENSPRINT_DATABASE_URL": postgres_url, "LENSPRINT_BROKER_URL": redis_server.url}
+    assert run_cli("init", env=env).returncode == 0
+    worker = WorkerProcess(postgres_url, redis_server.url, tmp_path / "worker.log",
+                           extra_env={variable: value})
+    try:
+        ingest = run_cli("ingest", str(heavy_batch), "--case", "limits", env=env, timeout=300)
+        assert ingest.returncode == 0, ingest.stderr + worker.log()
+    finally:
+        worker.stop()
+    assert _outcome(postgres_url) == {"heavy.jpg": ("failed", code), **SMALL_DONE}, worker.log()
+    heavy = read_books(postgres_url).by_path()[str(heavy_batch / "heavy.jpg")]
+    assert heavy.attempts == 1
+    if code == "time_limit":
+        assert heavy.duration_s < 3 + 10
