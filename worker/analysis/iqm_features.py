@@ -215,9 +215,12 @@ def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     return _safe_ratio(norms[0], norms[1]), square_ratio
 
 
-#: Rows of one strip in the strip-wise passes (HVS inverse transforms,
-#: whole-image spectrum): the strip's temporaries stay in the processor cache.
+#: Rows of one strip in the strip-wise passes (per-pixel measures, HVS
+#: inverse transforms, whole-image spectrum): the strip's temporaries stay in
+#: the processor cache.  A multiple of BLOCK_SIZE_PX, so that strips start on
+#: block boundaries (the per-pixel pass also takes the block means of C - Ĉ).
 _STRIP_ROWS = 96
+assert _STRIP_ROWS % BLOCK_SIZE_PX == 0
 
 #: Block rows per strip of the block-spectral pass (4 x 32 rows, as above).
 _STRIP_BLOCK_ROWS = 4
@@ -375,13 +378,14 @@ def _whole_spectral_errors(
 
 
 def _block_spectral_errors(
-    centred: np.ndarray, centred_hat: np.ndarray, difference: np.ndarray, scratch: _Scratch
+    centred: np.ndarray, centred_hat: np.ndarray, mean_differences: np.ndarray, scratch: _Scratch
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-bin means of (M - M̂)^2 and (φ - φ̂)^2 of each block's own unitary DFT.
 
     The blocks are the full BLOCK_SIZE_PX squares of the channel, partial
     ones at the right and bottom edges left out, in row-major order; the
-    inputs are C and Ĉ, each less any constant, and C - Ĉ.  Returns two
+    inputs are C and Ĉ, each less the same constant, and the block means of
+    C - Ĉ (n block rows, n block cols).  Returns two
     float64 arrays, one value per block, with the conventions of
     :func:`_whole_spectral_errors` applied per block (each block centred on
     its own mean, tolerance from its own AC RMS).  Strips of
@@ -399,7 +403,7 @@ def _block_spectral_errors(
         region = (slice(first * size, last * size), slice(0, n_cols * size))
         blocks_shape = (count, size, n_cols, size)
         view_shape = (count, size, n_cols, half)
-        mean_difference = _block_means(difference[region], count, n_cols)
+        mean_difference = mean_differences[first:last]
         means = _block_means(centred[region], count, n_cols)
         # Ĉ's block means from C's less the exact mean differences (only the
         # centring uses them; the DC bin is handled apart).
@@ -557,73 +561,95 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
     rows, cols = planes[0].shape
     n_pixels = rows * cols
     shape = (rows, cols)
-
-    cross_correlation = 0.0
-    spectral_magnitude = spectral_phase = 0.0
-    hvs_absolute = hvs_square = 0.0
-    block_magnitude = block_phase = 0.0
+    n_block_rows, n_block_cols = rows // BLOCK_SIZE_PX, cols // BLOCK_SIZE_PX
     scratch = _thread_scratch()
-    # Per-pixel sums over the channels: sum_k (C-Ĉ)^2, sum_k |C-Ĉ|, sum_k (C+Ĉ).
-    deviation_sq_sum = scratch("deviation_sq_sum", shape)
-    absdiff_sum = scratch("absdiff_sum", shape)
-    total_sum = scratch("total_sum", shape)
+
+    channels, denoised, means = [], [], []
+    hvs_absolute = hvs_square = 0.0
     for index, plane in enumerate(planes):
-        channel = scratch("channel", shape)
+        channel = scratch(f"channel{index}", shape)
         np.copyto(channel, plane)
-        denoised = denoise(channel, dst=scratch("denoised", shape))
-        difference = scratch("difference", shape)
+        channels.append(channel)
+        denoised.append(denoise(channel, dst=scratch(f"denoised{index}", shape)))
+        means.append(cv2.mean(plane)[0])
         absolute_ratio, square_ratio = _hvs_ratios(channel, scratch)
         hvs_absolute += absolute_ratio
         hvs_square += square_ratio
 
-        # The per-pixel passes run a strip of rows at a time, so that each
-        # strip is read from memory once for all of them.
-        mean = cv2.mean(plane)[0]
-        energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
-        cross_term = difference_total = 0.0
-        for start in range(0, rows, _STRIP_ROWS):
-            part = slice(start, start + _STRIP_ROWS)
-            c, c_hat = channel[part], denoised[part]
-            d = cv2.subtract(c, c_hat, dst=difference[part])
-            cross_term += float(np.dot(c.ravel(), d.ravel()))
-            difference_total += cv2.sumElems(d)[0]
+    # The per-pixel measures run a strip of rows at a time with all channels
+    # together, so the per-pixel channel sums never leave the cache and each
+    # image is read from memory once for all of them.
+    cross_terms = [0.0] * n_channels
+    difference_totals = [0.0] * n_channels
+    block_mean_differences = [np.empty((n_block_rows, n_block_cols), np.float32)
+                              for _ in planes]
+    absolute_total = square_total = czekanowski_total = 0.0
+    candidates = []
+    tiny = float(np.finfo(np.float32).tiny)
+    for start in range(0, rows, _STRIP_ROWS):
+        part = slice(start, min(start + _STRIP_ROWS, rows))
+        strip_shape = (part.stop - start, cols)
+        # Per-pixel sums over the channels: sum_k (C-Ĉ)^2, sum_k |C-Ĉ|, sum_k (C+Ĉ).
+        deviation_sq_sum = scratch("deviation_sq_sum", strip_shape)
+        absdiff_sum = scratch("absdiff_sum", strip_shape)
+        total_sum = scratch("total_sum", strip_shape)
+        for index in range(n_channels):
+            c, c_hat = channels[index][part], denoised[index][part]
+            d = cv2.subtract(c, c_hat, dst=scratch("difference", strip_shape))
+            # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
+            cross_terms[index] += float(np.dot(c.ravel(), d.ravel()))
+            difference_totals[index] += cv2.sumElems(d)[0]
+            block_stop = min(part.stop, n_block_rows * BLOCK_SIZE_PX)
+            if block_stop > start:  # strips start on block boundaries
+                first, last = start // BLOCK_SIZE_PX, block_stop // BLOCK_SIZE_PX
+                block_mean_differences[index][first:last] = _block_means(
+                    d[: block_stop - start, : n_block_cols * BLOCK_SIZE_PX],
+                    last - first, n_block_cols)
             if index == 0:
-                cv2.multiply(d, d, dst=deviation_sq_sum[part])
-                cv2.absdiff(c, c_hat, dst=absdiff_sum[part])
-                cv2.add(c, c_hat, dst=total_sum[part])
+                cv2.multiply(d, d, dst=deviation_sq_sum)
+                cv2.absdiff(c, c_hat, dst=absdiff_sum)
+                cv2.add(c, c_hat, dst=total_sum)
             else:
-                cv2.accumulateSquare(d, deviation_sq_sum[part])
-                absdiff = cv2.absdiff(c, c_hat, dst=scratch("absdiff", c.shape))
-                cv2.accumulate(absdiff, absdiff_sum[part])
-                cv2.accumulate(c, total_sum[part])
-                cv2.accumulate(c_hat, total_sum[part])
+                cv2.accumulateSquare(d, deviation_sq_sum)
+                cv2.accumulate(cv2.absdiff(c, c_hat, dst=d), absdiff_sum)
+                cv2.accumulate(c, total_sum)
+                cv2.accumulate(c_hat, total_sum)
             # Centred in place (C and Ĉ have the same mean) for the spectral
-            # passes, once the pixel measures are done with the strip.
-            cv2.subtract(c, mean, dst=c)
-            cv2.subtract(c_hat, mean, dst=c_hat)
-        # sum C Ĉ = sum C^2 - sum C (C - Ĉ): the small term is summed apart.
-        cross = energy - cross_term
-        cross_correlation += cross / energy if energy > 0.0 else 1.0
-        centred, centred_hat = channel, denoised
-        mean_difference = float(np.float32(difference_total / n_pixels))
+            # passes, now that the pixel measures are done with the strip.
+            cv2.subtract(c, means[index], dst=c)
+            cv2.subtract(c_hat, means[index], dst=c_hat)
+        # cv2.sumElems accumulates in float64.
+        absolute_total += cv2.sumElems(absdiff_sum)[0]
+        square_total += cv2.sumElems(deviation_sq_sum)[0]
+        candidates.append(_largest(deviation_sq_sum, INFINITY_NORM_COUNT))
+        # sum_k |C-Ĉ| <= sum_k (C+Ĉ), so a pixel black in both images gives 0 / tiny = 0.
+        cv2.max(total_sum, tiny, dst=total_sum)
+        czekanowski_total += cv2.sumElems(cv2.divide(absdiff_sum, total_sum, dst=absdiff_sum))[0]
+
+    cross_correlation = 0.0
+    for plane, cross_term in zip(planes, cross_terms, strict=True):
+        energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
+        cross_correlation += (energy - cross_term) / energy if energy > 0.0 else 1.0
+    spectral_magnitude = spectral_phase = 0.0
+    block_magnitude = block_phase = 0.0
+    for index in range(n_channels):
+        centred, centred_hat = channels[index], denoised[index]
+        mean_difference = float(np.float32(difference_totals[index] / n_pixels))
         magnitude, phase = _whole_spectral_errors(centred, centred_hat, mean_difference, scratch)
         spectral_magnitude += magnitude
         spectral_phase += phase
         magnitude_blocks, phase_blocks = _block_spectral_errors(
-            centred, centred_hat, difference, scratch
+            centred, centred_hat, block_mean_differences[index], scratch
         )
         block_magnitude = block_magnitude + magnitude_blocks
         block_phase = block_phase + phase_blocks
 
-    # The channel sums of the mean absolute and square errors, from the
-    # per-pixel sums (cv2.sumElems accumulates in float64).
-    absolute_error = cv2.sumElems(absdiff_sum)[0] / n_pixels
-    square_error = cv2.sumElems(deviation_sq_sum)[0] / n_pixels
-    count = min(INFINITY_NORM_COUNT, n_pixels)
-    largest = _largest(deviation_sq_sum, count) / np.float32(n_channels)
-    # sum_k |C-Ĉ| <= sum_k (C+Ĉ), so a pixel black in both images gives 0 / tiny = 0.
-    cv2.max(total_sum, float(np.finfo(np.float32).tiny), dst=total_sum)
-    czekanowski = float(cv2.mean(cv2.divide(absdiff_sum, total_sum, dst=absdiff_sum))[0])
+    absolute_error = absolute_total / n_pixels
+    square_error = square_total / n_pixels
+    candidates = np.concatenate(candidates)
+    count = min(INFINITY_NORM_COUNT, candidates.size)
+    largest = np.partition(candidates, candidates.size - count)[-count:] / np.float32(n_channels)
+    czekanowski = czekanowski_total / n_pixels
     if scratch.nbytes > _SCRATCH_KEEP_BYTES:
         scratch.clear()
     block_magnitude = block_magnitude / n_channels
