@@ -433,24 +433,26 @@ def _block_spectral_errors(
 
 
 @lru_cache(maxsize=2)
-def _block_dft_matrices(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _block_dft_matrices(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The unitary 2-D rfft of a size x size block as real matrix products.
 
     Along a block row, A = X @ cos and B = X @ sin (columns v = 0..size/2)
-    give the 1-D spectrum A - iB; down the block, Re Y = C A - S B and
-    Im Y = -S A - C B with C, S the cosines and sines of 2 pi u n / size.
-    Returns (cos, sin, [C, -S], [-S, -C]), float32, each stage scaled by
+    give the 1-D spectrum A - iB.  Down the block, Re Y = C A - S B and
+    Im Y = -S A - C B with C, S the cosines and sines of 2 pi u n / size;
+    as C is even and S odd in u, the rows u = 0..size/2 of C and S give all
+    of Y.  Returns (cos, sin, stacked) with stacked[0] = [C; S] applied to A
+    and stacked[1] = [-C; S] applied to B, float32, each stage scaled by
     1 / sqrt(size).
     """
     n = np.arange(size, dtype=np.float64)
+    half = np.arange(size // 2 + 1, dtype=np.float64)
     scale = 1.0 / np.sqrt(size)
-    along = 2.0 * np.pi * np.outer(n, np.arange(size // 2 + 1)) / size
-    down = 2.0 * np.pi * np.outer(n, n) / size
+    along = 2.0 * np.pi * np.outer(n, half) / size
+    down = 2.0 * np.pi * np.outer(half, n) / size
     cos, sin = np.cos(down) * scale, np.sin(down) * scale
+    stacked = np.stack([np.vstack([cos, sin]), np.vstack([-cos, sin])])
     return tuple(m.astype(np.float32) for m in (
-        np.cos(along) * scale, np.sin(along) * scale,
-        np.hstack([cos, -sin]), np.hstack([-sin, -cos]),
-    ))
+        np.cos(along) * scale, np.sin(along) * scale, stacked))
 
 
 def _block_spectra(blocks: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
@@ -458,22 +460,33 @@ def _block_spectra(blocks: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, n
 
     ``blocks`` is (block rows, size, block cols, size) in the image's own
     layout; the results are contiguous float32 (block rows, u, block cols, v),
-    v = 0..size/2.  Four batched BLAS products (:func:`_block_dft_matrices`):
-    for 32 x 32 blocks they beat a batched FFT, and they give the real and
-    imaginary planes apart, as ``cv2.cartToPolar`` needs them.
+    v = 0..size/2.  Batched BLAS products (:func:`_block_dft_matrices`): for
+    32 x 32 blocks they match a batched FFT, and they give the real and
+    imaginary planes apart, as ``cv2.cartToPolar`` needs them.  The second
+    stage makes rows u <= size/2 only; row size-u follows from the symmetry
+    of C and S: Re Y(size-u) = C A + S B, Im Y(size-u) = S A - C B.
     """
     n_rows, size, n_cols, _ = blocks.shape
     half = size // 2 + 1
-    cos, sin, real_rows, imag_rows = _block_dft_matrices(size)
+    n_mirror = size - half  # rows u = half..size-1, mirrors of u = half-2..1
+    cos, sin, stacked = _block_dft_matrices(size)
     along = scratch("along", (n_rows, 2, size, n_cols, half))
     rows = blocks.reshape(n_rows, size * n_cols, size)
     np.matmul(rows, cos, out=along[:, 0].reshape(n_rows, size * n_cols, half))
     np.matmul(rows, sin, out=along[:, 1].reshape(n_rows, size * n_cols, half))
-    stacked = along.reshape(n_rows, 2 * size, n_cols * half)
+    down = np.matmul(stacked, along.reshape(n_rows, 2, size, n_cols * half),
+                     out=scratch("down", (n_rows, 2, 2 * half, n_cols * half)))
+    ca, sa = down[:, 0, :half], down[:, 0, half:]
+    minus_cb, sb = down[:, 1, :half], down[:, 1, half:]
     shape = (n_rows, size, n_cols, half)
     real, imag = scratch("real", shape), scratch("imag", shape)
-    np.matmul(real_rows, stacked, out=real.reshape(n_rows, size, n_cols * half))
-    np.matmul(imag_rows, stacked, out=imag.reshape(n_rows, size, n_cols * half))
+    flat_real = real.reshape(n_rows, size, n_cols * half)
+    flat_imag = imag.reshape(n_rows, size, n_cols * half)
+    mirror = slice(n_mirror, 0, -1)
+    np.subtract(ca, sb, out=flat_real[:, :half])
+    np.add(ca[:, mirror], sb[:, mirror], out=flat_real[:, half:])
+    np.subtract(minus_cb, sa, out=flat_imag[:, :half])
+    np.add(sa[:, mirror], minus_cb[:, mirror], out=flat_imag[:, half:])
     return real, imag
 
 
