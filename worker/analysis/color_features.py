@@ -48,9 +48,11 @@ def pearson_correlation(a: np.ndarray, b: np.ndarray) -> float:
     # then formed with Python integers, so nothing is lost to cancellation.
     n = a.size
     sum_a, sum_b = int(cv2.sumElems(a)[0]), int(cv2.sumElems(b)[0])
-    sum_ab = int(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
-    n2_var_a = n * int(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
-    n2_var_b = n * int(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
+    sum_aa, sum_bb = int(cv2.norm(a, cv2.NORM_L2SQR)), int(cv2.norm(b, cv2.NORM_L2SQR))
+    # sum ab = (sum a^2 + sum b^2 - sum (a-b)^2) / 2: one pass, no product image.
+    sum_ab = (sum_aa + sum_bb - int(cv2.norm(a, b, cv2.NORM_L2SQR))) // 2
+    n2_var_a = n * sum_aa - sum_a * sum_a
+    n2_var_b = n * sum_bb - sum_b * sum_b
     if n2_var_a == 0 or n2_var_b == 0:
         return 1.0 if np.array_equal(a, b) else 0.0
     n2_cov = n * sum_ab - sum_a * sum_b
@@ -131,15 +133,20 @@ def haar_detail_mean_abs_level(plane: np.ndarray) -> list[float]:
     last row or column is dropped (it has no 2x2 block).
     """
     rows, cols = plane.shape[0] // 2 * 2, plane.shape[1] // 2 * 2
-    x = plane[:rows, :cols].astype(np.int16)
-    # Row pass (pairs of columns), then column pass (pairs of rows).
-    pair_sum = x[:, 0::2] + x[:, 1::2]
-    pair_diff = x[:, 0::2] - x[:, 1::2]
-    n_coefficients = (rows // 2) * (cols // 2)
-    bands = (
-        pair_sum[0::2] - pair_sum[1::2],  # horizontal detail (cH)
-        pair_diff[0::2] + pair_diff[1::2],  # vertical detail (cV)
-        pair_diff[0::2] - pair_diff[1::2],  # diagonal detail (cD)
+    x = np.ascontiguousarray(plane[:rows, :cols])
+    # Even and odd columns apart (cv2.split of the pairs viewed as two
+    # channels); even and odd rows are then strided views.  With a, b the top
+    # and c, d the bottom pixels of a 2x2 block: cH = (a+b) - (c+d),
+    # cV = (a+c) - (b+d), cD = (a-b) - (c-d), each sum of |.| one cv2.norm of
+    # a difference of int16 images.
+    even, odd = cv2.split(x.reshape(rows, cols // 2, 2))
+    a, b, c, d = even[0::2], odd[0::2], even[1::2], odd[1::2]
+    pairs = (
+        (cv2.add(a, b, dtype=cv2.CV_16S), cv2.add(c, d, dtype=cv2.CV_16S)),  # horizontal (cH)
+        (cv2.add(a, c, dtype=cv2.CV_16S), cv2.add(b, d, dtype=cv2.CV_16S)),  # vertical (cV)
+        (cv2.subtract(a, b, dtype=cv2.CV_16S), cv2.subtract(c, d, dtype=cv2.CV_16S)),  # diagonal
     )
+    n_coefficients = (rows // 2) * (cols // 2)
     # The orthonormal Haar filters carry 1/sqrt(2) per pass: 1/2 in total.
-    return [float(cv2.norm(band, cv2.NORM_L1)) / (2.0 * n_coefficients) for band in bands]
+    return [float(cv2.norm(first, second, cv2.NORM_L1)) / (2.0 * n_coefficients)
+            for first, second in pairs]
