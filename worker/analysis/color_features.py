@@ -48,11 +48,9 @@ def pearson_correlation(a: np.ndarray, b: np.ndarray) -> float:
     # then formed with Python integers, so nothing is lost to cancellation.
     n = a.size
     sum_a, sum_b = int(cv2.sumElems(a)[0]), int(cv2.sumElems(b)[0])
-    sum_aa, sum_bb = int(cv2.norm(a, cv2.NORM_L2SQR)), int(cv2.norm(b, cv2.NORM_L2SQR))
-    # sum ab = (sum a^2 + sum b^2 - sum (a-b)^2) / 2: one pass, no product image.
-    sum_ab = (sum_aa + sum_bb - int(cv2.norm(a, b, cv2.NORM_L2SQR))) // 2
-    n2_var_a = n * sum_aa - sum_a * sum_a
-    n2_var_b = n * sum_bb - sum_b * sum_b
+    sum_ab = int(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
+    n2_var_a = n * int(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
+    n2_var_b = n * int(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
     if n2_var_a == 0 or n2_var_b == 0:
         return 1.0 if np.array_equal(a, b) else 0.0
     n2_cov = n * sum_ab - sum_a * sum_b
