@@ -6,9 +6,9 @@ from lensprint.plugin.registry.consistency import (
     exif_model_mismatch,
     lensfun_inconsistent,
     quantization_mismatch,
-    worst_radius,
 )
 from lensprint.plugin.registry.names import normalise_camera, parse_camera_argument
+from lensprint.worker.analysis.lensfun_check import worst_radius
 
 A80 = parse_camera_argument("Canon PowerShot A80")
 E420 = parse_camera_argument("Olympus E-420")
