@@ -7,12 +7,18 @@ cross-validated grid search: the *distortion* classifier on k1, k2 (and the EXIF
 focal length with zoom profiles), the *Kharrazi* classifier on the 34 statistics.
 
 Probabilities come from ``CalibratedClassifierCV(method="sigmoid",
-ensemble=False)``: Platt scaling (Platt 1999) fitted on out-of-fold decision
-values of our own seeded, stratified folds, then one final SVM on all images.
-``SVC(probability=True)`` would do the same calibration with libsvm's internal
-5-fold split, which ignores our fold count (it breaks on cameras with fewer than
-5 images) and whose argmax can disagree with ``predict``; here the prediction
-*is* the argmax of the calibrated probabilities.
+ensemble=True)``: on each of our own seeded, stratified folds an SVM is trained
+on the other folds and Platt-scaled (Platt 1999) on its own fold; the model's
+probability is the mean over those fold models.  ``SVC(probability=True)`` would
+calibrate with libsvm's internal 5-fold split, which ignores our fold count (it
+breaks on cameras with fewer than 5 images) and whose argmax can disagree with
+``predict``; here the prediction *is* the argmax of the calibrated
+probabilities.  The fold average, rather than one SVM refitted on all images
+(``ensemble=False``), keeps probabilities moderate where cameras really overlap
+(two cameras with the same k at the same focal length): a single SVM carves the
+overlap into confident pieces that then outvote the Kharrazi evidence in the
+fusion.  Measured on the line-rich zoom set (bench/identify.py, seed 2024, 10
+repeats): ``all`` with zoom profiles 91.1 % -> 93.3 %, wide sets unchanged.
 
 Late fusion. With feature set ``all`` an image with both groups is scored by the
 product of the two groups' calibrated probabilities, renormalised (the product
@@ -445,7 +451,7 @@ def _fit_svm(x: np.ndarray, y: np.ndarray, seed: int) -> tuple[CalibratedClassif
     ).fit(x, y)
     c, gamma = search.best_params_["svm__C"], search.best_params_["svm__gamma"]
     calibrated = CalibratedClassifierCV(
-        _svm_pipeline(c, gamma), method="sigmoid", cv=folds, ensemble=False
+        _svm_pipeline(c, gamma), method="sigmoid", cv=folds, ensemble=True
     ).fit(x, y)
     return calibrated, float(c), float(gamma), folds
 
@@ -496,7 +502,7 @@ def _out_of_fold_probabilities(
             cols = list(component.column_index)
             fitted = CalibratedClassifierCV(
                 _svm_pipeline(component.summary.C, component.summary.gamma),
-                method="sigmoid", cv=inner, ensemble=False,
+                method="sigmoid", cv=inner, ensemble=True,
             ).fit(values[np.ix_(train, cols)], y[train])
             own = [str(c) for c in fitted.classes_]
             order = [own.index(c) for c in classes]
