@@ -24,6 +24,7 @@ import json
 import platform
 import time
 from pathlib import Path
+from unittest import mock
 
 import cv2
 import numpy as np
@@ -85,6 +86,61 @@ def _group_timings(rgb: np.ndarray) -> dict[str, float]:
     }
 
 
+def _iqm_breakdown(rgb: np.ndarray) -> dict[str, float]:
+    """Where the image-quality-measure time goes.
+
+    ``in_situ``: the cost of each part inside ``compute_image_quality_measures``,
+    as the difference between the full call and the call with that part
+    replaced by a constant (so cache effects are charged where they arise);
+    the rest is the per-pixel measures and the glue.  ``transforms_only``:
+    the unavoidable transforms alone on warm data (six whole-image
+    ``cv2.dft``; the block DFT products of both images of each channel).
+    """
+    planes = list(cv2.split(rgb))
+    size = iqm_features.BLOCK_SIZE_PX
+    rows, cols = planes[0].shape
+    n_blocks = (rows // size) * (cols // size)
+
+    def iqm_ms() -> float:
+        return _best_ms(lambda: iqm_features.compute_image_quality_measures(planes))
+
+    stubs = {
+        "hvs": ("_hvs_ratios", lambda *args: (0.5, 0.5)),
+        "whole_image_spectral": ("_whole_spectral_errors", lambda *args: (1.0, 1.0)),
+        "block_spectral": ("_block_spectral_errors",
+                           lambda *args: (np.ones(n_blocks), np.ones(n_blocks))),
+    }
+    full_ms = iqm_ms()
+    in_situ = {}
+    for name, (attribute, stub) in stubs.items():
+        with mock.patch.object(iqm_features, attribute, stub):
+            in_situ[name] = full_ms - iqm_ms()
+    in_situ["pixel_measures_and_rest"] = full_ms - sum(in_situ.values())
+
+    scratch = iqm_features._Scratch()
+    images = []
+    for plane in planes:
+        channel = plane.astype(np.float32) - np.float32(plane.mean())
+        images += [channel, iqm_features.denoise(channel)]
+    spectrum = np.empty_like(images[0])
+
+    def block_transforms():
+        step = iqm_features._STRIP_ROWS // size
+        for image in images:
+            for first in range(0, rows // size, step):
+                count = min(step, rows // size - first)
+                strip = image[first * size : (first + count) * size, : cols // size * size]
+                iqm_features._block_spectra(
+                    np.ascontiguousarray(strip).reshape(count, size, cols // size, size), scratch)
+
+    transforms = {
+        "whole_image_dfts": _best_ms(lambda: [cv2.dft(x, dst=spectrum) for x in images]),
+        "block_dfts": _best_ms(block_transforms),
+    }
+    return {"in_situ": {k: round(v, 2) for k, v in in_situ.items()},
+            "transforms_only": {k: round(v, 2) for k, v in transforms.items()}}
+
+
 def _floor_ms(rgb: np.ndarray) -> float:
     """Three real 2-D DFTs of the float32 channels (see the module docstring)."""
     channels = [p.astype(np.float32) for p in cv2.split(rgb)]
@@ -109,6 +165,7 @@ def main() -> None:
         decode_ms, features_ms = _best_pair_ms(decode, features)
         decode_wall_ms, features_wall_ms = _best_pair_ms(decode, features, clock=time.perf_counter)
         groups = _group_timings(rgb)
+        iqm_parts = _iqm_breakdown(rgb)
         floor_ms = _floor_ms(rgb)
     ratio = features_ms / decode_ms
     results = {
@@ -127,6 +184,7 @@ def main() -> None:
         "target_ratio": TARGET_RATIO,
         "meets_target": bool(ratio <= TARGET_RATIO),
         "group_ms": {name: round(ms, 2) for name, ms in groups.items()},
+        "image_quality_measures_ms": iqm_parts,
         "floor": {"what": "one cv2.dft per float32 channel, 3 in all",
                   "ms": round(floor_ms, 2),
                   "ratio_to_imdecode": round(floor_ms / decode_ms, 2)},
@@ -144,6 +202,9 @@ def main() -> None:
           f"ratio {features_wall_ms / decode_wall_ms:.2f}")
     for name, ms in groups.items():
         print(f"  {name:26s}: {ms:8.2f} ms")
+    for kind, parts in iqm_parts.items():
+        for name, ms in parts.items():
+            print(f"    iqm {kind} {name:24s}: {ms:8.2f} ms")
     print(f"floor: 3 channel DFTs    : {floor_ms:8.2f} ms = {floor_ms / decode_ms:.2f}x imdecode")
     print(f"wrote {RESULTS.relative_to(ROOT)}")
 
