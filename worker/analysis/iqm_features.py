@@ -327,6 +327,27 @@ def _bin_errors(
     return magnitude_error.reshape(view_shape), phase_error
 
 
+def _bin_error_sums(
+    polar: tuple[np.ndarray, np.ndarray],
+    polar_hat: tuple[np.ndarray, np.ndarray],
+    tolerance: np.float32,
+    scratch: _Scratch,
+) -> tuple[float, float]:
+    """The sums over all bins of :func:`_bin_errors` for one scalar tolerance,
+    without writing the per-bin arrays out: ``cv2.norm`` forms the squared
+    differences and the masked sum of squares itself (float64 sums)."""
+    (magnitude, angle), (magnitude_hat, angle_hat) = polar, polar_hat
+    shape = magnitude.shape
+    magnitude_sum = cv2.norm(magnitude, magnitude_hat, cv2.NORM_L2SQR)
+    turn = cv2.absdiff(angle, angle_hat, dst=scratch("turn", shape))
+    other_way = np.subtract(np.float32(2.0 * np.pi), turn, out=angle)
+    phase_error = cv2.min(turn, other_way, dst=turn)
+    smaller = cv2.min(magnitude, magnitude_hat, dst=angle_hat)
+    meaningful = cv2.compare(smaller, float(tolerance), cv2.CMP_GT,
+                             dst=scratch("meaningful_mask", shape, np.uint8))
+    return magnitude_sum, cv2.norm(phase_error, cv2.NORM_L2SQR, mask=meaningful)
+
+
 def _whole_spectral_errors(
     centred: np.ndarray, centred_hat: np.ndarray, mean_difference: float, scratch: _Scratch
 ) -> tuple[float, float]:
@@ -362,11 +383,10 @@ def _whole_spectral_errors(
     for start in range(0, rows, _STRIP_ROWS):
         polar = [_polar(s[start : start + _STRIP_ROWS], str(i), scratch)
                  for i, s in enumerate(inner)]
-        magnitude_error, phase_error = _bin_errors(*polar, tolerance, polar[0][0].shape, scratch)
+        magnitude_part, phase_part = _bin_error_sums(*polar, tolerance, scratch)
         # Each inner column stands for itself and its mirror image.
-        # cv2.sumElems accumulates in float64.
-        magnitude_sum += 2.0 * cv2.sumElems(magnitude_error)[0]
-        phase_sum += 2.0 * cv2.sumElems(phase_error)[0]
+        magnitude_sum += 2.0 * magnitude_part
+        phase_sum += 2.0 * phase_part
     edge_columns = [0] + ([cols - 1] if cols % 2 == 0 else [])
     edges = [np.stack([_unpack_ccs_column(s[:, c]) for c in edge_columns]) for s in spectra]
     polar = [_polar(e, str(i), scratch) for i, e in enumerate(edges)]
