@@ -222,12 +222,13 @@ def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
 _STRIP_ROWS = 96
 assert _STRIP_ROWS % BLOCK_SIZE_PX == 0
 
-#: Block rows per strip of the block-spectral pass (4 x 32 rows, as above).
+#: Block rows per strip of the block-spectral pass (4 x 32 rows).
 _STRIP_BLOCK_ROWS = 4
 
 
 class _Scratch:
-    """Work arrays reused for every channel and every strip of one call.
+    """Work arrays reused for every channel and strip, and from call to call
+    in the same thread (:func:`_thread_scratch`).
 
     Fresh multi-megabyte temporaries cost their first-touch page faults each
     time (about a third of the run time when measured).  Each named buffer is
