@@ -11,7 +11,7 @@ whole-image spectral measures must make whatever else it saves, one real 2-D
 DFT of each float channel (``cv2.dft``, the fastest transform at hand; the
 denoised copy's spectrum would come on top unless derived from it).  When the
 floor alone exceeds the target, the target cannot be met with the definitions
-of ``kharrazi-1`` at full resolution.
+of ``kharrazi`` (1 and 2) at full resolution.
 
 Timed with this process's CPU time (the machine is shared; wall-clock figures
 are recorded beside them).  Run: ``python bench/features.py``; prints the figures and writes

@@ -44,13 +44,15 @@ def pearson_correlation(a: np.ndarray, b: np.ndarray) -> float:
     value returned then is 1.0 if the planes are identical (the greyscale case)
     and 0.0 otherwise, never NaN.
     """
-    # Every sum is an integer below 2**53, exact in float64; the moments are
-    # then formed with Python integers, so nothing is lost to cancellation.
+    # Every sum is an integer below 2**53; the moments are then formed with
+    # Python integers, so nothing is lost to cancellation.  cv2.norm's L2SQR
+    # comes back a hair off the integer (64033199.99999999), hence round(), not
+    # int(): truncation made a constant plane's variance negative (kharrazi-1).
     n = a.size
-    sum_a, sum_b = int(cv2.sumElems(a)[0]), int(cv2.sumElems(b)[0])
-    sum_ab = int(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
-    n2_var_a = n * int(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
-    n2_var_b = n * int(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
+    sum_a, sum_b = round(cv2.sumElems(a)[0]), round(cv2.sumElems(b)[0])
+    sum_ab = round(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
+    n2_var_a = n * round(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
+    n2_var_b = n * round(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
     if n2_var_a == 0 or n2_var_b == 0:
         return 1.0 if np.array_equal(a, b) else 0.0
     n2_cov = n * sum_ab - sum_a * sum_b

@@ -41,7 +41,10 @@ from lensprint.worker.analysis.iqm_features import (
     compute_image_quality_measures,
 )
 
-KHARRAZI_VERSION = "kharrazi-1"
+# kharrazi-2: channel correlations of constant planes as documented (1.0 for
+# identical planes); kharrazi-1 truncated an inexact integer sum and returned 0
+# for some sizes (e.g. 120x90).  Other values agree within float32 rounding.
+KHARRAZI_VERSION = "kharrazi-2"
 
 #: Smallest side accepted: one block of the block-spectral measures, the
 #: largest support among the 34 features.

@@ -14,6 +14,7 @@ from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.render import csv_text_value
 from lensprint.plugin.report.rows import ALL_FIELDS
+from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
 
 _NUMBERS = {"focal_length_mm": float, "probability": float, "zoom_interval": int, "k1": float,
             "k2": float, "k1_std": float, "k2_std": float, "n_lines": int, "residual_px": float}
@@ -67,7 +68,7 @@ def test_table_states_its_provenance(report_case):
     assert f"case: {CASE}" in head and f"database: {report_case.url}" in head
     assert any(line.startswith("generated: 20") for line in head)
     assert any(NEW_MODEL in line for line in head)
-    assert any("exif-1+distortion-1+kharrazi-1" in line for line in head)
+    assert any(ANALYSIS_VERSION in line for line in head)
     body = result.stdout.split("\n", 8)[8]
     # Flagged and failed files first, then the clean ones.
     assert body.index("truncated.jpg") < body.index("IMG_0001.JPG")

@@ -15,6 +15,7 @@ from cli_runner import run_cli
 from report_fixture import CASE, HOSTILE_MAKE, HOSTILE_NAME, build_report_case
 
 from lensprint.plugin import api
+from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
 
 PLOT_IDS = {"plot-k-scatter", "plot-cameras", "plot-confusion-1"}
 
@@ -63,7 +64,7 @@ def test_html_is_escaped_self_contained_and_complete(report_case, tmp_path):
     assert "http://" not in text.replace("http://evil.example/", "")  # no remote resource
     assert sorted(document.row_sha256) == sorted(report_case.expected)
     for needle in ("decode_failed", "permission_denied", "Permission denied", "insufficient_lines",
-                   "registry-svm-rbf-sigmoid/1@2", "exif-1+distortion-1+kharrazi-1",
+                   "registry-svm-rbf-sigmoid/1@2", ANALYSIS_VERSION,
                    report_case.url, "locked.jpg"):
         assert needle in words, needle
 

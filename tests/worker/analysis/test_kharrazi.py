@@ -32,7 +32,7 @@ def _textured_rgb(rng: np.random.Generator, rows: int = 96, cols: int = 128) -> 
 
 
 def test_names_order_and_version_are_fixed():
-    assert KHARRAZI_VERSION == "kharrazi-1"
+    assert KHARRAZI_VERSION == "kharrazi-2"
     assert len(FEATURE_NAMES) == 34 and len(set(FEATURE_NAMES)) == 34
     fields = list(KharraziFeatures.__dataclass_fields__)
     assert fields[:34] == list(FEATURE_NAMES) and fields[34:] == ["greyscale"]
@@ -74,8 +74,10 @@ def test_output_is_always_finite(kind):
     assert np.all(np.isfinite(vector))
 
 
-def test_constant_image_has_documented_values():
-    features = compute_kharrazi(np.full((40, 40, 3), 77, np.uint8))
+@pytest.mark.parametrize("shape", [(40, 40, 3), (90, 120, 3), (1200, 1600, 3)])
+def test_constant_image_has_documented_values(shape):
+    # 90x120 is a size where OpenCV's sum of squares is not exactly an integer.
+    features = compute_kharrazi(np.full(shape, 77, np.uint8))
     assert features.greyscale  # three equal channels
     assert features.red_green_correlation == 1.0  # identical constant channels
     assert features.green_neighbour_centroid_level == 77.0  # no steps: channel mean
