@@ -30,7 +30,13 @@ import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from lensprint.worker.analysis import color_features, iqm_features
+from lensprint.worker.analysis import (
+    color_features,
+    iqm_features,
+    iqm_spectral,
+    iqm_tiling,
+    scratch_buffers,
+)
 from lensprint.worker.analysis.kharrazi import KHARRAZI_VERSION, compute_kharrazi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +123,7 @@ def _iqm_breakdown(rgb: np.ndarray) -> dict[str, float]:
             in_situ[name] = full_ms - iqm_ms()
     in_situ["pixel_measures_and_rest"] = full_ms - sum(in_situ.values())
 
-    scratch = iqm_features._Scratch()
+    scratch = scratch_buffers._Scratch()
     images = []
     for plane in planes:
         channel = plane.astype(np.float32) - np.float32(plane.mean())
@@ -125,12 +131,12 @@ def _iqm_breakdown(rgb: np.ndarray) -> dict[str, float]:
     spectrum = np.empty_like(images[0])
 
     def block_transforms():
-        step = iqm_features._STRIP_ROWS // size
+        step = iqm_tiling._STRIP_ROWS // size
         for image in images:
             for first in range(0, rows // size, step):
                 count = min(step, rows // size - first)
                 strip = image[first * size : (first + count) * size, : cols // size * size]
-                iqm_features._block_spectra(
+                iqm_spectral._block_spectra(
                     np.ascontiguousarray(strip).reshape(count, size, cols // size, size), scratch)
 
     transforms = {

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lensprint.worker.analysis import iqm_features
+from lensprint.worker.analysis import iqm_features, iqm_hvs, iqm_spectral, scratch_buffers
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -29,7 +29,7 @@ def test_block_spectra_match_scipy_rfft2():
 
     rng = np.random.default_rng(4)
     blocks = rng.standard_normal((3, 32, 5, 32)).astype(np.float32)
-    real, imag = iqm_features._block_spectra(blocks, iqm_features._Scratch())
+    real, imag = iqm_spectral._block_spectra(blocks, scratch_buffers._Scratch())
     expected = scipy.fft.rfft2(blocks.astype(np.float64), axes=(1, 3), norm="ortho")
     np.testing.assert_allclose(real, expected.real, atol=2e-5)
     np.testing.assert_allclose(imag, expected.imag, atol=2e-5)
@@ -40,14 +40,14 @@ def test_folded_hvs_inverse_matches_the_direct_products(shape):
     rng = np.random.default_rng(5)
     channel = rng.integers(0, 256, shape).astype(np.float32)
     rows, cols = shape
-    weights, difference_weights = iqm_features._hvs_weights(rows, cols)
-    row_basis = iqm_features._dct_basis(rows, weights.shape[0])
-    col_basis = iqm_features._dct_basis(cols, weights.shape[1])
+    weights, difference_weights = iqm_hvs._hvs_weights(rows, cols)
+    row_basis = iqm_hvs._dct_basis(rows, weights.shape[0])
+    col_basis = iqm_hvs._dct_basis(cols, weights.shape[1])
     coefficients = (row_basis.astype(np.float64) @ channel @ col_basis.T.astype(np.float64))
 
     def l1(band_weights):
         return np.abs(row_basis.T.astype(np.float64) @ (band_weights * coefficients)
                       @ col_basis.astype(np.float64)).sum()
 
-    absolute_ratio, _ = iqm_features._hvs_ratios(channel, iqm_features._Scratch())
+    absolute_ratio, _ = iqm_hvs._hvs_ratios(channel, scratch_buffers._Scratch())
     assert absolute_ratio == pytest.approx(l1(difference_weights) / l1(weights), rel=1e-5)
