@@ -38,8 +38,7 @@ from lensprint.schema.models import (
     ReferenceImage,
     ZoomProfile,
 )
-from lensprint.worker.analysis import distortion, exif
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERSION, EXIF_VERSION
 
 CASE = "bench-10k"
 N_CAMERAS, N_INTERVALS, N_REFERENCES = 5, 3, 40
@@ -59,13 +58,13 @@ def _files(conn, rng, start: int, n: int, prefix: str) -> list[int]:
 def _measurements(conn, rng, ids, means, focal) -> None:
     ks = means + rng.normal(0, 0.004, (len(ids), 2))
     conn.execute(insert(ExifRecordRow), [
-        {"file_id": i, "job_id": i, "algorithm_version": exif.EXIF_VERSION, "present": True,
+        {"file_id": i, "job_id": i, "algorithm_version": EXIF_VERSION, "present": True,
          "make": "Canon", "model": "PowerShot A80", "focal_length_mm": float(f),
          "software": "Firmware 1.0", "datetime_original": "2006:05:01 10:00:00",
          "summary": {}, "tags": {"Image Make": "Canon", "EXIF ExposureTime": "1/60"}}
         for i, f in zip(ids, focal, strict=True)])
     conn.execute(insert(DistortionEstimateRow), [
-        {"file_id": i, "job_id": i, "algorithm_version": distortion.DISTORTION_VERSION,
+        {"file_id": i, "job_id": i, "algorithm_version": DISTORTION_VERSION,
          "status": "ok", "k1": float(k[0]), "k2": float(k[1]), "k1_std": 0.001,
          "k2_std": 0.002, "n_lines": 12, "residual_px": 0.2, "details": {"lines": 12}}
         for i, k in zip(ids, ks, strict=True)])

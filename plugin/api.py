@@ -12,7 +12,7 @@ import time
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
@@ -23,15 +23,11 @@ from sqlalchemy.orm import Session, sessionmaker
 from lensprint.plugin.datasets import read_dataset
 from lensprint.plugin.enrollment import link_reference_images, parse_camera, reference_case_name
 from lensprint.plugin.errors import LensprintError
-from lensprint.plugin.evaluation import evaluate_labelled
 from lensprint.plugin.ingest import IngestSummary, register_paths
-from lensprint.plugin.profiles import list_profiles
 from lensprint.plugin.queueing import Reaper, enqueue_celery, requeue_stale, run_embedded
 from lensprint.plugin.report.build import build_report, write_report
 from lensprint.plugin.report.filters import ReportFilter
-from lensprint.plugin.scoring import ScoreSummary, score_case
 from lensprint.plugin.status import CaseStatus, case_status
-from lensprint.plugin.training import TrainingOutcome, train_registry
 from lensprint.schema.base import VERSION_TABLE
 from lensprint.schema.database import (
     database_url_from_env,
@@ -41,9 +37,16 @@ from lensprint.schema.database import (
 )
 from lensprint.schema.migrate import alembic_config, upgrade_to_head
 from lensprint.worker.analysis.errors import AnalysisError
-from lensprint.worker.analysis.image_analysis import analyze_bytes
 from lensprint.worker.config import WorkerLimits, broker_url_from_env
 from lensprint.worker.evidence_io import read_evidence
+
+if TYPE_CHECKING:
+    from lensprint.plugin.scoring import ScoreSummary
+    from lensprint.plugin.training import TrainingOutcome
+
+# The registry (scikit-learn) and the analysis (OpenCV, scipy) are imported by the
+# functions that use them, so that `lensprint status` or `report` starts in a
+# fraction of a second instead of paying for both.
 
 REPORT_FORMATS = ("table", "csv", "json", "html")
 
@@ -177,6 +180,8 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
     status = case_status(factory, case)[0]
     scored = None
     if score and status.finished and status.done:  # scored automatically when a model exists
+        from lensprint.plugin.scoring import score_case
+
         scored = score_case(factory, case)
     return IngestResult(summary, status, wait, scored)
 
@@ -215,18 +220,24 @@ def enroll(paths: Iterable[str | os.PathLike[str]], camera: str, *, unit: str | 
                            evidence_ref=None, progress=progress, poll_interval_s=0.5,
                            score=False)
         n_reference = link_reference_images(factory, name)
+        from lensprint.plugin.training import train_registry
+
         outcome = train_registry(factory)
     return EnrollResult(name.display, name.unit, ingested, n_reference, outcome)
 
 
 def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
     """(Re)score every analysed file of ``case`` against the current model."""
+    from lensprint.plugin.scoring import score_case
+
     with _opened(database_url) as (_url, factory):
         return score_case(factory, case)
 
 
 def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:
     """Enrolled cameras with their reference images per zoom interval (current model)."""
+    from lensprint.plugin.profiles import list_profiles
+
     with _opened(database_url) as (_url, factory), factory() as session:
         return list_profiles(session)
 
@@ -240,6 +251,8 @@ def evaluate(dataset: str | os.PathLike[str], *, features: str = "all",
     Every image is analysed once and cached by sha256 in the database (the case
     ``evaluate: <folder>``), so repeats and re-runs cost no re-analysis.
     """
+    from lensprint.plugin.evaluation import evaluate_labelled
+
     labelled = read_dataset(dataset)
     with _opened(database_url) as (url, factory):
         case = f"evaluate: {os.path.abspath(dataset)}"
@@ -271,6 +284,8 @@ def drain_queue(*, database_url: str | None = None, processes: int | None = None
 
 def analyze_files(paths: Iterable[str | os.PathLike[str]]) -> Iterator[dict[str, Any]]:
     """Measure images without a database: one SPEC §2 ``analyze --json`` object per path."""
+    from lensprint.worker.analysis.image_analysis import analyze_bytes
+
     limits = WorkerLimits.from_env()
     for path in paths:
         path = os.fspath(path)

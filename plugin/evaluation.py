@@ -14,7 +14,7 @@ from lensprint.plugin.registry.features import default_kharrazi_names
 from lensprint.plugin.registry.protocol import evaluate_protocol
 from lensprint.schema.evidence import CaseItem
 from lensprint.schema.jobs import AnalysisJob
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 
 def evaluate_labelled(session: Session, case_name: str, dataset: LabelledDataset, *,

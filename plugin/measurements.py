@@ -17,8 +17,12 @@ from lensprint.schema.measurements import (
     ImageRecord,
     KharraziFeatureRow,
 )
-from lensprint.worker.analysis import distortion, exif, kharrazi
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import (
+    ANALYSIS_VERSION,
+    DISTORTION_VERSION,
+    EXIF_VERSION,
+    KHARRAZI_VERSION,
+)
 
 
 @dataclass(frozen=True)
@@ -47,9 +51,9 @@ def load_analysed(session: Session, file_ids: Select) -> dict[int, StoredImage]:
         AnalysisJob.algorithm_version == ANALYSIS_VERSION)
     digests = dict(session.execute(select(EvidenceFile.id, EvidenceFile.sha256)
                                    .where(EvidenceFile.id.in_(done))).all())
-    estimates = _rows_by_file(session, DistortionEstimateRow, done, distortion.DISTORTION_VERSION)
-    features = _rows_by_file(session, KharraziFeatureRow, done, kharrazi.KHARRAZI_VERSION)
-    exifs = _rows_by_file(session, ExifRecordRow, done, exif.EXIF_VERSION)
+    estimates = _rows_by_file(session, DistortionEstimateRow, done, DISTORTION_VERSION)
+    features = _rows_by_file(session, KharraziFeatureRow, done, KHARRAZI_VERSION)
+    exifs = _rows_by_file(session, ExifRecordRow, done, EXIF_VERSION)
     images = _rows_by_file(session, ImageRecord, done, ANALYSIS_VERSION)
     loaded = {}
     for file_id, sha256 in digests.items():

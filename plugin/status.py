@@ -9,7 +9,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.schema.evidence import Case, CaseItem, IngestProblem
 from lensprint.schema.jobs import AnalysisJob, JobStatus
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 
 @dataclass(frozen=True)

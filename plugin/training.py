@@ -21,7 +21,7 @@ from lensprint.plugin.registry.features import (
 from lensprint.plugin.registry.zoom import ZoomRange, distortion_stats_by_interval
 from lensprint.schema.database import transaction
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 DEFAULT_FEATURE_SET = FeatureSet.ALL
 DEFAULT_ZOOM_INTERVALS = 5

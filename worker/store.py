@@ -12,8 +12,9 @@ from lensprint.schema.measurements import (
     ImageRecord,
     KharraziFeatureRow,
 )
-from lensprint.worker.analysis import distortion, exif, kharrazi
+from lensprint.worker.analysis import exif
 from lensprint.worker.analysis.image_analysis import ImageAnalysis, Note
+from lensprint.worker.analysis.versions import DISTORTION_VERSION, EXIF_VERSION, KHARRAZI_VERSION
 
 _DISTORTION_COLUMNS = ("status", "k1", "k2", "k1_std", "k2_std", "n_lines", "residual_px")
 
@@ -25,7 +26,7 @@ def _exists(session: Session, model, file_id: int, version: str) -> bool:
 
 def _exif_row(job: AnalysisJob, record: exif.ExifRecord) -> ExifRecordRow:
     return ExifRecordRow(
-        file_id=job.file_id, job_id=job.id, algorithm_version=exif.EXIF_VERSION,
+        file_id=job.file_id, job_id=job.id, algorithm_version=EXIF_VERSION,
         present=record.present, make=record.make, model=record.model,
         focal_length_mm=record.focal_length_mm, focal_length_35mm=record.focal_length_35mm,
         datetime_original=record.datetime_original, datetime_digitized=record.datetime_digitized,
@@ -39,7 +40,7 @@ def _exif_row(job: AnalysisJob, record: exif.ExifRecord) -> ExifRecordRow:
 def _distortion_row(job: AnalysisJob, estimate) -> DistortionEstimateRow:
     doc = estimate.to_json()
     return DistortionEstimateRow(
-        file_id=job.file_id, job_id=job.id, algorithm_version=distortion.DISTORTION_VERSION,
+        file_id=job.file_id, job_id=job.id, algorithm_version=DISTORTION_VERSION,
         reason=doc.get("reason"), details=doc, **{c: doc.get(c) for c in _DISTORTION_COLUMNS},
     )
 
@@ -57,15 +58,15 @@ def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis) ->
             if result.quantization_tables else None,
         ))
     if result.exif is not None and not _exists(session, ExifRecordRow, file_id,
-                                               exif.EXIF_VERSION):
+                                               EXIF_VERSION):
         session.add(_exif_row(job, result.exif))
     if result.distortion is not None and not _exists(session, DistortionEstimateRow, file_id,
-                                                     distortion.DISTORTION_VERSION):
+                                                     DISTORTION_VERSION):
         session.add(_distortion_row(job, result.distortion))
     if result.kharrazi is not None and not _exists(session, KharraziFeatureRow, file_id,
-                                                   kharrazi.KHARRAZI_VERSION):
+                                                   KHARRAZI_VERSION):
         session.add(KharraziFeatureRow(
-            file_id=file_id, job_id=job.id, algorithm_version=kharrazi.KHARRAZI_VERSION,
+            file_id=file_id, job_id=job.id, algorithm_version=KHARRAZI_VERSION,
             greyscale=bool(result.kharrazi.greyscale), features=result.kharrazi.to_json(),
         ))
     store_notes(session, job, result.notes)

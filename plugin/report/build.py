@@ -21,7 +21,6 @@ from sqlalchemy.orm import Session
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.report.case_summary import summarise_case
 from lensprint.plugin.report.filters import ReportFilter
-from lensprint.plugin.report.html import to_html
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import current_model, load_registry
 from lensprint.plugin.report.render import to_csv, to_json, to_table
@@ -77,6 +76,10 @@ def build_report(session: Session, url: str, case: str, fmt: str,
         text = to_table(shown, title=f"camera-match report — case {case}",
                         header=provenance.lines())
     else:
+        # Imported here: its plots need matplotlib, half a second that the
+        # other formats (and every `lensprint report` in a script) should not pay.
+        from lensprint.plugin.report.html import to_html
+
         summary = summarise_case(session, find_case(session, case).id, rows)
         text = to_html(shown, provenance, summary, view)
     return Report(fmt, text, provenance)

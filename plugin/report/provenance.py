@@ -11,15 +11,19 @@ from typing import Any
 
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.schema.database import redact_url
-from lensprint.worker.analysis import distortion, exif, kharrazi
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import (
+    ANALYSIS_VERSION,
+    DISTORTION_VERSION,
+    EXIF_VERSION,
+    KHARRAZI_VERSION,
+)
 
 
 def algorithm_versions() -> dict[str, str]:
     """Versions of the analysis algorithms whose stored results the report reads."""
-    return {"analysis": ANALYSIS_VERSION, "exif": exif.EXIF_VERSION,
-            "distortion": distortion.DISTORTION_VERSION,
-            "kharrazi": kharrazi.KHARRAZI_VERSION}
+    return {"analysis": ANALYSIS_VERSION, "exif": EXIF_VERSION,
+            "distortion": DISTORTION_VERSION,
+            "kharrazi": KHARRAZI_VERSION}
 
 
 def _lensprint_version() -> str:

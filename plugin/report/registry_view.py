@@ -18,7 +18,7 @@ from sqlalchemy.orm import Session
 from lensprint.plugin.registry.zoom import FOCAL_ROUNDING_TOLERANCE_MM, ZoomRange
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
-from lensprint.worker.analysis import distortion, exif
+from lensprint.worker.analysis.versions import DISTORTION_VERSION, EXIF_VERSION
 
 
 @dataclass(frozen=True)
@@ -156,10 +156,10 @@ def _references(session: Session, profiles: Sequence[Profile]) -> tuple[Referenc
              .join(Camera, Camera.id == ReferenceImage.camera_id)
              .join(DistortionEstimateRow,
                    (DistortionEstimateRow.file_id == ReferenceImage.file_id)
-                   & (DistortionEstimateRow.algorithm_version == distortion.DISTORTION_VERSION))
+                   & (DistortionEstimateRow.algorithm_version == DISTORTION_VERSION))
              .outerjoin(ExifRecordRow,
                         (ExifRecordRow.file_id == ReferenceImage.file_id)
-                        & (ExifRecordRow.algorithm_version == exif.EXIF_VERSION))
+                        & (ExifRecordRow.algorithm_version == EXIF_VERSION))
              .where(DistortionEstimateRow.k1.is_not(None), DistortionEstimateRow.k2.is_not(None))
              .order_by(ReferenceImage.id))
     by_camera: dict[str, list[Profile]] = defaultdict(list)

@@ -22,8 +22,7 @@ from lensprint.schema.evidence import CaseItem, EvidenceFile
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
 from lensprint.schema.registry import Camera, CameraModelRow, Match
-from lensprint.worker.analysis import distortion, exif
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERSION, EXIF_VERSION
 
 # SPEC §2's keys, in this order (CSV columns too); never renamed.
 REPORT_FIELDS = ("sha256", "path", "paths", "exif_make", "exif_model", "focal_length_mm",
@@ -118,9 +117,9 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
         sha[file_id] = digest
     ids = select(CaseItem.file_id).where(CaseItem.case_id == case.id).scalar_subquery()
     jobs = _by_file(session, AnalysisJob, _JOB_COLUMNS, ids, ANALYSIS_VERSION)
-    exifs = _by_file(session, ExifRecordRow, _EXIF_COLUMNS, ids, exif.EXIF_VERSION)
+    exifs = _by_file(session, ExifRecordRow, _EXIF_COLUMNS, ids, EXIF_VERSION)
     estimates = _by_file(session, DistortionEstimateRow, _ESTIMATE_COLUMNS, ids,
-                         distortion.DISTORTION_VERSION)
+                         DISTORTION_VERSION)
     flags = _analysis_flags(session, ids)
     matches = _newest_matches(session, case.id)
     rows = []

@@ -48,8 +48,7 @@ from lensprint.worker.analysis.subpixel_edges import (
     detect_subpixel_edges,
     refine_along_gradient,
 )
-
-DISTORTION_VERSION = "distortion-1"
+from lensprint.worker.analysis.versions import DISTORTION_VERSION
 
 # Smallest image side the estimator accepts: below it no line is long enough.
 _MIN_SIDE_PX = 64

@@ -26,8 +26,7 @@ from datetime import datetime
 
 import exifread
 
-EXIF_VERSION = "exif-1"
-"""Version of this extraction, stored with every EXIF record."""
+from lensprint.worker.analysis.versions import EXIF_VERSION
 
 MAX_TAG_CHARS = 256
 """Longest tag value kept in :attr:`ExifRecord.tags` (longer values are cut)."""

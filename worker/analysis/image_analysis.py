@@ -26,11 +26,7 @@ from lensprint.worker.analysis import (
     lensfun_model,
 )
 from lensprint.worker.analysis.errors import AnalysisError
-
-# One job = one run of all parts; each stored row also carries its own part's version.
-ANALYSIS_VERSION = "+".join(
-    (exif.EXIF_VERSION, distortion.DISTORTION_VERSION, kharrazi.KHARRAZI_VERSION)
-)
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 
 @dataclass(frozen=True)

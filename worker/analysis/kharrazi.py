@@ -40,11 +40,7 @@ from lensprint.worker.analysis.iqm_features import (
     ImageQualityMeasures,
     compute_image_quality_measures,
 )
-
-# kharrazi-2: channel correlations of constant planes as documented (1.0 for
-# identical planes); kharrazi-1 truncated an inexact integer sum and returned 0
-# for some sizes (e.g. 120x90).  Other values agree within float32 rounding.
-KHARRAZI_VERSION = "kharrazi-2"
+from lensprint.worker.analysis.versions import KHARRAZI_VERSION as KHARRAZI_VERSION
 
 #: Smallest side accepted: one block of the block-spectral measures, the
 #: largest support among the 34 features.

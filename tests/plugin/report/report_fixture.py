@@ -30,8 +30,7 @@ from lensprint.schema.models import (
     ReferenceImage,
     ZoomProfile,
 )
-from lensprint.worker.analysis import distortion, exif
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERSION, EXIF_VERSION
 
 CASE = "op-report"
 HOSTILE_NAME = "<script>alert(1)</script>.jpg"
@@ -82,13 +81,13 @@ def _analysis(session, file, path, *, make, model, focal, k, status="ok", flags=
     session.flush()
     if failed:
         return job
-    session.add(ExifRecordRow(file_id=file.id, job_id=job.id, algorithm_version=exif.EXIF_VERSION,
+    session.add(ExifRecordRow(file_id=file.id, job_id=job.id, algorithm_version=EXIF_VERSION,
                               present=make is not None, make=make, model=model,
                               focal_length_mm=focal, software="Firmware 1.0",
                               datetime_original="2006:05:01 10:00:00", summary={}, tags={}))
     k1, k2 = k if k else (None, None)
     session.add(DistortionEstimateRow(
-        file_id=file.id, job_id=job.id, algorithm_version=distortion.DISTORTION_VERSION,
+        file_id=file.id, job_id=job.id, algorithm_version=DISTORTION_VERSION,
         status=status, k1=k1, k2=k2, k1_std=0.001 if k else None, k2_std=0.002 if k else None,
         n_lines=14 if k else 1, residual_px=0.21 if k else None,
         reason=None if k else "1 usable line (needs 3)", details={}))

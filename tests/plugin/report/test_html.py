@@ -15,7 +15,7 @@ from cli_runner import run_cli
 from report_fixture import CASE, HOSTILE_MAKE, HOSTILE_NAME, build_report_case
 
 from lensprint.plugin import api
-from lensprint.worker.analysis.image_analysis import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 PLOT_IDS = {"plot-k-scatter", "plot-cameras", "plot-confusion-1"}
 

@@ -1,0 +1,30 @@
+"""The algorithm versions stored with every measurement, in one light module.
+
+Each part of the analysis (EXIF extraction, distortion estimate, Kharrazi
+features) stamps its rows with its own version; a job runs all parts and carries
+their join, ``ANALYSIS_VERSION``.  A change of definition, constant or output
+order of a part means a new version of that part, so stored evidence always
+says which code produced it (re-analysis adds rows, never overwrites).
+
+Kept apart from the parts themselves so that the commands that only read the
+database (``status``, ``report``) need not import OpenCV and scipy to know
+which rows are current.
+"""
+
+from __future__ import annotations
+
+EXIF_VERSION = "exif-1"
+"""EXIF extraction (``exif``)."""
+
+DISTORTION_VERSION = "distortion-1"
+"""Radial distortion estimate (``distortion``)."""
+
+# kharrazi-2: channel correlations of constant planes as documented (1.0 for
+# identical planes); kharrazi-1 truncated an inexact integer sum and returned 0
+# for some sizes (e.g. 120x90).  Other values agree within float32 rounding.
+KHARRAZI_VERSION = "kharrazi-2"
+"""The 34 Kharrazi features (``kharrazi``), including their order."""
+
+# One job = one run of all parts; each stored row also carries its own part's version.
+ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION))
+"""Version of a whole analysis job."""
