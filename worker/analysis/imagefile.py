@@ -9,7 +9,8 @@ Formats (byte layouts as specified):
 - JPEG: ITU-T T.81 (ISO/IEC 10918-1), Annex B (markers, SOFn, DQT, SOS, EOI).
 - PNG: ISO/IEC 15948 / W3C PNG, sections 5.2 (signature) and 11.2.2 (IHDR).
 - TIFF: TIFF 6.0, section 2 (header, IFD entries) and section 3 (tags 256-279).
-- HEIF/HEIC: ISO/IEC 14496-12 (ISO-BMFF ``ftyp`` box) and ISO/IEC 23008-12 brands.
+- HEIF/HEIC: ISO/IEC 14496-12 (ISO-BMFF ``ftyp`` box) and ISO/IEC 23008-12 brands;
+  decoded by :mod:`lensprint.worker.analysis.heif_decode` (libheif via pillow_heif).
 
 Forensic policy on damaged files
 --------------------------------
@@ -19,17 +20,19 @@ blocks with mid-grey: that flat region would bias every Kharrazi statistic
 (wavelet moments, colour correlations) and its edge is a perfectly straight
 horizontal line that the distortion fit would take for scene geometry. The same
 rule applies to a PNG with no IEND chunk and a TIFF whose strips or tiles point
-beyond the end of the file. Bytes after the end of the image (Sony cameras pad
+beyond the end of the file, and to a HEIF file whose boxes or item data run past
+its end. Bytes after the end of the image (Sony cameras pad
 their files; MPO and Ultra HDR files append further JPEGs) do not change the
 decoded raster and only produce a warning.
 
 The EXIF orientation is never applied: distortion is measured on the sensor's
-raster, whose centre and axes are what the lens model refers to.
+raster, whose centre and axes are what the lens model refers to. (HEIF is the
+exception where libheif applies the container's own rotation/mirror properties;
+the distortion model is invariant to them, see ``heif_decode``.)
 """
 
 from __future__ import annotations
 
-import importlib.util
 import struct
 from dataclasses import dataclass
 
@@ -41,7 +44,7 @@ from lensprint.worker.analysis.errors import AnalysisError
 DEFAULT_MAX_PIXELS = 100_000_000
 """Largest raster decoded by default (100 megapixels, ~300 MB as RGB uint8)."""
 
-DECODABLE_FORMATS = frozenset({"jpeg", "png", "tiff"})
+DECODABLE_FORMATS = frozenset({"jpeg", "png", "tiff", "heic"})
 """Formats :func:`decode_image` decodes; other recognised formats are refused."""
 
 _HEIF_BRANDS = frozenset(
@@ -84,7 +87,8 @@ class DecodedImage:
     width, height : int
         Raster size in pixels.
     format : str
-        Container recognised from the content: ``"jpeg"``, ``"png"`` or ``"tiff"``.
+        Container recognised from the content: ``"jpeg"``, ``"png"``, ``"tiff"``
+        or ``"heic"``.
     greyscale : bool
         True when the file stores a single luminance channel (the three RGB
         channels are then identical copies).
@@ -188,12 +192,15 @@ def read_dimensions(data: bytes) -> tuple[int, int] | None:
     -------
     tuple of int or None
         ``(width, height)`` in pixels from the JPEG frame header (SOFn), the PNG
-        IHDR chunk or the first TIFF IFD; None when the format is not one of
-        those or the header is missing, damaged or states a zero size.
+        IHDR chunk, the first TIFF IFD or the HEIF primary item's properties
+        (``ispe``, as displayed); None when the format is not one of those or
+        the header is missing, damaged or states a zero size.
     """
     fmt = sniff_format(data[:32])
     if fmt not in DECODABLE_FORMATS:
         return None
+    if fmt == "heic":
+        return _heif_decode().read_heif_dimensions(data)
     header = _walk(data, fmt).header
     if header is None:
         return None
@@ -214,7 +221,9 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
     Returns
     -------
     DecodedImage
-        Sensor-raster pixels (EXIF orientation not applied), 8 bits per channel.
+        Sensor-raster pixels (EXIF orientation not applied; for HEIF see
+        :mod:`~lensprint.worker.analysis.heif_decode` on orientation), 8 bits per
+        channel.
 
     Raises
     ------
@@ -231,7 +240,12 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
             code="not_an_image",
         )
     if fmt not in DECODABLE_FORMATS:
-        raise AnalysisError(_unsupported_reason(fmt), code="unsupported_format")
+        raise AnalysisError(
+            f"{fmt} images are recognised but not supported for analysis",
+            code="unsupported_format",
+        )
+    if fmt == "heic":
+        return _heif_decode().decode_heif(data, max_pixels=max_pixels)
 
     layout = _walk(data, fmt)
     if layout.truncated_reason is not None:
@@ -293,12 +307,16 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
     )
 
 
-def _unsupported_reason(fmt: str) -> str:
-    if fmt == "heic":
-        if importlib.util.find_spec("pillow_heif") is None:
-            return "HEIC/HEIF cannot be decoded: the optional package pillow_heif is not installed"
-        return "HEIC/HEIF decoding is not implemented yet (pillow_heif is installed)"
-    return f"{fmt} images are recognised but not supported for analysis"
+def _heif_decode():
+    """The HEIF decoder module, imported on first use.
+
+    Imported here, not at the top: ``heif_decode`` builds :class:`DecodedImage`
+    from this module (a top-level import would be circular), and a worker that
+    never meets a HEIC file does not load libheif.
+    """
+    from lensprint.worker.analysis import heif_decode
+
+    return heif_decode
 
 
 def _cv2_decode(data: bytes) -> np.ndarray | None:

@@ -163,8 +163,9 @@ def test_flag_counts_over_corpus():
                                                  decoded_height=size[1], now=NOW))
     # With NOW = 2025-01-01 the Polaroid ION230 (2026) and iPhone 14 (2025-09) dates are
     # in the future; the other five disagree between Original, Digitized and DateTime.
+    # read_dimensions answers for the four HEIF files too: none has Make/Model EXIF.
     assert counts == {
-        "exif_missing": 150,
+        "exif_missing": 154,
         "edited_software": 61,
         "dimensions_unexpected": 58,
         "datetime_inconsistent": 7,

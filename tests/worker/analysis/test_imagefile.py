@@ -91,6 +91,12 @@ def test_read_dimensions_of_real_tiff():
     assert read_dimensions((DATA / "exiftool_ExifTool.tif").read_bytes()) == (160, 120)
 
 
+def test_read_dimensions_of_real_heic():
+    data = (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
+    assert read_dimensions(data) == (1440, 960)
+    assert read_dimensions(data[:40]) is None  # ftyp alone: no meta box to read
+
+
 def test_giant_header_rejected_before_decoding(monkeypatch):
     data = bytearray(_jpeg(_noise((16, 16, 3))))
     sof = data.find(b"\xff\xc0")
@@ -188,6 +194,7 @@ def test_junk_between_header_segments_is_skipped_like_libjpeg():
         (np.random.default_rng(3).bytes(4096), "not_an_image"),
         (b"This is a text file someone named photo.jpg\n" * 20, "not_an_image"),
         (b"GIF89a\x01\x00\x01\x00\x00\x00\x00;", "unsupported_format"),
+        (b"\x00\x00\x00\x14ftypavif\x00\x00\x00\x00avif", "unsupported_format"),
         (b"\xff\xd8\xff", "truncated"),
         (b"\xff\xd8\xff\xe0\x00\x10JFIF\x00", "truncated"),
     ],
@@ -203,11 +210,14 @@ def test_png_named_jpg_decodes_as_png():
     assert decoded.format == "png"
 
 
-def test_heic_is_unsupported_with_reason():
-    with pytest.raises(AnalysisError) as raised:
-        decode_image((DATA / "exif-py_heic_spring_1440x960.heic").read_bytes())
-    assert raised.value.code == "unsupported_format"
-    assert "pillow_heif" in str(raised.value)
+def test_heic_decodes_like_the_other_formats():
+    data = (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
+    decoded = decode_image(data)
+    assert (decoded.format, decoded.width, decoded.height) == ("heic", 1440, 960)
+    assert decoded.rgb.shape == (960, 1440, 3) and decoded.rgb.dtype == np.uint8
+    assert not decoded.rgb.flags.writeable
+    assert _code(data, max_pixels=1440 * 960 - 1) == "too_many_pixels"
+    assert _code(data[: len(data) // 2]) == "truncated"
 
 
 def test_truncated_jpeg_refused_not_grey_filled():
@@ -218,9 +228,9 @@ def test_truncated_jpeg_refused_not_grey_filled():
 
 
 def test_truncated_png_and_tiff_refused():
-    ok, png = cv2.imencode(".png", _noise((30, 30, 3)))
+    _ok, png = cv2.imencode(".png", _noise((30, 30, 3)))
     assert _code(png.tobytes()[:-20]) == "truncated"
-    ok, tiff = cv2.imencode(".tiff", _noise((30, 30, 3)))
+    _ok, tiff = cv2.imencode(".tiff", _noise((30, 30, 3)))
     assert _code(tiff.tobytes()[: len(tiff) // 2]) == "truncated"
 
 
@@ -252,7 +262,12 @@ def test_quantization_tables_16_bit_precision():
 
 @pytest.mark.parametrize(
     "data",
-    [b"", b"\x89PNG\r\n\x1a\n", b"\xff\xd8\xff\xdb\x00\x43\x00\x01", b"\xff\xd8\xff\xdb\x00\x03\x40"],
+    [
+        b"",
+        b"\x89PNG\r\n\x1a\n",
+        b"\xff\xd8\xff\xdb\x00\x43\x00\x01",
+        b"\xff\xd8\xff\xdb\x00\x03\x40",
+    ],
 )
 def test_quantization_tables_none_on_garbage(data):
     assert jpeg_quantization_tables(data) is None
@@ -277,12 +292,13 @@ def test_decode_outcomes_over_corpus():
         assert decoded.rgb.shape == (decoded.height, decoded.width, 3), row["path"]
         if row["width"]:  # Pillow's reading of the same header
             assert (decoded.width, decoded.height) == (int(row["width"]), int(row["height"]))
+    # The four HEIF files: three decode; exiftool/QuickTime.heic holds a placeholder
+    # text instead of HEVC data (decode_failed). No recognised format is unsupported.
     assert outcomes == {
-        "ok": 279,
-        "decode_failed": 21,
+        "ok": 282,
+        "decode_failed": 22,
         "not_an_image": 14,
         "truncated": 13,
-        "unsupported_format": 4,
     }
 
 
