@@ -27,6 +27,8 @@ from lensprint.plugin.training import current_model, load_reference_set
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem
 from lensprint.schema.registry import Camera, CameraModelRow, Match, ZoomProfile
+from lensprint.worker.analysis.exif_checks import focal_outside_lens
+from lensprint.worker.analysis.lensfun_model import fixed_lens_focal_range_mm
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,8 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         label_ids: dict[str, int] = row.summary["label_camera_ids"]
         names = {label: _camera_name(cameras[i]) for label, i in label_ids.items()}
         zooms = _zoom_ranges(session, row.id)
+        lenses = {label: fixed_lens_focal_range_mm(name.make, name.model)
+                  for label, name in names.items()}
         table_sets = _table_sets(session)
         case_id, model_id, version = case.id, row.id, row.version
     if not images:
@@ -142,6 +146,14 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         details["quantization_check"] = quantization.reason
         if quantization.flagged:
             flags.append("quantization_mismatch")
+        # A fixed-lens camera cannot record a focal length its lens does not have:
+        # the picture's own EXIF then contradicts the predicted camera (as for a
+        # camera that is not enrolled, whose claim no other check can test).
+        impossible = focal_outside_lens(image.measurement.focal_length_mm,
+                                        lenses.get(label)) if camera_id is not None else None
+        if impossible is not None:
+            details["predicted_focal_check"] = f"predicted {names[label].display}: {impossible}"
+            flags.append("focal_out_of_range")
         zoom = zooms.get(camera_id) if camera_id is not None else None
         interval = zoom.interval_of(image.measurement.focal_length_mm) if zoom else None
         flagged_count += bool(flags)

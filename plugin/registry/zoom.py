@@ -107,9 +107,10 @@ class ZoomRange:
         -------
         int or None
             None when `focal_mm` is None, not finite, or outside the enrolled range
-            by more than `FOCAL_ROUNDING_TOLERANCE_MM` (the caller raises
-            ``focal_out_of_range`` and scores against all intervals: an unseen zoom
-            position has no distortion statistics of its own).
+            by more than `FOCAL_ROUNDING_TOLERANCE_MM` (the image is then scored
+            against all intervals: an unseen zoom position has no distortion
+            statistics of its own; ``focal_out_of_range`` is raised only when the
+            camera's lens cannot reach that focal length at all, see scoring).
         """
         if focal_mm is None or not np.isfinite(focal_mm) or not self.contains(focal_mm):
             return None

@@ -32,6 +32,16 @@ def simulated(tmp_path_factory):
     exif["0th"][piexif.ImageIFD.Make] = b"Canon"
     exif["0th"][piexif.ImageIFD.Model] = b"Canon PowerShot A80"
     piexif.insert(piexif.dump(exif), str(forged))
+    # An A80 photo whose EXIF names a camera that is neither enrolled nor in lensfun,
+    # at a focal length no A80 has (its lens is 7.8-23.4 mm).
+    a80 = sorted((root / "case").glob("canon-*.jpg"))[0]
+    stranger = root / "case" / "stranger-focal.jpg"
+    shutil.copyfile(a80, stranger)
+    exif = piexif.load(str(stranger))
+    exif["0th"][piexif.ImageIFD.Make] = b"SONY"
+    exif["0th"][piexif.ImageIFD.Model] = b"FDMAVICA"
+    exif["Exif"][piexif.ExifIFD.FocalLength] = (50, 10)
+    piexif.insert(piexif.dump(exif), str(stranger))
     return root
 
 
@@ -64,7 +74,7 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     rows = {r["path"].rsplit("/", 1)[-1]: r
             for r in json.loads(run_cli("report", "--case", "seized", "--format", "json",
                                         env=env).stdout)}
-    genuine = [r for name, r in rows.items() if name != "forged.jpg"]
+    genuine = [r for name, r in rows.items() if name not in ("forged.jpg", "stranger-focal.jpg")]
     assert all(r["predicted_camera"] in CAMERAS for r in genuine)
     assert all(0 <= r["probability"] <= 1 for r in genuine)
     forged = rows["forged.jpg"]
@@ -72,6 +82,14 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     # The picture is a Casio's: its JPEG tables are unlike every Canon reference.
     assert "quantization_mismatch" in forged["flags"]
     assert not any("quantization_mismatch" in r["flags"] for r in genuine)
+    # Pixels say A80, but no A80 records 5 mm (its lens is 7.8-23.4 mm), and no EXIF
+    # check can say so (the claimed camera is unknown to lensfun and to the registry):
+    # never a clean attribution. With zoom profiles the open set rejects it.
+    stranger = rows["stranger-focal.jpg"]
+    assert stranger["focal_length_mm"] == 5.0
+    assert ("unknown_camera" in stranger["flags"] and stranger["predicted_camera"] is None
+            or "focal_out_of_range" in stranger["flags"]), stranger
+    assert not any("focal_out_of_range" in r["flags"] for r in genuine)
 
     matches_before = _count(sqlite_url, Match)
     models_before = _count(sqlite_url, CameraModelRow)

@@ -191,23 +191,28 @@ def check_dimensions_unexpected(
     )
 
 
-def check_focal_out_of_range(
-    record: ExifRecord, lens_focal_range_mm: tuple[float, float] | None
-) -> Flag | None:
-    """``focal_out_of_range``: EXIF FocalLength outside the claimed lens's range.
+def focal_outside_lens(focal_mm: float | None,
+                       lens_focal_range_mm: tuple[float, float] | None) -> str | None:
+    """Why ``focal_mm`` is outside a lens's (min, max) range, or None if it is not
+    (or either is unknown).
 
     The range is widened by :data:`FOCAL_TOLERANCE_RELATIVE` (at least
     :data:`FOCAL_TOLERANCE_MM`) on each side for EXIF's rounding.
     """
-    focal = record.focal_length_mm
-    if focal is None or lens_focal_range_mm is None:
+    if focal_mm is None or lens_focal_range_mm is None:
         return None
     shortest, longest = sorted(lens_focal_range_mm)
     low = shortest - max(FOCAL_TOLERANCE_MM, FOCAL_TOLERANCE_RELATIVE * shortest)
     high = longest + max(FOCAL_TOLERANCE_MM, FOCAL_TOLERANCE_RELATIVE * longest)
-    if low <= focal <= high:
+    if low <= focal_mm <= high:
         return None
-    return Flag(
-        "focal_out_of_range",
-        f"EXIF focal length {focal:g} mm is outside the lens's {shortest:g}-{longest:g} mm",
-    )
+    return f"EXIF focal length {focal_mm:g} mm is outside the lens's {shortest:g}-{longest:g} mm"
+
+
+def check_focal_out_of_range(
+    record: ExifRecord, lens_focal_range_mm: tuple[float, float] | None
+) -> Flag | None:
+    """``focal_out_of_range``: EXIF FocalLength outside the claimed lens's range
+    (see :func:`focal_outside_lens`)."""
+    reason = focal_outside_lens(record.focal_length_mm, lens_focal_range_mm)
+    return None if reason is None else Flag("focal_out_of_range", reason)
