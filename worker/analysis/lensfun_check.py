@@ -17,7 +17,7 @@ from dataclasses import dataclass
 # displacement by 2.4–12.7 px (median 7.3 px, up to 17 %); with a 10 % floor three
 # of them were flagged. 20 % of lensfun's worst displacement is tolerated on top of
 # the measurement error, which still separates the simulated A80 from the EX-Z4.
-DEFAULT_RELATIVE_FLOOR = 0.20
+DEFAULT_RELATIVE_FLOOR = 0.20  # part of versions.CHECKS_VERSION
 # Sub-pixel line fits and the half-pixel centre convention leave about a pixel of
 # displacement that no lens model resolves.
 DEFAULT_ABSOLUTE_FLOOR_PX = 1.0

@@ -25,6 +25,12 @@ DISTORTION_VERSION = "distortion-1"
 KHARRAZI_VERSION = "kharrazi-2"
 """The 34 Kharrazi features (``kharrazi``), including their order."""
 
+CHECKS_VERSION = "checks-1"
+"""The flags raised at analysis time (``exif_checks`` with its editor list, and
+``lensfun_check``'s tolerance): they are stored as the job's notes, so a change of
+rule or constant there must change the job's version too."""
+
 # One job = one run of all parts; each stored row also carries its own part's version.
-ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION))
+ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION,
+                             CHECKS_VERSION))
 """Version of a whole analysis job."""
