@@ -26,23 +26,22 @@ def simulated(tmp_path_factory):
         generate_dataset(root / "case", camera, n=2, seed=20 + index, size=(640, 480))
     (root / "case" / "manifest.csv").unlink()
     casio = sorted((root / "case").glob("casio-*.jpg"))[0]
-    forged = root / "case" / "forged.jpg"
-    shutil.copyfile(casio, forged)
-    exif = piexif.load(str(forged))
-    exif["0th"][piexif.ImageIFD.Make] = b"Canon"
-    exif["0th"][piexif.ImageIFD.Model] = b"Canon PowerShot A80"
-    piexif.insert(piexif.dump(exif), str(forged))
+    _forge(casio, root / "case" / "forged.jpg", b"Canon", b"Canon PowerShot A80")
     # An A80 photo whose EXIF names a camera that is neither enrolled nor in lensfun,
     # at a focal length no A80 has (its lens is 7.8-23.4 mm).
     a80 = sorted((root / "case").glob("canon-*.jpg"))[0]
-    stranger = root / "case" / "stranger-focal.jpg"
-    shutil.copyfile(a80, stranger)
-    exif = piexif.load(str(stranger))
-    exif["0th"][piexif.ImageIFD.Make] = b"SONY"
-    exif["0th"][piexif.ImageIFD.Model] = b"FDMAVICA"
-    exif["Exif"][piexif.ExifIFD.FocalLength] = (50, 10)
-    piexif.insert(piexif.dump(exif), str(stranger))
+    _forge(a80, root / "case" / "stranger-focal.jpg", b"SONY", b"FDMAVICA", (50, 10))
     return root
+
+
+def _forge(source, target, make: bytes, model: bytes, focal_length=None) -> None:
+    shutil.copyfile(source, target)
+    exif = piexif.load(str(target))
+    exif["0th"][piexif.ImageIFD.Make] = make
+    exif["0th"][piexif.ImageIFD.Model] = model
+    if focal_length is not None:
+        exif["Exif"][piexif.ExifIFD.FocalLength] = focal_length
+    piexif.insert(piexif.dump(exif), str(target))
 
 
 def _count(url, model):
@@ -87,7 +86,7 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     # never a clean attribution. With zoom profiles the open set rejects it.
     stranger = rows["stranger-focal.jpg"]
     assert stranger["focal_length_mm"] == 5.0
-    assert ("unknown_camera" in stranger["flags"] and stranger["predicted_camera"] is None
+    assert (("unknown_camera" in stranger["flags"] and stranger["predicted_camera"] is None)
             or "focal_out_of_range" in stranger["flags"]), stranger
     assert not any("focal_out_of_range" in r["flags"] for r in genuine)
 
