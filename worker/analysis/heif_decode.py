@@ -47,7 +47,12 @@ import numpy as np
 import pillow_heif
 
 from lensprint.worker.analysis.errors import AnalysisError
-from lensprint.worker.analysis.imagefile import DecodedImage, ImageWarning
+from lensprint.worker.analysis.imagefile import (
+    DecodedImage,
+    ImageWarning,
+    bit_depth_warning,
+    check_pixel_budget,
+)
 
 # lensprint parallelises by processes, one per core (see worker/threads.py): libheif's
 # own tile-decoding threads would only contend with the other workers for the cores.
@@ -126,11 +131,7 @@ def decode_heif(data: bytes, *, max_pixels: int) -> DecodedImage:
     width, height = heif.size
     if width <= 0 or height <= 0:
         raise AnalysisError(f"heic states an image size of {width}x{height}", code="decode_failed")
-    if width * height > max_pixels:
-        raise AnalysisError(
-            f"{width}x{height} = {width * height} pixels exceeds the limit of {max_pixels}",
-            code="too_many_pixels",
-        )
+    check_pixel_budget(width, height, max_pixels)
     bit_depth = int(heif.info.get("bit_depth", 8))
     # Monochrome HEVC (4:0:0) opens as L or LA, or as I;16 at more than 8 bits.
     greyscale = heif.mode.split(";")[0] in ("L", "LA", "I")
@@ -150,9 +151,7 @@ def decode_heif(data: bytes, *, max_pixels: int) -> DecodedImage:
 
     warnings: list[ImageWarning] = []
     if bit_depth > 8:
-        warnings.append(
-            ImageWarning("bit_depth_reduced", f"{bit_depth} bits per sample reduced to 8")
-        )
+        warnings.append(bit_depth_warning(bit_depth))
     return DecodedImage(
         rgb=rgb,
         width=width,

@@ -255,12 +255,7 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
     header = layout.header
     if header is None:
         raise AnalysisError(f"{fmt} header states no image size", code="decode_failed")
-    if header.width * header.height > max_pixels:
-        raise AnalysisError(
-            f"{header.width}x{header.height} = {header.width * header.height} pixels "
-            f"exceeds the limit of {max_pixels}",
-            code="too_many_pixels",
-        )
+    check_pixel_budget(header.width, header.height, max_pixels)
 
     bgr = _cv2_decode(data)
     if bgr is None:
@@ -291,12 +286,7 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
             )
         )
     if header.bits_per_sample > 8:
-        warnings.append(
-            ImageWarning(
-                "bit_depth_reduced",
-                f"{header.bits_per_sample} bits per sample reduced to 8",
-            )
-        )
+        warnings.append(bit_depth_warning(header.bits_per_sample))
     return DecodedImage(
         rgb=rgb,
         width=header.width,
@@ -305,6 +295,26 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
         greyscale=header.greyscale,
         warnings=tuple(warnings),
     )
+
+
+def check_pixel_budget(width: int, height: int, max_pixels: int) -> None:
+    """Refuse a raster larger than ``max_pixels`` (from its header, before decoding).
+
+    Raises
+    ------
+    AnalysisError
+        With code ``"too_many_pixels"``.
+    """
+    if width * height > max_pixels:
+        raise AnalysisError(
+            f"{width}x{height} = {width * height} pixels exceeds the limit of {max_pixels}",
+            code="too_many_pixels",
+        )
+
+
+def bit_depth_warning(bits_per_sample: int) -> ImageWarning:
+    """The warning for samples of more than 8 bits reduced to 8."""
+    return ImageWarning("bit_depth_reduced", f"{bits_per_sample} bits per sample reduced to 8")
 
 
 def _heif_decode():
