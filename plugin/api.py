@@ -212,6 +212,8 @@ def enroll(paths: Iterable[str | os.PathLike[str]], camera: str, *, unit: str | 
     ``reference: MAKE MODEL``), become the camera's reference images, and a new
     model version is trained on every enrolled camera (older models are kept).
     """
+    from lensprint.plugin.training import train_registry
+
     name = parse_camera(camera, unit)
     paths = _existing(paths)
     with _opened(database_url) as (url, factory):
@@ -220,8 +222,6 @@ def enroll(paths: Iterable[str | os.PathLike[str]], camera: str, *, unit: str | 
                            evidence_ref=None, progress=progress, poll_interval_s=0.5,
                            score=False)
         n_reference = link_reference_images(factory, name)
-        from lensprint.plugin.training import train_registry
-
         outcome = train_registry(factory)
     return EnrollResult(name.display, name.unit, ingested, n_reference, outcome)
 

@@ -29,6 +29,7 @@ distortion with zoom profiles came closer to the bound set by the true k.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -48,6 +49,7 @@ _FISHER_Z = "atanh"
 _LOG_ONE_MINUS = "log1m"
 
 
+@lru_cache(maxsize=256)  # asked once per feature per image when tables are built
 def _kind(name: str) -> str:
     """Transform of one Kharrazi feature, from the naming scheme of
     ``worker.analysis.kharrazi.FEATURE_NAMES``; names outside that scheme (as in
