@@ -1,8 +1,8 @@
 """Per-task time and memory limits really fire, in the local pool and in a Celery
 ``lensprint worker``; the batch goes on.
 
-A 24-megapixel photo of lines is a legitimate but heavy file (about 8 s and
-over 2 GB of memory to analyse here, the small photos about 0.2 s): under a 3 s
+A 24-megapixel photo of lines is a legitimate but heavy file (about 3 s on a quiet
+machine and over 2 GB of memory to analyse here, the small photos about 0.05 s): under a 1 s
 limit it fails with `time_limit`, under a 1000 MB address-space limit with
 `memory_limit`, while the small photos of the same batch are analysed.
 """
@@ -49,7 +49,7 @@ SMALL_DONE = {f"small{i}.jpg": ("done", None) for i in range(3)}
 
 
 LIMITS = [
-    ("LENSPRINT_TASK_TIME_LIMIT", "3", "time_limit"),
+    ("LENSPRINT_TASK_TIME_LIMIT", "1", "time_limit"),
     ("LENSPRINT_TASK_MEMORY_MB", "1000", "memory_limit"),
 ]
 
@@ -65,7 +65,7 @@ def test_limit_fails_the_heavy_file_and_the_batch_goes_on(heavy_batch, sqlite_ur
     heavy = read_books(sqlite_url).by_path()[str(heavy_batch / "heavy.jpg")]
     assert heavy.attempts == 1  # failed by the limit, not by a lost process
     if code == "time_limit":
-        assert heavy.duration_s < 3 + 10  # stopped near the limit, not after the full run
+        assert heavy.duration_s < 1 + 10  # stopped near the limit, not after the full run
 
 
 @pytest.mark.parametrize(("variable", "value", "code"), LIMITS)
@@ -86,4 +86,4 @@ def test_celery_worker_limit_fails_the_heavy_file_and_the_batch_goes_on(
     heavy = read_books(postgres_url).by_path()[str(heavy_batch / "heavy.jpg")]
     assert heavy.attempts == 1
     if code == "time_limit":
-        assert heavy.duration_s < 3 + 10
+        assert heavy.duration_s < 1 + 10
