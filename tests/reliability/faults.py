@@ -31,14 +31,19 @@ from lensprint.schema.measurements import (
 MEASUREMENT_TABLES = (ImageRecord, ExifRecordRow, DistortionEstimateRow, KharraziFeatureRow)
 
 
-def make_photos(folder: Path, n: int, seed: int) -> list[Path]:
-    """``n`` distinct small JPEGs (seeded) in ``folder``, 10 per sub-folder."""
+def make_photos(folder: Path, n: int, seed: int,
+                size: tuple[int, int] = (192, 144)) -> list[Path]:
+    """``n`` distinct JPEGs (seeded, small by default) in ``folder``, 10 per sub-folder.
+
+    Tests that must catch jobs mid-analysis ask for a larger ``size``: a 192x144
+    photo is analysed in a few milliseconds, too fast to be caught running.
+    """
     rng = np.random.default_rng(seed)
     paths = []
     for index in range(n):
         path = folder / f"dir{index // 10:02d}" / f"IMG_{index:04d}.jpg"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(synthetic_jpeg(rng, 192, 144))
+        path.write_bytes(synthetic_jpeg(rng, *size))
         paths.append(path)
     return paths
 

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.slow
 
 def test_ingest_killed_twice_then_resumed(tmp_path, sqlite_url):
     root = tmp_path / "seized"
-    photos = make_photos(root, 30, seed=11)
+    photos = make_photos(root, 30, seed=11, size=(960, 720))  # caught mid-analysis
     before = snapshot(root)
     env = cli_env(LENSPRINT_DATABASE_URL=sqlite_url)
     assert run_cli("init", env=env).returncode == 0

@@ -14,6 +14,9 @@ from lensprint.schema.jobs import JobStatus
 
 pytestmark = [pytest.mark.services, pytest.mark.slow]
 
+# Photos big enough (about 0.1 s of analysis each) that a kill finds jobs running.
+MID_RUN_SIZE = (960, 720)
+
 # Fast redelivery: Redis gives an unacknowledged task back after 4 s; the waiting
 # ingest looks for jobs of dead workers every second.
 FAST_REDELIVERY = {"LENSPRINT_VISIBILITY_TIMEOUT": "4", "LENSPRINT_REAP_INTERVAL": "1",
@@ -21,7 +24,7 @@ FAST_REDELIVERY = {"LENSPRINT_VISIBILITY_TIMEOUT": "4", "LENSPRINT_REAP_INTERVAL
 
 
 def test_worker_killed_three_times_mid_batch(tmp_path, postgres_url, redis_server):
-    photos = make_photos(tmp_path / "seized", 36, seed=7)
+    photos = make_photos(tmp_path / "seized", 36, seed=7, size=MID_RUN_SIZE)
     (tmp_path / "seized" / "empty.jpg").write_bytes(b"")  # fails with its reason
     env = cli_env(LENSPRINT_DATABASE_URL=postgres_url, LENSPRINT_BROKER_URL=redis_server.url,
                   **FAST_REDELIVERY)
