@@ -7,6 +7,8 @@ stderr, no traceback), 2 usage error (click's own).
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import click
@@ -14,6 +16,9 @@ import click
 from lensprint.plugin import api
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.report.filters import KNOWN_FLAGS
+
+# Set in the environment of the Celery worker child that `lensprint worker` supervises.
+_CELERY_CHILD_ENV = "LENSPRINT_CELERY_CHILD"
 
 
 class LensprintGroup(click.Group):
@@ -229,6 +234,14 @@ def worker(processes: int | None) -> None:
         n = api.drain_queue(processes=processes)
         click.echo(f"embedded mode: analysed {n} queued files; queue is empty")
         return
+    if os.environ.get(_CELERY_CHILD_ENV) != "1":
+        # The Celery worker runs as a child that is restarted if it dies unasked
+        # (see worker.supervisor); this process only watches it.
+        from lensprint.worker.supervisor import supervise
+
+        command = [sys.executable, "-c", "from lensprint.plugin.cli import main; main()",
+                   "worker", *(["--processes", str(processes)] if processes else [])]
+        sys.exit(supervise(command, dict(os.environ, **{_CELERY_CHILD_ENV: "1"})))
     from lensprint.worker.celery_app import create_app
 
     app = create_app(broker)
