@@ -3,12 +3,12 @@
 Celery's worker can end itself on a broker outage: kombu 5.7 raises
 ``AttributeError: 'NoneType' object has no attribute 'hostname'`` when a task's
 late acknowledgement races the teardown of a dropped Redis connection, and the
-worker logs "Unrecoverable error" and exits (seen about once in ten Redis
-restarts in tests/reliability/test_service_outages.py). Its tasks are safe
+worker logs "Unrecoverable error" and exits, with status 0 (seen about once in
+ten Redis restarts in tests/reliability/test_service_outages.py). Its tasks are safe
 (acknowledged late, idempotent; the ingest's reaper requeues jobs of dead
 processes), but a machine without a worker stalls the batch. So ``lensprint
 worker`` runs the Celery worker as a child process and starts a new one whenever
-it ends without having been asked to stop.
+it ends without having been asked to stop, whatever its exit status.
 
 Signals: SIGTERM and SIGINT are passed to the child (Celery's handler only sets a
 "should stop" flag, so a second copy from a ``kill`` of the whole process group
@@ -18,13 +18,10 @@ status. A SIGKILL of the group ends both.
 
 from __future__ import annotations
 
-import logging
 import signal
 import subprocess
 import time
 from collections.abc import Sequence
-
-log = logging.getLogger(__name__)
 
 # Seconds before a restart, doubled after each quick death up to the maximum, so a
 # worker that cannot start at all (a bad broker URL) does not spin.
@@ -64,8 +61,6 @@ def supervise(command: Sequence[str], env: dict[str, str]) -> int:
                 return code
             if time.monotonic() - started >= HEALTHY_RUN_S:
                 backoff = FIRST_BACKOFF_S
-            log.warning("worker process exited with status %s unasked; restarting in %.0f s",
-                        code, backoff)
             print(f"lensprint worker: worker process exited with status {code}; "
                   f"restarting in {backoff:.0f} s", flush=True)
             time.sleep(backoff)
