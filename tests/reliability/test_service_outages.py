@@ -68,7 +68,8 @@ def _terminate_backends(port: int, database: str) -> int:
 def test_postgres_connections_dropped_mid_batch(tmp_path, postgres_server, postgres_url):
     database = postgres_url.rsplit("/", 1)[1]
     root = tmp_path / "seized"
-    photos = make_photos(root, 30, seed=32)
+    # Photos that take a while to analyse, so the connection drops hit running tasks.
+    photos = make_photos(root, 30, seed=32, size=(1280, 960))
     redis = RedisServer.start()
     env = cli_env(LENSPRINT_DATABASE_URL=postgres_url, LENSPRINT_BROKER_URL=redis.url, **FAST)
     try:
