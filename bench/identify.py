@@ -24,7 +24,9 @@ each real camera, optical centre off the image centre per unit, k jittered per s
 3. ``zoom``: 5 zoom intervals x 20 images per camera (the five cameras), 40 training
    images, ``--zoom-profiles``. Distortion is compared with the *bound the true k
    allow*: the same protocol on the simulator's true k1, k2 and focal length from
-   ``manifest.csv`` (no measurement error). Target: all >= 95 % (paper 80.8 %, k only).
+   ``manifest.csv`` (no measurement error); ``all`` with its *ceiling*: the true k
+   beside the measured Kharrazi statistics (what a perfect distortion estimator
+   would reach). Target: all >= 95 % (paper 80.8 %, k only).
 4. Open set (``wide5``, and ``zoom`` with zoom profiles):
    `registry.rejection_evaluation.leave_one_camera_out`, rejection rate of the left-out
    camera's images and false rejection rate of the enrolled cameras' held-out images.
@@ -49,7 +51,7 @@ import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -166,8 +168,10 @@ def _datasets(work: Path) -> None:
     _link_dataset(zoom, work / "zoom")
 
 
-def _measurements(url: str, dataset: Path) -> tuple[list[ImageMeasurement], list[str]]:
-    """Measurements of the dataset's images as analysed in its ``evaluate:`` case."""
+def _measurements(url: str, dataset: Path) -> tuple[list[ImageMeasurement], list[str],
+                                                  list[dict[str, str]]]:
+    """Measurements of the dataset's analysed images (its ``evaluate:`` case), their
+    labels and their manifest rows (matched by file name)."""
     labelled = read_dataset(dataset)
     engine = make_engine(url)
     try:
@@ -179,13 +183,15 @@ def _measurements(url: str, dataset: Path) -> tuple[list[ImageMeasurement], list
                                      .where(CaseItem.case_id == case.id))
     finally:
         engine.dispose()
-    measurements, labels = [], []
+    manifest = {row["file"]: row for row in _manifest_rows(dataset)}
+    measurements, labels, rows = [], [], []
     for path, label in zip(labelled.paths, labelled.labels, strict=True):
         image = analysed.get(path_file.get(path, -1))
         if image is not None:
             measurements.append(image.measurement)
             labels.append(label)
-    return measurements, labels
+            rows.append(manifest[Path(path).name])
+    return measurements, labels, rows
 
 
 def _true_k(dataset: Path, zoom_profiles: bool) -> tuple[list[ImageMeasurement], list[str]]:
@@ -237,12 +243,11 @@ def _subset_protocol(url: str, dataset: Path, features: str, train: int, repeats
     by the estimator's success, and images there without k still count as errors
     with ``distortion``).
     """
-    measurements, labels = _measurements(url, dataset)
-    scenes = [row["scene"] for row in _manifest_rows(dataset)]
+    measurements, labels, rows = _measurements(url, dataset)
     if subset == "k_measured":
         kept = [i for i, m in enumerate(measurements) if m.has_distortion]
     else:
-        kept = [i for i, scene in enumerate(scenes) if scene in LINE_RICH_SCENES]
+        kept = _line_rich(rows)
     result = evaluate_protocol([measurements[i] for i in kept], [labels[i] for i in kept],
                                features, train, repeats=repeats, seed=seed,
                                zoom_profiles=zoom_profiles,
@@ -254,9 +259,33 @@ def _subset_protocol(url: str, dataset: Path, features: str, train: int, repeats
     return {**_brief(result), "n_unmeasured": n_unmeasured}
 
 
+def _line_rich(rows: list[dict[str, str]]) -> list[int]:
+    """Indices of the images whose simulated scene is line-rich (manifest)."""
+    return [i for i, row in enumerate(rows) if row["scene"] in LINE_RICH_SCENES]
+
+
+def _true_k_ceiling(url: str, dataset: Path, train: int, repeats: int, seed: int,
+                    subset: str) -> dict:
+    """Feature set ``all`` with zoom profiles as a perfect distortion estimator would
+    score it: the simulator's true k1, k2 of every image (also where the estimator
+    found too few lines), with the Kharrazi statistics as measured.  The ceiling of
+    ``all`` that better distortion measurement alone could reach; ``subset`` is
+    ``all`` or ``line_rich``."""
+    measurements, labels, rows = _measurements(url, dataset)
+    perfect = [replace(m, k1=float(r["k1"]), k2=float(r["k2"]))
+               for m, r in zip(measurements, rows, strict=True)]
+    kept = range(len(rows)) if subset == "all" else _line_rich(rows)
+    result = evaluate_protocol([perfect[i] for i in kept], [labels[i] for i in kept], "all",
+                               train, repeats=repeats, seed=seed, zoom_profiles=True,
+                               kharrazi_names=default_kharrazi_names())
+    print(f"  {dataset.name:6s} all, true k + focal + measured Kharrazi, {subset}: "
+          f"accuracy {100 * result['accuracy']:.1f} % (ceiling)", flush=True)
+    return _brief(result)
+
+
 def _open_set(url: str, dataset: Path, features: str, train: int, zoom_profiles: bool,
               seed: int) -> dict:
-    measurements, labels = _measurements(url, dataset)
+    measurements, labels, _ = _measurements(url, dataset)
     table = build_feature_table(measurements, features, default_kharrazi_names(),
                                 zoom_profiles)
     result = leave_one_camera_out(table, labels, train, seed=seed)
@@ -396,6 +425,9 @@ def main() -> None:
                                              False, s)
     results["zoom"]["true_k_bound_zoom_profiles"] = _bound(zoom, "distortion", plan.train_zoom,
                                                            repeats, True, s)
+    for subset in ("all", "line_rich"):
+        key = "true_k_ceiling_all_zoom_profiles" + ("" if subset == "all" else "_line_rich")
+        results["zoom"][key] = _true_k_ceiling(url, zoom, plan.train_zoom, repeats, s, subset)
     for subset in ("line_rich", "k_measured"):
         results[subset] = {
             "wide3": {f: _subset_protocol(url, wide3, f, plan.train, repeats, False, s, subset)
