@@ -7,8 +7,9 @@ Generates N small JPEGs (seeded), then measures on the same machine in one run:
 Prints the figures and writes ``bench/results/ingest.json``.
 
 Run: ``python bench/ingest.py [--n 2000] [--analyse-n N] [--size 640x480]``
-(``--analyse-n`` analyses only the first N files: analysis runs at about 3 files/s
-per core, so 10,000 files take the better part of an hour per setting.)
+(``--analyse-n`` analyses only the first N files: at 640x480 analysis runs at about
+18 files/s per core, so ``--n 10000`` takes about a quarter of an hour for both
+settings.)
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ def make_jpegs(folder: Path, n: int, width: int, height: int, seed: int = 0) -> 
         image[index % height, :, :] = index % 251  # every file distinct
         noisy = cv2.add(image, rng.integers(0, 6, image.shape, dtype=np.uint8))
         ok, buffer = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, 88])
+        if not ok:
+            raise RuntimeError(f"OpenCV could not encode bench image {index}")
         path = folder / f"d{index // 100:04d}" / f"IMG_{index:06d}.jpg"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(buffer.tobytes())
