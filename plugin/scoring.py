@@ -19,7 +19,7 @@ from lensprint.plugin.cases import find_case
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.measurements import StoredImage, load_analysed
 from lensprint.plugin.registry import consistency
-from lensprint.plugin.registry.classifier import CameraModel, ModelFormatError
+from lensprint.plugin.registry.camera_model import CameraModel, ModelFormatError
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.plugin.registry.zoom import ZoomRange

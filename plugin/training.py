@@ -12,7 +12,8 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.plugin.measurements import StoredImage, load_analysed
-from lensprint.plugin.registry.classifier import CameraModel, train_camera_model
+from lensprint.plugin.registry.camera_model import CameraModel
+from lensprint.plugin.registry.classifier import train_camera_model
 from lensprint.plugin.registry.features import (
     FeatureSet,
     build_feature_table,

@@ -1,4 +1,6 @@
-"""The camera classifier: one calibrated RBF-kernel SVM per feature group, fused.
+"""Training the camera classifier: one calibrated RBF-kernel SVM per feature group,
+fused.  What training produces (and scoring loads) is `camera_model.CameraModel`;
+the weighted product rule and the choice of its weights are in `fusion`.
 
 Following Choi et al. 2006 §4 (an SVM on the distortion features) and Kharrazi et
 al. 2004 (an SVM on image statistics), each feature group gets its own
@@ -43,9 +45,7 @@ per-group classifiers, each trained on every image where its group was measured
 
 from __future__ import annotations
 
-import pickle
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 import sklearn
@@ -56,27 +56,29 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
-from lensprint.plugin.registry.features import (
-    FeatureGroup,
-    FeatureTable,
-    best_pattern,
-    scorable_patterns,
+# The model classes are re-exported here: models pickled before they moved to
+# `camera_model` name this module, and must still load.
+from lensprint.plugin.registry.camera_model import (
+    MODEL_VERSION,
+    CameraModel,
+    GroupClassifier,
+    GroupSummary,
+    ModelFormatError,
+    Predictions,
+    SubModel,
+    SubModelSummary,
+    group_names,
 )
-from lensprint.plugin.registry.fusion import PROBABILITY_FLOOR, product_rule
-from lensprint.plugin.registry.openset import (
-    DEFAULT_ACCEPT_QUANTILE,
-    DEFAULT_LOW_CONFIDENCE_THRESHOLD,
-    ClassProfile,
-    fit_class_profiles,
-    low_confidence,
-    rejected_as_unknown,
-)
+from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
+from lensprint.plugin.registry.fusion import choose_weights
+from lensprint.plugin.registry.openset import DEFAULT_ACCEPT_QUANTILE, fit_class_profiles
 
-# /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
-# product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
-# fusion; /2: open-set profiles changed (openset.ClassProfile.space).
-# Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/5"
+__all__ = [
+    "C_GRID", "FUSION_WEIGHTS", "GAMMA_FACTORS", "MAX_CV_FOLDS", "MIN_IMAGES_PER_CLASS",
+    "MODEL_VERSION", "CameraModel", "GroupClassifier", "GroupSummary", "ModelFormatError",
+    "Predictions", "SubModel", "SubModelSummary", "train_camera_model",
+]
+
 MAX_CV_FOLDS = 5
 # Every class needs this many images in a sub-model: calibration needs at least
 # two stratified folds, each holding one image of every class.
@@ -90,322 +92,8 @@ GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
 # Candidate weights of the Kharrazi group's log-likelihood ratio in the fused
 # posterior (the distortion group's weight is 1); 1 is the plain product rule,
 # 0 ignores the statistics where k is measured. Chosen per sub-model by the
-# out-of-fold errors, then log-loss, of the fused prediction (`_choose_weight`).
+# out-of-fold errors, then log-loss, of the fused prediction (`fusion.choose_weights`).
 FUSION_WEIGHTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
-
-
-class ModelFormatError(ValueError):
-    """Serialised model bytes of another format or scikit-learn version."""
-
-
-@dataclass(frozen=True)
-class GroupSummary:
-    """Training record of one per-group classifier.
-
-    Attributes
-    ----------
-    groups : tuple of str
-        Feature groups it uses (distortion [+ focal], or kharrazi).
-    feature_names : tuple of str
-    classes : tuple of str
-        Classes with >= `MIN_IMAGES_PER_CLASS` images where the groups were measured.
-    n_per_class : dict
-        Training images per class.
-    C, gamma : float
-        Chosen SVM hyper-parameters.
-    cv_folds : int
-    """
-
-    groups: tuple[str, ...]
-    feature_names: tuple[str, ...]
-    classes: tuple[str, ...]
-    n_per_class: dict[str, int]
-    C: float
-    gamma: float
-    cv_folds: int
-
-
-@dataclass(frozen=True)
-class SubModelSummary:
-    """Training record of one sub-model.
-
-    Attributes
-    ----------
-    groups : tuple of str
-        Feature groups it uses.
-    feature_names : tuple of str
-    classes : tuple of str
-        Classes it can predict (those every group classifier knows, with >=
-        `MIN_IMAGES_PER_CLASS` images having all its groups).
-    n_per_class : dict
-        Training images per class having all its groups.
-    C, gamma : float or None
-        SVM hyper-parameters of its single group classifier; None when fused
-        (see `components`).
-    cv_folds : int
-    cv_confusion : tuple of tuple of int or None
-        Cross-validated confusion counts of the sub-model's final (fused)
-        prediction (rows actual, columns predicted, order of `classes`); None
-        when not computed or when a training fold would hold fewer than
-        `MIN_IMAGES_PER_CLASS` images of a class.
-    fusion : str
-        ``"single"`` (one group classifier) or ``"product"`` (weighted product
-        rule).
-    components : tuple of GroupSummary
-        Its group classifiers.
-    weights : tuple of float
-        Exponent of each component's likelihood ratio in the fused posterior.
-    """
-
-    groups: tuple[str, ...]
-    feature_names: tuple[str, ...]
-    classes: tuple[str, ...]
-    n_per_class: dict[str, int]
-    C: float | None
-    gamma: float | None
-    cv_folds: int
-    cv_confusion: tuple[tuple[int, ...], ...] | None
-    fusion: str = "single"
-    components: tuple[GroupSummary, ...] = ()
-    weights: tuple[float, ...] = (1.0,)
-
-
-@dataclass(frozen=True)
-class GroupClassifier:
-    """A calibrated SVM on one feature group (shared by the sub-models using it).
-
-    Attributes
-    ----------
-    groups : frozenset of FeatureGroup
-    column_index : tuple of int
-        Its columns in the `FeatureTable`.
-    classifier : CalibratedClassifierCV
-    prior : numpy.ndarray
-        Training class frequencies, order of ``classifier.classes_``.
-    summary : GroupSummary
-    """
-
-    groups: frozenset[FeatureGroup]
-    column_index: tuple[int, ...]
-    classifier: CalibratedClassifierCV
-    prior: np.ndarray
-    summary: GroupSummary
-
-    def probabilities(self, values: np.ndarray, classes: Sequence[str]) -> np.ndarray:
-        """Calibrated probabilities of `classes` (a subset of its own), rows of
-        `values` being full table rows."""
-        p = self.classifier.predict_proba(values[:, list(self.column_index)])
-        own = [str(c) for c in self.classifier.classes_]
-        return p[:, [own.index(c) for c in classes]]
-
-    def prior_of(self, classes: Sequence[str]) -> np.ndarray:
-        own = [str(c) for c in self.classifier.classes_]
-        return self.prior[[own.index(c) for c in classes]]
-
-
-@dataclass(frozen=True)
-class SubModel:
-    """A fitted sub-model for one pattern of available feature groups.
-
-    Attributes
-    ----------
-    pattern : frozenset of FeatureGroup
-    column_index : tuple of int
-        Columns of all its groups (for the open-set profiles).
-    components : tuple of GroupClassifier
-        One per evidence group (distortion [+ focal], Kharrazi) in the pattern.
-    classes : tuple of str
-        Column order of its probabilities and of `profiles`.
-    prior : numpy.ndarray
-        Class frequencies of its training images (those having all its groups).
-    scaler : StandardScaler
-        Standardises `column_index` for the open-set profiles.
-    profiles : tuple of (ClassProfile or None)
-    summary : SubModelSummary
-    """
-
-    pattern: frozenset[FeatureGroup]
-    column_index: tuple[int, ...]
-    components: tuple[GroupClassifier, ...]
-    classes: tuple[str, ...]
-    prior: np.ndarray
-    scaler: StandardScaler
-    profiles: tuple[ClassProfile | None, ...]
-    summary: SubModelSummary
-
-    def probabilities(self, values: np.ndarray) -> np.ndarray:
-        """(n, len(classes)) probabilities of full table rows: the single group
-        classifier's (renormalised over `classes`), or the product rule of all."""
-        parts = [c.probabilities(values, self.classes) for c in self.components]
-        if len(parts) == 1:
-            p = parts[0]
-            return p / p.sum(axis=1, keepdims=True)
-        return product_rule(
-            parts, group_priors=[c.prior_of(self.classes) for c in self.components],
-            prior=self.prior, weights=self.summary.weights,
-        )
-
-
-@dataclass(frozen=True)
-class Predictions:
-    """Scores of a batch of images.
-
-    Attributes
-    ----------
-    classes : tuple of str
-        Column order of `probabilities`.
-    probabilities : numpy.ndarray
-        (n, n_classes) calibrated probabilities; rows of NaN where unscorable.
-    predicted : tuple of (str or None)
-        Top camera (closed set); None where unscorable.
-    top_probability : numpy.ndarray
-        NaN where unscorable.
-    scorable : numpy.ndarray of bool
-        False when no sub-model covers the image's available features.
-    unknown : numpy.ndarray of bool
-        Open-set rejection (``unknown_camera``).
-    distance : numpy.ndarray
-        Mahalanobis distance to the predicted camera's profile (NaN if none).
-    low_confidence : numpy.ndarray of bool
-    groups_used : tuple of (tuple of str or None)
-    """
-
-    classes: tuple[str, ...]
-    probabilities: np.ndarray
-    predicted: tuple[str | None, ...]
-    top_probability: np.ndarray
-    scorable: np.ndarray
-    unknown: np.ndarray
-    distance: np.ndarray
-    low_confidence: np.ndarray
-    groups_used: tuple[tuple[str, ...] | None, ...]
-
-
-def _group_names(pattern: frozenset[FeatureGroup]) -> tuple[str, ...]:
-    return tuple(sorted(g.value for g in pattern))
-
-
-@dataclass(frozen=True)
-class CameraModel:
-    """A trained classifier with its sub-models, serialisable with `to_bytes`.
-
-    Attributes
-    ----------
-    version : str
-        `MODEL_VERSION` at training time.
-    sklearn_version : str
-    feature_names : tuple of str
-        Columns of the `FeatureTable` it expects.
-    classes : tuple of str
-    n_per_class : dict
-        Training images per class (all images, any pattern).
-    submodels : tuple of SubModel
-        Largest pattern first.
-    """
-
-    version: str
-    sklearn_version: str
-    feature_names: tuple[str, ...]
-    classes: tuple[str, ...]
-    n_per_class: dict[str, int]
-    submodels: tuple[SubModel, ...] = field(repr=False)
-
-    @property
-    def summary(self) -> tuple[SubModelSummary, ...]:
-        """Training summaries of the sub-models."""
-        return tuple(s.summary for s in self.submodels)
-
-    def to_bytes(self) -> bytes:
-        """Pickle the model (load only bytes this lab wrote: pickle runs code)."""
-        return pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL)
-
-    @staticmethod
-    def from_bytes(data: bytes) -> CameraModel:
-        """Load a model written by `to_bytes`.
-
-        Raises
-        ------
-        ModelFormatError
-            If the bytes are not a `CameraModel` of this `MODEL_VERSION` and
-            scikit-learn version (sklearn pickles are not portable across
-            versions: retrain instead).
-        """
-        try:
-            model = pickle.loads(data)  # the lab's own stored model
-        except Exception as exc:  # a truncated or foreign blob
-            raise ModelFormatError(f"data: not a serialised model ({exc})") from exc
-        if not isinstance(model, CameraModel):
-            raise ModelFormatError("data: not a CameraModel")
-        if model.version != MODEL_VERSION or model.sklearn_version != sklearn.__version__:
-            raise ModelFormatError(
-                f"model {model.version} / scikit-learn {model.sklearn_version} cannot be "
-                f"used with {MODEL_VERSION} / scikit-learn {sklearn.__version__}: retrain"
-            )
-        return model
-
-    def predict(
-        self,
-        table: FeatureTable,
-        low_confidence_threshold: float = DEFAULT_LOW_CONFIDENCE_THRESHOLD,
-    ) -> Predictions:
-        """Score images.
-
-        Parameters
-        ----------
-        table : FeatureTable
-            Built with the same feature set, names and zoom setting as training.
-        low_confidence_threshold : float
-
-        Returns
-        -------
-        Predictions
-        """
-        if table.columns != self.feature_names:
-            raise ValueError("table: columns differ from the model's feature names")
-        n = len(table.values)
-        probabilities = np.full((n, len(self.classes)), np.nan)
-        unknown = np.zeros(n, dtype=bool)
-        distance = np.full(n, np.nan)
-        groups_used: list[tuple[str, ...] | None] = [None] * n
-        patterns = [s.pattern for s in self.submodels]
-        chosen = [best_pattern(table.pattern_of(row), patterns) for row in range(n)]
-        for sub in self.submodels:
-            rows = np.array([i for i in range(n) if chosen[i] == sub.pattern], dtype=int)
-            if rows.size == 0:
-                continue
-            values = table.values[rows]
-            sub_probabilities = sub.probabilities(values)
-            full = np.zeros((rows.size, len(self.classes)))
-            for j, label in enumerate(sub.classes):
-                full[:, self.classes.index(label)] = sub_probabilities[:, j]
-            probabilities[rows] = full
-            top = np.argmax(sub_probabilities, axis=1)
-            x = values[:, list(sub.column_index)]
-            rejected, d = rejected_as_unknown(sub.scaler.transform(x), top, sub.profiles)
-            unknown[rows] = rejected
-            distance[rows] = d
-            for i in rows:
-                groups_used[i] = _group_names(sub.pattern)
-        scorable = np.array([c is not None for c in chosen], dtype=bool)
-        top_probability = np.full(n, np.nan)
-        predicted: list[str | None] = [None] * n
-        if scorable.any():
-            top_probability[scorable] = probabilities[scorable].max(axis=1)
-            for i in np.flatnonzero(scorable):
-                predicted[i] = self.classes[int(np.argmax(probabilities[i]))]
-        low = np.zeros(n, dtype=bool)
-        low[scorable] = low_confidence(probabilities[scorable], low_confidence_threshold)
-        return Predictions(
-            classes=self.classes,
-            probabilities=probabilities,
-            predicted=tuple(predicted),
-            top_probability=top_probability,
-            scorable=scorable,
-            unknown=unknown,
-            distance=distance,
-            low_confidence=low,
-            groups_used=tuple(groups_used),
-        )
 
 
 def _cv_folds(y: np.ndarray, seed: int) -> StratifiedKFold:
@@ -467,7 +155,7 @@ def _train_group(
     classes = tuple(str(c) for c in calibrated.classes_)
     counts = np.array([np.sum(y == c) for c in calibrated.classes_], dtype=float)
     summary = GroupSummary(
-        groups=_group_names(groups),
+        groups=group_names(groups),
         feature_names=tuple(table.columns[i] for i in columns),
         classes=classes,
         n_per_class={c: int(n) for c, n in zip(classes, counts, strict=True)},
@@ -511,39 +199,6 @@ def _out_of_fold_probabilities(
     return parts, [priors] * len(components)
 
 
-def _fuse_rows(parts: list[np.ndarray], priors: list[np.ndarray],
-               weights: tuple[float, ...]) -> np.ndarray:
-    """`fusion.product_rule` with a prior per row (out-of-fold priors)."""
-    log_ratio = [np.log(np.clip(p, PROBABILITY_FLOOR, None))
-                 - np.log(np.clip(q, PROBABILITY_FLOOR, None))
-                 for p, q in zip(parts, priors, strict=True)]
-    log_p = sum(w * r for w, r in zip(weights, log_ratio, strict=True)) + np.log(
-        np.clip(priors[0], PROBABILITY_FLOOR, None))
-    log_p = log_p - log_p.max(axis=1, keepdims=True)
-    fused = np.exp(log_p)
-    return fused / fused.sum(axis=1, keepdims=True)
-
-
-def _choose_weight(
-    parts: list[np.ndarray], priors: list[np.ndarray], y: np.ndarray, classes: tuple[str, ...]
-) -> tuple[tuple[float, ...], np.ndarray]:
-    """Weights (1 for the distortion group, one of `FUSION_WEIGHTS` for the others)
-    with the fewest out-of-fold errors of the fused prediction, ties broken by the
-    smaller out-of-fold log-loss, and those fused probabilities."""
-    truth = np.array([classes.index(c) for c in y])
-    best: tuple[tuple[int, float], tuple[float, ...], np.ndarray] | None = None
-    for w in FUSION_WEIGHTS:
-        weights = (1.0, *([w] * (len(parts) - 1)))
-        fused = _fuse_rows(parts, priors, weights)
-        errors = int(np.sum(fused.argmax(axis=1) != truth))
-        loss = float(-np.mean(np.log(np.clip(fused[np.arange(len(y)), truth],
-                                             PROBABILITY_FLOOR, None))))
-        if best is None or (errors, loss) < best[0]:
-            best = ((errors, loss), weights, fused)
-    assert best is not None
-    return best[1], best[2]
-
-
 def _train_submodel(
     table: FeatureTable,
     labels: np.ndarray,
@@ -583,7 +238,7 @@ def _train_submodel(
         weights = (1.0,) * len(components)
         oof = _out_of_fold_probabilities(values, y, classes, components, folds, seed)  # type: ignore[arg-type]
         if oof is not None:
-            weights, fused = _choose_weight(*oof, y, classes)
+            weights, fused = choose_weights(*oof, y, classes, FUSION_WEIGHTS)
             if cross_validated_summary:
                 # Slightly optimistic: the weight was chosen on these same folds.
                 predicted = np.asarray(classes)[fused.argmax(axis=1)]
@@ -602,7 +257,7 @@ def _train_submodel(
     )
     counts = np.array([np.sum(y == c) for c in classes], dtype=float)
     summary = SubModelSummary(
-        groups=_group_names(pattern),
+        groups=group_names(pattern),
         feature_names=tuple(table.columns[i] for i in columns),
         classes=classes,
         n_per_class={c: int(n) for c, n in zip(classes, counts, strict=True)},

@@ -45,10 +45,12 @@ def product_rule(
         R arrays (n, n_classes), each row a posterior over the same classes in
         the same column order.
     group_priors : sequence of numpy.ndarray, optional
-        R arrays (n_classes,): the class priors each group's posterior was trained
-        with, divided out. Default uniform.
+        R arrays (n_classes,), or (n, n_classes) for a prior per row (out-of-fold
+        predictions, each from its own training fold): the class priors each
+        group's posterior was trained with, divided out. Default uniform.
     prior : numpy.ndarray, optional
-        (n_classes,) prior of the fused posterior. Default uniform.
+        (n_classes,) or (n, n_classes) prior of the fused posterior. Default
+        uniform.
     floor : float
         Probabilities (and priors) are clipped to at least this before the
         logarithm.
@@ -89,3 +91,52 @@ def product_rule(
     log_p -= log_p.max(axis=1, keepdims=True)
     fused = np.exp(log_p)
     return fused / fused.sum(axis=1, keepdims=True)
+
+
+def choose_weights(
+    parts: Sequence[np.ndarray],
+    priors: Sequence[np.ndarray],
+    y: np.ndarray,
+    classes: Sequence[str],
+    candidates: Sequence[float],
+) -> tuple[tuple[float, ...], np.ndarray]:
+    """Pool weights for `product_rule`, chosen on out-of-fold posteriors.
+
+    The first group (distortion) keeps weight 1; every other group gets the same
+    weight from `candidates`, the one whose fused prediction makes the fewest
+    errors, ties broken by the smaller log-loss (Genest & Zidek 1986's pool,
+    fitted as a one-parameter model).
+
+    Parameters
+    ----------
+    parts : sequence of numpy.ndarray
+        R out-of-fold posteriors (n, n_classes), columns in `classes` order.
+    priors : sequence of numpy.ndarray
+        Each group's training prior, (n_classes,) or per row (n, n_classes); the
+        first is also the prior of the fused posterior.
+    y : numpy.ndarray
+        True class of each row.
+    classes : sequence of str
+    candidates : sequence of float
+        Weights to try.
+
+    Returns
+    -------
+    weights : tuple of float
+        One per group.
+    fused : numpy.ndarray
+        The fused out-of-fold posterior with those weights.
+    """
+    truth = np.array([list(classes).index(c) for c in y])
+    best: tuple[tuple[int, float], tuple[float, ...], np.ndarray] | None = None
+    for w in candidates:
+        weights = (1.0, *([float(w)] * (len(parts) - 1)))
+        fused = product_rule(parts, group_priors=priors, prior=priors[0], weights=weights)
+        errors = int(np.sum(fused.argmax(axis=1) != truth))
+        loss = float(-np.mean(np.log(np.clip(fused[np.arange(len(y)), truth],
+                                             PROBABILITY_FLOOR, None))))
+        if best is None or (errors, loss) < best[0]:
+            best = ((errors, loss), weights, fused)
+    if best is None:
+        raise ValueError("candidates: at least one weight is required")
+    return best[1], best[2]

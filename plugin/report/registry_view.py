@@ -85,7 +85,7 @@ def _as_confusion(entry: Any, fallback_title: str) -> Confusion | None:
 def confusions_from_summary(summary: Any) -> tuple[Confusion, ...]:
     """Cross-validated confusion matrices stored in ``lensprint_camera_models.summary``.
 
-    The summary holds `classifier.CameraModel.summary`: one `SubModelSummary` per
+    The summary holds `camera_model.CameraModel.summary`: one `SubModelSummary` per
     sub-model, each with ``groups``, ``classes`` and ``cv_confusion``. Accepted
     layouts: ``{"submodels": [...]}``, a bare list of those, or one such mapping;
     sub-models without a confusion matrix (``cross_validated_summary=False``) are

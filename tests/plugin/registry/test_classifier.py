@@ -2,12 +2,7 @@ import numpy as np
 import pytest
 import sklearn
 
-from lensprint.plugin.registry.classifier import (
-    MODEL_VERSION,
-    CameraModel,
-    ModelFormatError,
-    train_camera_model,
-)
+from lensprint.plugin.registry.classifier import train_camera_model
 from lensprint.plugin.registry.features import build_feature_table
 
 
@@ -90,31 +85,8 @@ def test_training_summary(clusters, kharrazi_names):
     assert kharrazi_only.fusion == "single" and kharrazi_only.C > 0 and kharrazi_only.gamma > 0
 
 
-def test_serialisation_round_trip(clusters, kharrazi_names):
-    measurements, labels = clusters(3, 10, seed=6)
-    table = build_feature_table(measurements, "all", kharrazi_names)
-    model = train_camera_model(table, labels, seed=0)
-    loaded = CameraModel.from_bytes(model.to_bytes())
-    assert loaded.version == MODEL_VERSION
-    assert loaded.sklearn_version == sklearn.__version__
-    assert loaded.classes == ("camera_0", "camera_1", "camera_2")
-    assert np.array_equal(loaded.predict(table).probabilities, model.predict(table).probabilities)
-
-
-def test_foreign_bytes_rejected():
-    with pytest.raises(ModelFormatError):
-        CameraModel.from_bytes(b"not a model")
-
-
 def test_needs_two_trainable_cameras(clusters, kharrazi_names):
     measurements, labels = clusters(2, 5, seed=0)
     table = build_feature_table(measurements, "kharrazi", kharrazi_names)
     with pytest.raises(ValueError, match="two cameras"):
         train_camera_model(table.rows(range(6)), labels[:6])
-
-
-def test_columns_must_match(clusters, kharrazi_names):
-    measurements, labels = clusters(2, 6, seed=0)
-    model = train_camera_model(build_feature_table(measurements, "distortion"), labels)
-    with pytest.raises(ValueError, match="columns"):
-        model.predict(build_feature_table(measurements, "kharrazi", kharrazi_names))

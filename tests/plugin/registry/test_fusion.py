@@ -5,7 +5,7 @@ import pytest
 
 from lensprint.plugin.registry.classifier import FUSION_WEIGHTS, _fit_svm, train_camera_model
 from lensprint.plugin.registry.features import ImageMeasurement, build_feature_table
-from lensprint.plugin.registry.fusion import product_rule
+from lensprint.plugin.registry.fusion import choose_weights, product_rule
 
 KHARRAZI_NAMES = tuple(f"stat_{i:02d}" for i in range(34))
 
@@ -34,6 +34,46 @@ def test_product_rule_with_one_group_and_uniform_priors():
     assert np.allclose(product_rule([p, np.full_like(p, 1 / 3)]), p)
     with pytest.raises(ValueError):
         product_rule([p, p[:, :2]])
+
+
+def test_product_rule_takes_a_prior_per_row():
+    rng = np.random.default_rng(4)
+    p1, p2 = rng.dirichlet(np.ones(3), size=4), rng.dirichlet(np.ones(3), size=4)
+    priors = rng.dirichlet(np.ones(3), size=4)  # each row from its own training fold
+    fused = product_rule([p1, p2], group_priors=[priors, priors], prior=priors)
+    for row in range(4):
+        alone = product_rule([p1[row:row + 1], p2[row:row + 1]],
+                             group_priors=[priors[row], priors[row]], prior=priors[row])
+        assert np.allclose(fused[row], alone[0], rtol=1e-12, atol=0)
+
+
+def _posteriors(truth, n_classes, informative, rng):
+    """Rows leaning towards the true class when informative, random otherwise."""
+    p = rng.dirichlet(np.ones(n_classes), size=truth.size)
+    if informative:
+        p[np.arange(truth.size), truth] += 1.0
+    return p / p.sum(axis=1, keepdims=True)
+
+
+def test_choose_weights_drops_a_group_that_only_adds_noise():
+    rng = np.random.default_rng(5)
+    classes = ("a", "b", "c")
+    truth = rng.integers(0, 3, 300)
+    y = np.asarray(classes)[truth]
+    strong = _posteriors(truth, 3, True, rng)
+    noise = _posteriors(truth, 3, False, rng)
+    uniform = np.full(3, 1 / 3)
+    weights, fused = choose_weights([strong, noise], [uniform, uniform], y, classes,
+                                    (0.0, 0.5, 1.0))
+    assert weights == (1.0, 0.0)
+    assert np.allclose(fused, strong)
+    # A second informative group is kept at full weight: its errors are independent.
+    other = _posteriors(truth, 3, True, rng)
+    weights, _ = choose_weights([strong, other], [uniform, uniform], y, classes,
+                                (0.0, 0.5, 1.0))
+    assert weights == (1.0, 1.0)
+    with pytest.raises(ValueError, match="candidates"):
+        choose_weights([strong, other], [uniform, uniform], y, classes, ())
 
 
 def _strong_and_weak(seed, n_cameras=5, n_per_camera=60):
