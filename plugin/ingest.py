@@ -19,7 +19,7 @@ from lensprint.plugin.walk import FoundPath, walk_files
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import Case, CaseItem, EvidenceFile, IngestProblem
 from lensprint.schema.jobs import AnalysisJob, JobStatus
-from lensprint.worker.analysis.imagefile import sniff_format
+from lensprint.worker.analysis.container_layout import sniff_format
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 from lensprint.worker.evidence_io import hash_file
 

@@ -17,6 +17,7 @@ from typing import Any
 import cv2
 
 from lensprint.worker.analysis import (
+    container_layout,
     distortion,
     exif,
     exif_checks,
@@ -145,9 +146,9 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000) -> ImageAnalysi
     """
     notes: list[Note] = []
     sha256 = hashlib.sha256(data).hexdigest()
-    fmt = imagefile.sniff_format(data[:64])
+    fmt = container_layout.sniff_format(data[:64])
     record = _exif_part(data, notes) if fmt is not None else None
-    tables = imagefile.jpeg_quantization_tables(data) if fmt == "jpeg" else None
+    tables = container_layout.jpeg_quantization_tables(data) if fmt == "jpeg" else None
     try:
         decoded = imagefile.decode_image(data, max_pixels=max_pixels)
     except AnalysisError as exc:

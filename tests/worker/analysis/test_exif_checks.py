@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from lensprint.worker.analysis.container_layout import read_dimensions
 from lensprint.worker.analysis.exif import ExifRecord, extract_exif
 from lensprint.worker.analysis.exif_checks import (
     check_datetime_inconsistent,
@@ -16,7 +17,6 @@ from lensprint.worker.analysis.exif_checks import (
     editor_named_in,
     exif_flags,
 )
-from lensprint.worker.analysis.imagefile import read_dimensions
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"

@@ -10,9 +10,10 @@ import pytest
 from PIL import Image
 
 from lensprint.worker.analysis import heif_decode
+from lensprint.worker.analysis.container_layout import read_dimensions
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.heif_decode import decode_heif, read_heif_dimensions
-from lensprint.worker.analysis.imagefile import DEFAULT_MAX_PIXELS, decode_image, read_dimensions
+from lensprint.worker.analysis.imagefile import DEFAULT_MAX_PIXELS, decode_image
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 SPRING = DATA / "exif-py_heic_spring_1440x960.heic"

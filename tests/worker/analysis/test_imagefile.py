@@ -1,4 +1,4 @@
-"""Tests for image sniffing, header dimensions, guarded decoding and DQT tables."""
+"""Tests for guarded decoding: limits, formats, orientation, damaged and padded files."""
 
 import collections
 import csv
@@ -8,30 +8,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from encoded_images import jpeg_bytes, noise_pixels
 
 from lensprint.worker.analysis import imagefile
+from lensprint.worker.analysis.container_layout import read_dimensions
 from lensprint.worker.analysis.errors import AnalysisError
-from lensprint.worker.analysis.imagefile import (
-    decode_image,
-    jpeg_quantization_tables,
-    read_dimensions,
-    sniff_format,
-)
+from lensprint.worker.analysis.imagefile import decode_image
 
 DATA = Path(__file__).resolve().parents[2] / "data"
 CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
 needs_corpus = pytest.mark.skipif(not (CORPUS / "manifest.csv").is_file(), reason="no corpus")
-
-
-def _jpeg(pixels: np.ndarray, quality: int = 90) -> bytes:
-    ok, encoded = cv2.imencode(".jpg", pixels, [cv2.IMWRITE_JPEG_QUALITY, quality])
-    assert ok
-    return encoded.tobytes()
-
-
-def _noise(shape: tuple[int, ...], dtype=np.uint8, seed: int = 7) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return rng.integers(0, np.iinfo(dtype).max, size=shape, endpoint=True).astype(dtype)
 
 
 def _code(data: bytes, **kwargs) -> str:
@@ -40,65 +26,8 @@ def _code(data: bytes, **kwargs) -> str:
     return raised.value.code
 
 
-# --- sniffing -----------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    ("head", "expected"),
-    [
-        (b"\xff\xd8\xff\xe0\x00\x10JFIF", "jpeg"),
-        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "png"),
-        (b"II*\x00\x08\x00\x00\x00", "tiff"),
-        (b"MM\x00*\x00\x00\x00\x08", "tiff"),
-        (b"\x00\x00\x00\x18ftypheic\x00\x00\x00\x00mif1heic", "heic"),
-        (b"\x00\x00\x00\x18ftypmif1\x00\x00\x00\x00mif1heix", "heic"),
-        (b"\x00\x00\x00\x14ftypavif\x00\x00\x00\x00avif", "avif"),
-        (b"\x00\x00\x00\x14ftypisom\x00\x00\x00\x00mp41", None),  # an MP4 video
-        (b"RIFF\x10\x00\x00\x00WEBPVP8 ", "webp"),
-        (b"GIF89a\x01\x00\x01\x00", "gif"),
-        (b"BM\x3a\x00\x00\x00\x00\x00\x00\x00\x36\x00\x00\x00\x28\x00\x00\x00", "bmp"),
-        (b"BMW drivers manual.....", None),
-        (b"", None),
-        (b"<html><body>", None),
-    ],
-)
-def test_sniff_format_recognises_content(head, expected):
-    assert sniff_format(head) == expected
-
-
-def test_sniff_real_heic_named_jpg():
-    data = (CORPUS / "exif-py" / "heic" / "heic_hdlr_box.jpg").read_bytes() if (
-        CORPUS / "exif-py" / "heic" / "heic_hdlr_box.jpg"
-    ).is_file() else (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
-    assert sniff_format(data[:32]) == "heic"
-
-
-# --- dimensions from headers ----------------------------------------------------------
-
-
-def test_read_dimensions_of_each_format_without_decoding():
-    pixels = _noise((37, 53, 3))
-    assert read_dimensions(_jpeg(pixels)) == (53, 37)
-    for ext in (".png", ".tiff"):
-        ok, encoded = cv2.imencode(ext, pixels)
-        assert ok
-        assert read_dimensions(encoded.tobytes()) == (53, 37)
-    assert read_dimensions(b"not an image") is None
-    assert read_dimensions(b"") is None
-
-
-def test_read_dimensions_of_real_tiff():
-    assert read_dimensions((DATA / "exiftool_ExifTool.tif").read_bytes()) == (160, 120)
-
-
-def test_read_dimensions_of_real_heic():
-    data = (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
-    assert read_dimensions(data) == (1440, 960)
-    assert read_dimensions(data[:40]) is None  # ftyp alone: no meta box to read
-
-
 def test_giant_header_rejected_before_decoding(monkeypatch):
-    data = bytearray(_jpeg(_noise((16, 16, 3))))
+    data = bytearray(jpeg_bytes(noise_pixels((16, 16, 3))))
     sof = data.find(b"\xff\xc0")
     struct.pack_into(">HH", data, sof + 5, 65000, 65000)  # SOF0: P, then Y, X
     assert read_dimensions(bytes(data)) == (65000, 65000)
@@ -111,7 +40,7 @@ def test_giant_header_rejected_before_decoding(monkeypatch):
 
 
 def test_pixel_limit_is_configurable():
-    data = _jpeg(_noise((40, 50, 3)))
+    data = jpeg_bytes(noise_pixels((40, 50, 3)))
     assert decode_image(data, max_pixels=2000).width == 50
     assert _code(data, max_pixels=1999) == "too_many_pixels"
     with pytest.raises(ValueError, match="max_pixels"):
@@ -124,7 +53,7 @@ def test_pixel_limit_is_configurable():
 def test_decode_jpeg_rgb_order_and_no_orientation():
     bgr = np.zeros((24, 40, 3), np.uint8)
     bgr[:, :, 2] = 255  # pure red in OpenCV's BGR
-    decoded = decode_image(_jpeg(bgr, quality=100))
+    decoded = decode_image(jpeg_bytes(bgr, quality=100))
     assert (decoded.width, decoded.height, decoded.format) == (40, 24, "jpeg")
     assert decoded.rgb.shape == (24, 40, 3)
     assert decoded.rgb.dtype == np.uint8
@@ -143,13 +72,13 @@ def test_exif_orientation_is_not_applied():
 
 
 def test_greyscale_jpeg_is_flagged_and_replicated():
-    decoded = decode_image(_jpeg(_noise((20, 30))))
+    decoded = decode_image(jpeg_bytes(noise_pixels((20, 30))))
     assert decoded.greyscale
     assert np.array_equal(decoded.rgb[..., 0], decoded.rgb[..., 2])
 
 
 def test_16_bit_png_and_tiff_reduced_to_8_bit():
-    pixels16 = _noise((12, 18, 3), dtype=np.uint16)
+    pixels16 = noise_pixels((12, 18, 3), dtype=np.uint16)
     for ext, fmt in ((".png", "png"), (".tiff", "tiff")):
         ok, encoded = cv2.imencode(ext, pixels16)
         assert ok
@@ -204,7 +133,7 @@ def test_refusals(data, code):
 
 
 def test_png_named_jpg_decodes_as_png():
-    ok, encoded = cv2.imencode(".png", _noise((9, 11, 3)))
+    ok, encoded = cv2.imencode(".png", noise_pixels((9, 11, 3)))
     assert ok
     decoded = decode_image(encoded.tobytes())  # no file name is involved at all
     assert decoded.format == "png"
@@ -221,16 +150,16 @@ def test_heic_decodes_like_the_other_formats():
 
 
 def test_truncated_jpeg_refused_not_grey_filled():
-    data = _jpeg(_noise((64, 64, 3)))
+    data = jpeg_bytes(noise_pixels((64, 64, 3)))
     assert _code(data[: len(data) // 2]) == "truncated"
     assert _code(data[:-2]) == "truncated"  # only the EOI marker missing
     assert _code((DATA / "pillow_truncated_jpeg.jpg").read_bytes()) == "truncated"
 
 
 def test_truncated_png_and_tiff_refused():
-    _ok, png = cv2.imencode(".png", _noise((30, 30, 3)))
+    _ok, png = cv2.imencode(".png", noise_pixels((30, 30, 3)))
     assert _code(png.tobytes()[:-20]) == "truncated"
-    _ok, tiff = cv2.imencode(".tiff", _noise((30, 30, 3)))
+    _ok, tiff = cv2.imencode(".tiff", noise_pixels((30, 30, 3)))
     assert _code(tiff.tobytes()[: len(tiff) // 2]) == "truncated"
 
 
@@ -238,39 +167,6 @@ def test_damaged_scan_refused_although_opencv_returns_pixels():
     data = (DATA / "ImageTestSuite_8e5e74dbf9b68a322fbb9512db837329.jpg").read_bytes()
     assert cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) is not None
     assert _code(data) == "decode_failed"
-
-
-# --- quantisation tables ------------------------------------------------------------
-
-
-def test_quantization_tables_follow_quality():
-    pixels = _noise((16, 16, 3))
-    q50 = jpeg_quantization_tables(_jpeg(pixels, 50))
-    q95 = jpeg_quantization_tables(_jpeg(pixels, 95))
-    assert q50 is not None and len(q50) == 2 and all(len(t) == 64 for t in q50)
-    # libjpeg's quality 50 is the Annex K table itself: luminance DC term 16.
-    assert q50[0][0] == 16 and q50[1][0] == 17
-    assert all(a >= b for a, b in zip(q50[0], q95[0], strict=True))
-    assert jpeg_quantization_tables(_jpeg(_noise((16, 16)), 50)) == (q50[0],)
-
-
-def test_quantization_tables_16_bit_precision():
-    tables = jpeg_quantization_tables((DATA / "pillow_hopper_16bit_qtables.jpg").read_bytes())
-    assert tables is not None and all(len(t) == 64 for t in tables)
-    assert max(max(t) for t in tables) > 255
-
-
-@pytest.mark.parametrize(
-    "data",
-    [
-        b"",
-        b"\x89PNG\r\n\x1a\n",
-        b"\xff\xd8\xff\xdb\x00\x43\x00\x01",
-        b"\xff\xd8\xff\xdb\x00\x03\x40",
-    ],
-)
-def test_quantization_tables_none_on_garbage(data):
-    assert jpeg_quantization_tables(data) is None
 
 
 # --- the corpus ---------------------------------------------------------------------

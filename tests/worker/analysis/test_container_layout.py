@@ -1,0 +1,107 @@
+"""Tests for reading a file's container without decoding: sniffing, header sizes,
+quantisation tables."""
+
+from pathlib import Path
+
+import cv2
+import pytest
+from encoded_images import jpeg_bytes, noise_pixels
+
+from lensprint.worker.analysis.container_layout import (
+    jpeg_quantization_tables,
+    read_dimensions,
+    sniff_format,
+)
+
+DATA = Path(__file__).resolve().parents[2] / "data"
+CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
+
+
+# --- sniffing -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("head", "expected"),
+    [
+        (b"\xff\xd8\xff\xe0\x00\x10JFIF", "jpeg"),
+        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "png"),
+        (b"II*\x00\x08\x00\x00\x00", "tiff"),
+        (b"MM\x00*\x00\x00\x00\x08", "tiff"),
+        (b"\x00\x00\x00\x18ftypheic\x00\x00\x00\x00mif1heic", "heic"),
+        (b"\x00\x00\x00\x18ftypmif1\x00\x00\x00\x00mif1heix", "heic"),
+        (b"\x00\x00\x00\x14ftypavif\x00\x00\x00\x00avif", "avif"),
+        (b"\x00\x00\x00\x14ftypisom\x00\x00\x00\x00mp41", None),  # an MP4 video
+        (b"RIFF\x10\x00\x00\x00WEBPVP8 ", "webp"),
+        (b"GIF89a\x01\x00\x01\x00", "gif"),
+        (b"BM\x3a\x00\x00\x00\x00\x00\x00\x00\x36\x00\x00\x00\x28\x00\x00\x00", "bmp"),
+        (b"BMW drivers manual.....", None),
+        (b"", None),
+        (b"<html><body>", None),
+    ],
+)
+def test_sniff_format_recognises_content(head, expected):
+    assert sniff_format(head) == expected
+
+
+def test_sniff_real_heic_named_jpg():
+    data = (CORPUS / "exif-py" / "heic" / "heic_hdlr_box.jpg").read_bytes() if (
+        CORPUS / "exif-py" / "heic" / "heic_hdlr_box.jpg"
+    ).is_file() else (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
+    assert sniff_format(data[:32]) == "heic"
+
+
+# --- dimensions from headers ----------------------------------------------------------
+
+
+def test_read_dimensions_of_each_format_without_decoding():
+    pixels = noise_pixels((37, 53, 3))
+    assert read_dimensions(jpeg_bytes(pixels)) == (53, 37)
+    for ext in (".png", ".tiff"):
+        ok, encoded = cv2.imencode(ext, pixels)
+        assert ok
+        assert read_dimensions(encoded.tobytes()) == (53, 37)
+    assert read_dimensions(b"not an image") is None
+    assert read_dimensions(b"") is None
+
+
+def test_read_dimensions_of_real_tiff():
+    assert read_dimensions((DATA / "exiftool_ExifTool.tif").read_bytes()) == (160, 120)
+
+
+def test_read_dimensions_of_real_heic():
+    data = (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
+    assert read_dimensions(data) == (1440, 960)
+    assert read_dimensions(data[:40]) is None  # ftyp alone: no meta box to read
+
+
+# --- quantisation tables ------------------------------------------------------------
+
+
+def test_quantization_tables_follow_quality():
+    pixels = noise_pixels((16, 16, 3))
+    q50 = jpeg_quantization_tables(jpeg_bytes(pixels, 50))
+    q95 = jpeg_quantization_tables(jpeg_bytes(pixels, 95))
+    assert q50 is not None and len(q50) == 2 and all(len(t) == 64 for t in q50)
+    # libjpeg's quality 50 is the Annex K table itself: luminance DC term 16.
+    assert q50[0][0] == 16 and q50[1][0] == 17
+    assert all(a >= b for a, b in zip(q50[0], q95[0], strict=True))
+    assert jpeg_quantization_tables(jpeg_bytes(noise_pixels((16, 16)), 50)) == (q50[0],)
+
+
+def test_quantization_tables_16_bit_precision():
+    tables = jpeg_quantization_tables((DATA / "pillow_hopper_16bit_qtables.jpg").read_bytes())
+    assert tables is not None and all(len(t) == 64 for t in tables)
+    assert max(max(t) for t in tables) > 255
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"",
+        b"\x89PNG\r\n\x1a\n",
+        b"\xff\xd8\xff\xdb\x00\x43\x00\x01",
+        b"\xff\xd8\xff\xdb\x00\x03\x40",
+    ],
+)
+def test_quantization_tables_none_on_garbage(data):
+    assert jpeg_quantization_tables(data) is None
