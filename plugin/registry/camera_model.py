@@ -115,6 +115,13 @@ class SubModelSummary:
     weights: tuple[float, ...] = (1.0,)
 
 
+def class_columns(fitted_classes: Sequence, classes: Sequence[str]) -> list[int]:
+    """Column of each of `classes` in the output of an estimator whose
+    ``classes_`` are `fitted_classes` (each of `classes` must be among them)."""
+    own = [str(c) for c in fitted_classes]
+    return [own.index(c) for c in classes]
+
+
 @dataclass(frozen=True)
 class GroupClassifier:
     """A calibrated SVM on one feature group (shared by the sub-models using it).
@@ -140,12 +147,10 @@ class GroupClassifier:
         """Calibrated probabilities of `classes` (a subset of its own), rows of
         `values` being full table rows."""
         p = self.classifier.predict_proba(values[:, list(self.column_index)])
-        own = [str(c) for c in self.classifier.classes_]
-        return p[:, [own.index(c) for c in classes]]
+        return p[:, class_columns(self.classifier.classes_, classes)]
 
     def prior_of(self, classes: Sequence[str]) -> np.ndarray:
-        own = [str(c) for c in self.classifier.classes_]
-        return self.prior[[own.index(c) for c in classes]]
+        return self.prior[class_columns(self.classifier.classes_, classes)]
 
 
 @dataclass(frozen=True)

@@ -67,6 +67,7 @@ from lensprint.plugin.registry.camera_model import (
     Predictions,
     SubModel,
     SubModelSummary,
+    class_columns,
     group_names,
 )
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
@@ -192,8 +193,7 @@ def _out_of_fold_probabilities(
                 _svm_pipeline(component.summary.C, component.summary.gamma),
                 method="sigmoid", cv=inner, ensemble=True,
             ).fit(values[np.ix_(train, cols)], y[train])
-            own = [str(c) for c in fitted.classes_]
-            order = [own.index(c) for c in classes]
+            order = class_columns(fitted.classes_, classes)
             parts[k][test] = fitted.predict_proba(values[np.ix_(test, cols)])[:, order]
         priors[test] = [np.mean(y[train] == c) for c in classes]
     return parts, [priors] * len(components)
