@@ -35,17 +35,10 @@ import numpy as np
 
 from lensprint.worker.analysis.container_layout import (
     WALKABLE_FORMATS,
-    read_dimensions,
     sniff_format,
     walk_container,
 )
 from lensprint.worker.analysis.errors import AnalysisError
-
-__all__ = [
-    "DECODABLE_FORMATS", "DEFAULT_MAX_PIXELS", "DecodedImage", "ImageWarning",
-    "bit_depth_warning", "check_pixel_budget", "decode_image", "read_dimensions",
-    "sniff_format",
-]
 
 DEFAULT_MAX_PIXELS = 100_000_000
 """Largest raster decoded by default (100 megapixels, ~300 MB as RGB uint8)."""
