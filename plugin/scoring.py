@@ -96,12 +96,13 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         label_ids: dict[str, int] = row.summary["label_camera_ids"]
         names = {label: _camera_name(cameras[i]) for label, i in label_ids.items()}
         zooms = _zoom_ranges(session, row.id)
-        lenses = {label: fixed_lens_focal_range_mm(name.make, name.model)
-                  for label, name in names.items()}
         table_sets = _table_sets(session)
         case_id, model_id, version = case.id, row.id, row.version
     if not images:
         return ScoreSummary(version, 0, 0, 0, "no analysed files in the case")
+    # lensfun's database, not ours: looked up outside the session.
+    lenses = {label: fixed_lens_focal_range_mm(name.make, name.model)
+              for label, name in names.items()}
     table = build_feature_table([i.measurement for i in images], row.feature_set,
                                 default_kharrazi_names(), row.zoom_profiles)
     predictions = model.predict(table)
