@@ -98,7 +98,13 @@ def init_database(database_url: str | None = None) -> str:
 
 
 def require_schema(engine: Engine) -> None:
-    """Raise a :class:`LensprintError` unless the database is at the newest revision."""
+    """Raise a :class:`LensprintError` unless the database is at the newest revision.
+
+    The embedded default creates itself: an SQLite database without lensprint's
+    tables (a new file) gets them on first use. Anything else stays explicit
+    (`lensprint init`): a PostgreSQL server is shared and administered, and an older
+    SQLite evidence database is upgraded only when the examiner says so.
+    """
     head = ScriptDirectory.from_config(alembic_config(engine)).get_current_head()
     try:
         with engine.connect() as connection:
@@ -106,6 +112,9 @@ def require_schema(engine: Engine) -> None:
                 connection, opts={"version_table": VERSION_TABLE}).get_current_revision()
     except OperationalError as exc:
         raise _unreachable(str(engine.url), exc) from None
+    if current is None and engine.dialect.name == "sqlite":
+        upgrade_to_head(engine)
+        return
     if current != head:
         raise LensprintError(
             f"the database {engine.url.render_as_string(hide_password=True)} "

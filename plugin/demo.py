@@ -9,15 +9,22 @@ analysed in local worker processes, scored, and the report is printed.
 
 from __future__ import annotations
 
+import json
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import piexif
 
 from lensprint.plugin import api
+from lensprint.plugin.report.flag_text import explain_flags
 
 DEMO_CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX")
+FORGED_NAME = "holiday-forged-exif.jpg"
+# What the demo did to the forged file, for the closing lines: the truth it knows.
+FORGED_TRUTH = f"a {DEMO_CAMERAS[1]} photo whose EXIF was rewritten to claim a {DEMO_CAMERAS[0]}"
+_CONFIDENT_P = 0.8
 
 
 def _slug(camera: str) -> str:
@@ -44,8 +51,8 @@ def _simulate(folder: Path, n_reference: int, n_seized: int, size: tuple[int, in
             generate_dataset(seized, camera, n=n_seized, seed=seed + 100 + index, size=size)
             echo(f"simulated {n_reference} reference and {n_seized} seized photos of {camera}")
         casio = sorted(seized.glob(f"{_slug(DEMO_CAMERAS[1])}_*.jpg"))[0]
-        forge_exif(casio, seized / "holiday-forged-exif.jpg", "Canon", DEMO_CAMERAS[0])
-        echo("wrote holiday-forged-exif.jpg: a Casio photo whose EXIF claims a Canon")
+        forge_exif(casio, seized / FORGED_NAME, "Canon", DEMO_CAMERAS[0])
+        echo(f"wrote {FORGED_NAME}: {FORGED_TRUTH}")
     return reference, seized
 
 
@@ -53,7 +60,10 @@ def run_demo(folder: Path, *, n_reference: int = 10, n_seized: int = 3,
              size: tuple[int, int] = (800, 600), seed: int = 7,
              echo: Callable[[str], None] = print,
              progress: api.IngestProgress | None = None) -> str:
-    """Simulate, enroll, ingest and report a demo case in ``folder``; return the report."""
+    """Simulate, enroll, ingest and report a demo case in ``folder``.
+
+    Returns the report table followed by :func:`examiner_summary`'s lines.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     reference, seized = _simulate(folder, n_reference, n_seized, size, seed, echo)
     database_url = f"sqlite:///{(folder / 'lensprint.db').resolve()}"
@@ -64,4 +74,44 @@ def run_demo(folder: Path, *, n_reference: int = 10, n_seized: int = 3,
         echo(f"enrolled {camera}: {enrolled.reference_images} reference images")
     result = api.ingest([seized], "demo", database_url=database_url, progress=progress)
     echo(result.summary.line())
-    return api.report("demo", "table", database_url=database_url)
+    table = api.report("demo", "table", database_url=database_url)
+    rows = json.loads(api.report("demo", "json", database_url=database_url))
+    return table + "\n" + "\n".join(examiner_summary(rows, database_url)) + "\n"
+
+
+def _name(row: dict[str, Any]) -> str:
+    return Path(row["path"]).name
+
+
+def examiner_summary(rows: Sequence[dict[str, Any]], database_url: str) -> list[str]:
+    """The demo's closing lines: what an examiner should read in this report, in words.
+
+    Built from the report's own rows, so it says what lensprint actually found,
+    including when it missed the forged file or doubted a genuine one.
+    """
+    lines = ["What to look at:"]
+    forged = [row for row in rows if _name(row) == FORGED_NAME]
+    genuine = [row for row in rows if _name(row) != FORGED_NAME]
+    for row in forged:
+        lines.append(f"* {FORGED_NAME} is the planted forgery: {FORGED_TRUTH}.")
+        if "exif_model_mismatch" in row["flags"]:
+            lines.append("  lensprint caught it. The EXIF cannot be trusted for this file:")
+        elif row["flags"]:
+            lines.append("  lensprint did NOT call it a model mismatch; it flagged only:")
+        else:
+            lines.append(f"  lensprint did NOT flag it (predicted {row['predicted_camera']}, "
+                         f"p = {row['probability']}).")
+        lines.extend(f"    - {sentence}" for sentence in explain_flags(row))
+    confident = [row for row in genuine if not row["flags"] and row["probability"] is not None
+                 and row["probability"] >= _CONFIDENT_P]
+    lines.append(f"* {len(genuine)} genuine photos: {len(confident)} attributed to one enrolled "
+                 f"camera with p >= {_CONFIDENT_P} and no flag.")
+    for row in genuine:
+        if row["flags"] or row["error"]:
+            reasons = "; ".join(explain_flags(row) + ([row["error"]] if row["error"] else []))
+            lines.append(f"  - {_name(row)}: {reasons}")
+    lines.append("p is the probability among the enrolled cameras only; a photo from a camera "
+                 "never enrolled should get unknown_camera, not a name.")
+    lines.append("Each file's evidence, with plots: LENSPRINT_DATABASE_URL="
+                 f"{database_url} lensprint report --case demo --format html --out demo.html")
+    return lines

@@ -1,62 +1,114 @@
-"""Progress bars for ingest (rich): files found/registered, then analysed/failed."""
+"""Progress of ingest: files found/registered, then analysed/failed.
+
+In a terminal, rich progress bars laid out to stay on one line from 80 columns
+up (the counts that do not fit are cut at the end of the line, the bar and the
+numbers first). Anywhere else (piped, redirected to a log, under CI) a bar
+cannot redraw itself, so plain lines are written instead: a line when a stage
+starts, one at most every ``log_interval_s`` while it runs, and one when it ends.
+"""
 
 from __future__ import annotations
+
+import math
+import time
 
 from rich.console import Console
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
-    ProgressColumn,
-    Task,
     TaskProgressColumn,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
-from rich.text import Text
+from rich.table import Column
 
 from lensprint.plugin.ingest import IngestSummary
 
 
-class RateColumn(ProgressColumn):
-    """Files per second (rich's speed columns are for bytes)."""
+def _registered_detail(summary: IngestSummary) -> str:
+    return (f"{summary.registered} registered, {summary.skipped} not images, "
+            f"{len(summary.problems)} unreadable")
 
-    def render(self, task: Task) -> Text:
-        speed = task.finished_speed or task.speed
-        return Text(f"{speed:.1f} files/s" if speed else "")
+
+def _analysed_detail(done: int, failed: int, rate: float | None) -> str:
+    speed = f", {rate:.1f} files/s" if rate else ""
+    return f"{done} done, {failed} failed{speed}"
 
 
 class IngestProgressBars:
-    """Draws :class:`lensprint.plugin.api.IngestProgress` events on stderr."""
+    """Shows :class:`lensprint.plugin.api.IngestProgress` events on stderr.
 
-    def __init__(self, console: Console | None = None) -> None:
+    Parameters
+    ----------
+    console : rich.console.Console, optional
+        Where to draw (default: stderr).
+    log_interval_s : float
+        Without a terminal, the least time between two progress lines of a stage.
+    """
+
+    def __init__(self, console: Console | None = None, log_interval_s: float = 10.0) -> None:
+        self._console = console or Console(stderr=True)
+        self._interactive = self._console.is_terminal
+        self._interval = log_interval_s
         self._progress = Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TaskProgressColumn(), TextColumn("{task.fields[detail]}"),
-            RateColumn(), TimeElapsedColumn(),
-            TimeRemainingColumn(), console=console or Console(stderr=True), transient=False)
+            TextColumn("{task.description}", table_column=Column(width=11, no_wrap=True)),
+            BarColumn(bar_width=20), MofNCompleteColumn(), TaskProgressColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[detail]}",
+                       table_column=Column(no_wrap=True, overflow="ellipsis", ratio=1)),
+            console=self._console, transient=False, expand=True)
         self._register = None
         self._analyse = None
+        self._total = 0
+        self._started = time.monotonic()
+        self._last_line = -math.inf  # the first line is always shown
+        self._last_text = ""
+        self._registering = ""
 
     def __enter__(self) -> IngestProgressBars:
-        self._progress.start()
-        self._register = self._progress.add_task("registering", total=None, detail="")
+        if self._interactive:
+            self._progress.start()
+            self._register = self._progress.add_task("registering", total=None, detail="")
         return self
 
     def __exit__(self, *exc) -> None:
-        self._progress.stop()
+        if self._interactive:
+            self._progress.stop()
+
+    def _log(self, text: str, *, final: bool = False) -> None:
+        now = time.monotonic()
+        if text != self._last_text and (final or now - self._last_line >= self._interval):
+            self._console.print(text, markup=False, highlight=False, soft_wrap=True)
+            self._last_line, self._last_text = now, text
 
     def registered(self, summary: IngestSummary) -> None:
-        self._progress.update(
-            self._register, completed=summary.found,
-            detail=f"found {summary.found}, registered {summary.registered}, "
-                   f"skipped {summary.skipped}, unreadable {len(summary.problems)}")
+        detail = _registered_detail(summary)
+        if self._interactive:
+            self._progress.update(self._register, completed=summary.found, detail=detail)
+        else:
+            self._registering = f"registering: {summary.found} found, {detail}"
+            self._log(self._registering)
 
     def analysing(self, total: int) -> None:
-        self._progress.update(self._register, total=self._progress.tasks[0].completed)
-        self._analyse = self._progress.add_task("analysing", total=total, detail="")
+        self._total = total
+        self._started = time.monotonic()
+        if self._interactive:
+            self._progress.update(self._register, total=self._progress.tasks[0].completed)
+            self._analyse = self._progress.add_task("analysing", total=total, detail="")
+        else:
+            self._log(self._registering, final=True)  # the final count, if not yet shown
+            self._log(f"analysing: 0/{total}", final=True)
 
     def analysed(self, done: int, failed: int) -> None:
-        self._progress.update(self._analyse, completed=done + failed,
-                              detail=f"done {done}, failed {failed}")
+        if self._interactive:
+            task = self._progress.tasks[self._analyse]
+            rate = task.finished_speed or task.speed
+            self._progress.update(self._analyse, completed=done + failed,
+                                  detail=_analysed_detail(done, failed, rate))
+            return
+        elapsed = time.monotonic() - self._started
+        rate = (done + failed) / elapsed if elapsed > 0 and done + failed else None
+        finished = done + failed >= self._total
+        self._log(f"analysing: {done + failed}/{self._total}, "
+                  f"{_analysed_detail(done, failed, rate)}", final=finished)

@@ -11,18 +11,15 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))  # for `services` and test helpers
 
 from services import PostgresServer, RedisServer
+from shared_data import require_shared
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-CORPUS = (REPO_ROOT / ".." / "shared" / "corpus").resolve()
 _db_counter = itertools.count()
 
 
 @pytest.fixture(scope="session")
 def corpus() -> Path:
     """The shared real-camera corpus (tests using it skip when it is absent)."""
-    if not CORPUS.is_dir():
-        pytest.skip(f"corpus not found at {CORPUS}")
-    return CORPUS
+    return require_shared("corpus")
 
 
 @pytest.fixture(scope="session")

@@ -13,13 +13,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from lensprint.plugin.errors import LensprintError
+from lensprint.plugin.report.flag_text import FLAG_MEANINGS
 
 # SPEC §2 flag names (stable); ``--flag`` accepts only these so a typo is an error,
 # not an empty report.
-KNOWN_FLAGS = ("exif_missing", "exif_model_mismatch", "unknown_camera", "low_confidence",
-               "edited_software", "datetime_inconsistent", "dimensions_unexpected",
-               "focal_out_of_range", "insufficient_lines", "lensfun_inconsistent",
-               "quantization_mismatch", "hash_changed")
+KNOWN_FLAGS = tuple(FLAG_MEANINGS)
 
 
 def _fold(name: str) -> str:

@@ -10,13 +10,16 @@ from __future__ import annotations
 import csv
 import io
 import json
+import shutil
 from collections.abc import Sequence
 from typing import Any
 
+from rich import box
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from lensprint.plugin.report.flag_text import claimed_camera
 from lensprint.plugin.report.rows import ALL_FIELDS, flagged_first
 
 # A spreadsheet runs a cell that starts with one of these as a formula; EXIF text
@@ -72,9 +75,23 @@ def _fmt(value: Any, digits: int = 4) -> str:
 # Above this many rows rich's per-row layout (about 1 ms a row) dominates: a plain
 # fixed-width layout keeps a 10,000-image table to a fraction of a second.
 PLAIN_TABLE_ROWS = 500
-_TABLE_COLUMNS = ("path", "sha256", "EXIF make/model", "predicted", "p", "zoom", "k1", "k2",
+_TABLE_COLUMNS = ("file", "sha256", "EXIF make/model", "predicted", "p", "zoom", "k1", "k2",
                   "flags")
-_PLAIN_WIDTHS = (48, 12, 28, 24, 4, 4, 7, 7, 0)
+_PLAIN_WIDTHS = (32, 12, 28, 24, 4, 4, 7, 7, 0)
+# The table shows where a file is, not all of it: the name and the folder it sits in
+# (full paths are in the CSV, JSON and HTML reports). A name that is itself longer
+# keeps its end, where the extension and camera counter are.
+_FILE_CELL_CHARS = 32
+# The table is laid out for the terminal it goes to; piped or written to a file it
+# takes this width (wide enough for one line a file at typical name lengths).
+_DEFAULT_WIDTH = 120
+_WIDTH_RANGE = (80, 240)
+# Left out in this order when the terminal is too narrow for every column.
+# k1 and k2 go together: one without the other reads as a different model.
+_OPTIONAL_COLUMNS = (("sha256",), ("zoom",), ("k1", "k2"))
+_MIN_FLAGS_WIDTH = 22  # the longest flag name and its comma
+_SHRINK_TO = {"file": 18, "EXIF make/model": 12, "predicted": 12}
+_COLUMN_GAP = 2  # a space of the box and one of padding
 _CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), *range(0x7F, 0xA0))}
 
 
@@ -87,16 +104,26 @@ def printable(text: str) -> str:
     return text.translate(_CONTROL)
 
 
-def _exif_name(make: str | None, model: str | None) -> str:
-    if make and model and model.casefold().startswith(make.strip().casefold()):
-        return model  # "Canon" + "Canon PowerShot A80" reads as the model alone
-    return " ".join(x for x in (make, model) if x) or "—"
+def short_path(path: str, chars: int = _FILE_CELL_CHARS) -> str:
+    """``path`` as its file name and parent folder, e.g. ``…/100CANON/IMG_0001.JPG``.
+
+    A path inside a disk image or archive (``image.E01!/p1/DCIM/…``) is shortened
+    the same way. At most ``chars`` characters: a longer name keeps its end.
+    """
+    parts = path.replace("\\", "/").rstrip("/").split("/")
+    cell = "/".join(parts[-2:])
+    if len(parts) > 2 or (len(parts) == 2 and parts[0]):
+        cell = "…/" + cell if len(parts) > 2 else cell
+    if len(cell) > chars:
+        cell = "…" + cell[-(chars - 1):]
+    return cell
 
 
 def _table_cells(row: dict[str, Any]) -> tuple[str, ...]:
     flags = " ".join(filter(None, (", ".join(row["flags"]),
                                    f"[error: {row['error']}]" if row["error"] else "")))
-    cells = (row["path"], row["sha256"][:12], _exif_name(row["exif_make"], row["exif_model"]),
+    cells = (short_path(row["path"]), row["sha256"][:12],
+             claimed_camera(row) or "—",
              _fmt(row["predicted_camera"]), _fmt(row["probability"], 2),
              _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]), flags or "—")
     return tuple(printable(cell) for cell in cells)
@@ -121,18 +148,92 @@ def _plain_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[st
     return "\n".join(lines) + "\n"
 
 
-def to_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str] = ()) -> str:
-    """A readable terminal table, flagged files first, after the ``header`` lines."""
+def table_width() -> int:
+    """Columns of the terminal the table goes to (``COLUMNS`` honoured), else 120."""
+    columns = shutil.get_terminal_size((_DEFAULT_WIDTH, 24)).columns
+    return min(max(columns, _WIDTH_RANGE[0]), _WIDTH_RANGE[1])
+
+
+def _column_widths(cells: list[tuple[str, ...]], width: int) -> dict[int, int]:
+    """Width of each column shown at ``width`` (column index → characters).
+
+    Columns take their natural width when it fits. Otherwise the optional columns
+    are left out (``_OPTIONAL_COLUMNS``, in order) until the rest fits at natural
+    width; only if it still does not, the text columns shrink towards their minimum.
+    The flags take what remains, never less than their minimum: no flag is hidden.
+    """
+    natural = {i: max([len(name), *(len(row[i]) for row in cells)])
+               for i, name in enumerate(_TABLE_COLUMNS)}
+    flags = _TABLE_COLUMNS.index("flags")
+    least = {i: min(natural[i], _SHRINK_TO.get(name, natural[i]))
+             for i, name in enumerate(_TABLE_COLUMNS)}
+    shown = [i for i in natural if i != flags]
+    flags_min = min(natural[flags], _MIN_FLAGS_WIDTH)
+
+    def room(columns: list[int]) -> int:
+        # What the columns and the flags get: each has its padding and, but the
+        # last, a separator (rich's widths leave both out).
+        return width - _COLUMN_GAP * (len(columns) + 1) + 1
+
+    for names in _OPTIONAL_COLUMNS:
+        if sum(natural[i] for i in shown) + flags_min <= room(shown):
+            break
+        for name in names:
+            shown.remove(_TABLE_COLUMNS.index(name))
+    widths = {i: natural[i] for i in shown}
+    excess = sum(widths.values()) + flags_min - room(shown)
+    # The camera names give way before the file name, a character at a time from
+    # the wider of the two, so both stay readable as far as the width allows.
+    for group in (("EXIF make/model", "predicted"), ("file",)):
+        columns = [_TABLE_COLUMNS.index(name) for name in group]
+        while excess > 0:
+            widest = max(columns, key=lambda i: widths[i] - least[i])
+            if widths[widest] <= least[widest]:
+                break
+            widths[widest] -= 1
+            excess -= 1
+    widths[flags] = max(flags_min, room(shown) - sum(widths.values()))
+    return dict(sorted(widths.items()))
+
+
+def _fit_cell(text: str, width: int, keep_end: bool) -> str:
+    if len(text) <= width:
+        return text
+    return "…" + text[-(width - 1):] if keep_end else text[:width - 1] + "…"
+
+
+def to_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str] = (),
+             width: int | None = None) -> str:
+    """A readable terminal table, flagged files first, after the ``header`` lines.
+
+    One line a file at ``width`` columns (default :func:`table_width`): the file
+    cell is shortened (:func:`short_path`, keeping the name's end), other text is
+    cut with an ellipsis; when the terminal is narrow the least needed columns
+    (sha256, zoom, then k1 and k2) are left out and a line says so. The flags always stay
+    and wrap, since none may be hidden.
+    """
     if len(rows) > PLAIN_TABLE_ROWS:
         return _plain_table(rows, title, header)
-    table = Table(title=title, show_lines=False)
-    for name in _TABLE_COLUMNS:
-        table.add_column(name, overflow="fold")
-    for row in flagged_first(list(rows)):
+    width = width or table_width()
+    cells = [_table_cells(row) for row in flagged_first(list(rows))]
+    widths = _column_widths(cells, width)
+    flags = _TABLE_COLUMNS.index("flags")
+    table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, padding=(0, 1, 0, 0),
+                  title_justify="left")
+    for i, column_width in widths.items():
+        table.add_column(_fit_cell(_TABLE_COLUMNS[i], column_width, False), width=column_width,
+                         overflow="fold" if i == flags else "ellipsis", no_wrap=i != flags)
+    for row in cells:
         # Text, not markup: file names and EXIF strings may contain "[...]".
-        table.add_row(*(Text(cell) for cell in _table_cells(row)))
-    console = Console(file=io.StringIO(), width=160, force_terminal=False, color_system=None)
+        table.add_row(*(Text(row[i] if i == flags else _fit_cell(row[i], w, i == 0))
+                        for i, w in widths.items()))
+    console = Console(file=io.StringIO(), width=width, force_terminal=False, color_system=None)
     for line in header:
-        console.print(Text(printable(line)))
+        # Provenance lines (database URL, versions) are never wrapped: they are quoted.
+        console.print(Text(printable(line)), soft_wrap=True)
+    left_out = [name for i, name in enumerate(_TABLE_COLUMNS) if i not in widths]
+    if left_out:
+        console.print(Text(f"left out: {', '.join(left_out)} (narrow terminal; "
+                           "all columns in --format csv/json/html)"))
     console.print(table)
-    return console.file.getvalue()
+    return "\n".join(line.rstrip() for line in console.file.getvalue().split("\n"))

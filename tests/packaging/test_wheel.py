@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -24,8 +25,8 @@ def test_wheel_installs_and_migrates(tmp_path):
     assert {n.split("/")[0] for n in names} <= {"lensprint", wheel.name.split("-")[0]
                                                + "-" + wheel.name.split("-")[1] + ".dist-info"}
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    _see_dependencies_of_this_environment(venv)
     subprocess.run([venv / "bin" / "pip", "install", "-q", "--no-deps", str(wheel)], check=True)
     database = tmp_path / "fresh.db"
     result = subprocess.run([venv / "bin" / "lensprint", "init"], capture_output=True,
@@ -38,3 +39,17 @@ def test_wheel_installs_and_migrates(tmp_path):
                               "import lensprint.schema.migrate as m; print(m.migrations_directory())"],
                              capture_output=True, text=True, cwd=tmp_path, check=True)
     assert str(venv) in located.stdout
+
+
+def _see_dependencies_of_this_environment(venv: Path) -> None:
+    """Let ``venv`` import the dependencies installed where the tests run.
+
+    ``--system-site-packages`` would expose the *base* interpreter's packages, which
+    lack them when the tests run inside a virtual environment. A ``.pth`` line adds
+    this environment's site-packages after the new venv's own, so the wheel installed
+    there wins over this environment's editable lensprint (whose import hook lives in
+    a ``.pth`` file that a plain path line does not execute).
+    """
+    site = next((venv / "lib").glob("python*/site-packages"))
+    ours = {sysconfig.get_paths()[key] for key in ("purelib", "platlib")}
+    (site / "test-dependencies.pth").write_text("\n".join(sorted(ours)) + "\n")

@@ -6,8 +6,12 @@ import csv
 import io
 import json
 
+from alembic import command
 from cli_runner import run_cli
 from evidence_folder import make_evidence_folder
+
+from lensprint.schema.database import make_engine
+from lensprint.schema.migrate import alembic_config
 
 ANALYZE_KEYS = {"path", "sha256", "width", "height", "exif", "distortion", "kharrazi",
                 "flags", "error"}
@@ -63,11 +67,25 @@ def test_analyze_json_lines(tmp_path):
     assert all(line["error"] for line in lines[2:])
 
 
+def test_new_sqlite_database_creates_itself_an_older_one_asks_for_init(tmp_path):
+    fresh = tmp_path / "fresh.db"
+    created = run_cli("status", env={"LENSPRINT_DATABASE_URL": f"sqlite:///{fresh}"})
+    assert created.returncode == 0, created.stderr
+    assert fresh.is_file()
+    older_url = f"sqlite:///{tmp_path / 'older.db'}"
+    engine = make_engine(older_url)
+    try:
+        command.upgrade(alembic_config(engine), "0001")  # an evidence database of release 1
+    finally:
+        engine.dispose()
+    not_upgraded = run_cli("status", env={"LENSPRINT_DATABASE_URL": older_url})
+    assert not_upgraded.returncode == 1 and "lensprint init" in not_upgraded.stderr
+    assert "schema revision 0001" in not_upgraded.stderr
+    assert "Traceback" not in not_upgraded.stderr
+
+
 def test_exit_codes(tmp_path, sqlite_url):
     env = {"LENSPRINT_DATABASE_URL": sqlite_url}
-    not_initialised = run_cli("status", env=env)
-    assert not_initialised.returncode == 1 and "lensprint init" in not_initialised.stderr
-    assert "Traceback" not in not_initialised.stderr
     run_cli("init", env=env)
     unknown = run_cli("report", "--case", "no such case", env=env)
     assert unknown.returncode == 1 and "no case named" in unknown.stderr

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from evidence_folder import synthetic_jpeg
 from sqlalchemy import func, select
-from worker_process import LensprintProcess
+from worker_process import LensprintProcess  # noqa: F401  (re-exported for the tests)
 
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem, EvidenceFile
@@ -60,6 +60,18 @@ def cli_env(**values: str) -> dict[str, str]:
     env.pop("LENSPRINT_BROKER_URL", None)
     env.update(values)
     return env
+
+
+def claim_barrier(folder: Path, processes: int) -> dict[str, str]:
+    """Environment making ``processes`` worker processes each hold a job before any goes on.
+
+    See ``claim_barrier/sitecustomize.py``: a precondition such as "both workers
+    did some work" then holds by construction, not by the machine's timing.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    hook = Path(__file__).resolve().parent / "claim_barrier"
+    path = os.pathsep.join(filter(None, (str(hook), os.environ.get("PYTHONPATH"))))
+    return {"PYTHONPATH": path, "LENSPRINT_TEST_CLAIM_BARRIER": f"{folder}:{processes}"}
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, what: str,

@@ -11,6 +11,7 @@ import pytest
 from cli_runner import run_cli
 from faults import (
     LensprintProcess,
+    claim_barrier,
     cli_env,
     job_counts,
     make_photos,
@@ -64,6 +65,9 @@ def test_two_local_workers_drain_one_queue_without_doing_a_job_twice(tmp_path, s
     assert run_cli("init", env=env).returncode == 0
     queued = run_cli("ingest", str(root), "--case", "two", "--no-wait", env=env)
     assert queued.returncode == 0, queued.stderr
+    # All four worker processes hold a job before any finishes one: "both did work"
+    # then holds however fast one worker could drain the queue alone.
+    env |= claim_barrier(tmp_path / "barrier", 4)
     workers = [LensprintProcess(["worker", "--processes", "2"], env, tmp_path / f"w{i}.log")
                for i in range(2)]
     try:

@@ -8,7 +8,7 @@ from lensprint.plugin.registry.names import (
     same_camera,
 )
 
-# EXIF (Make, Model) spellings copied from /work/shared/corpus/manifest.csv with
+# EXIF (Make, Model) spellings copied from the development corpus's manifest.csv with
 # the display name a reader expects.
 CORPUS_SPELLINGS = [
     ("CASIO", "QV-3000EX", "Casio QV-3000EX"),

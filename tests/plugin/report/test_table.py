@@ -39,3 +39,47 @@ def test_large_case_uses_plain_layout_with_every_file_flagged_first():
 def test_model_already_naming_its_maker_is_not_repeated():
     table = render.to_table([_row(1)], "t")
     assert "Canon Canon" not in table and "Canon PowerShot A80" in table
+
+
+def _deep(index: int, **overrides):
+    folder = "/mnt/case-2026-114/exhibit-07/sd-card.E01!/p1/DCIM/100CANON"
+    return _row(index, path=f"{folder}/IMG_{index:04d}.JPG", **overrides)
+
+
+def test_short_path_keeps_the_name_and_its_folder():
+    assert render.short_path("/a/b/DCIM/100CANON/IMG_0001.JPG") == "…/100CANON/IMG_0001.JPG"
+    assert render.short_path("IMG_0001.JPG") == "IMG_0001.JPG"
+    assert render.short_path("seized/IMG_0001.JPG") == "seized/IMG_0001.JPG"
+    long_name = "x" * 50 + "_0001.jpg"
+    assert render.short_path(f"/a/{long_name}", 20) == "…" + long_name[-19:]
+
+
+def test_each_file_is_one_line_at_80_and_120_columns_and_no_flag_is_hidden():
+    rows = [_deep(i) for i in range(5)]
+    rows[2] = _deep(2, flags=["exif_model_mismatch"])
+    for width in (80, 120):
+        table = render.to_table(rows, "camera-match report — case c", width=width)
+        lines = table.splitlines()
+        assert max(map(len, lines)) <= width
+        for i in range(5):
+            [line] = [x for x in lines if f"IMG_{i:04d}.JPG" in x]  # one line, name whole
+            assert "100CANON" in line
+        assert "exif_model_mismatch" in next(x for x in lines if "IMG_0002.JPG" in x)
+    narrow = render.to_table(rows, "t", width=80)
+    assert "sha256" in narrow.split("\n", 1)[0] and "left out" in narrow.split("\n", 1)[0]
+    wide = render.to_table(rows, "t", width=200)
+    assert "left out" not in wide and f"{3:064x}"[:12] in wide and "0.0480" in wide
+
+
+def test_many_flags_wrap_instead_of_being_cut():
+    flags = ["exif_model_mismatch", "quantization_mismatch", "header_mismatch",
+             "lensfun_inconsistent", "datetime_inconsistent"]
+    table = render.to_table([_deep(1, flags=flags)], "t", width=80)
+    assert all(flag in table for flag in flags)
+    assert max(map(len, table.splitlines())) <= 80
+
+
+def test_provenance_lines_are_never_wrapped():
+    url = "database: sqlite:////" + "/".join(["very-long-folder-name"] * 8) + "/lensprint.db"
+    table = render.to_table([_row(1)], "t", [url], width=80)
+    assert table.splitlines()[0] == url

@@ -6,6 +6,7 @@ from pathlib import Path
 import cv2
 import pytest
 from encoded_images import jpeg_bytes, noise_pixels
+from shared_data import shared_path
 
 from lensprint.worker.analysis.container_layout import (
     jpeg_quantization_tables,
@@ -14,7 +15,7 @@ from lensprint.worker.analysis.container_layout import (
 )
 
 DATA = Path(__file__).resolve().parents[2] / "data"
-CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
+CORPUS = shared_path("corpus")
 
 
 # --- sniffing -----------------------------------------------------------------------

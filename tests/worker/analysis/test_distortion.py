@@ -9,11 +9,11 @@ blur, noise and JPEG compression.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from shared_data import needs_shared, shared_path
 
 from lensprint.worker.analysis.distortion import (
     DISTORTION_VERSION,
@@ -235,10 +235,10 @@ def test_bad_input_raises_naming_the_parameter(gray, params, named):
         estimate_distortion(gray, **params)
 
 
-_LUND = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus" / "opensfm" / "lund"
+_LUND = shared_path("corpus", "opensfm", "lund")
 
 
-@pytest.mark.skipif(not _LUND.is_dir(), reason="shared corpus not present")
+@needs_shared("corpus", "opensfm", "lund")
 def test_real_street_photo_runs_end_to_end():
     gray = cv2.imread(str(_LUND / "images" / "01.jpg"), cv2.IMREAD_GRAYSCALE)
     assert gray is not None

@@ -8,13 +8,14 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
+from shared_data import needs_shared, shared_path
 
 from lensprint.worker.analysis import exif as exif_module
 from lensprint.worker.analysis.exif import EXIF_VERSION, extract_exif
 
 DATA = Path(__file__).resolve().parents[2] / "data"
-CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
-needs_corpus = pytest.mark.skipif(not (CORPUS / "manifest.csv").is_file(), reason="no corpus")
+CORPUS = shared_path("corpus")
+needs_corpus = needs_shared("corpus", "manifest.csv")
 
 # Values checked by hand against corpus/manifest.csv (ExifTool/Pillow readings).
 # (file, make, model, focal_mm, focal_35mm, software, datetime_original, pixel w, h)

@@ -7,6 +7,7 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
+from shared_data import needs_shared, shared_path
 
 from lensprint.worker.analysis.container_layout import read_dimensions
 from lensprint.worker.analysis.exif import ExifRecord, extract_exif
@@ -19,8 +20,8 @@ from lensprint.worker.analysis.exif_checks import (
 )
 
 DATA = Path(__file__).resolve().parents[2] / "data"
-CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
-needs_corpus = pytest.mark.skipif(not (CORPUS / "manifest.csv").is_file(), reason="no corpus")
+CORPUS = shared_path("corpus")
+needs_corpus = needs_shared("corpus", "manifest.csv")
 NOW = datetime(2025, 1, 1)
 
 CAMERA = ExifRecord(

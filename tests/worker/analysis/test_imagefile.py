@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 from encoded_images import jpeg_bytes, noise_pixels
+from shared_data import needs_shared, shared_path
 
 from lensprint.worker.analysis import imagefile
 from lensprint.worker.analysis.container_layout import read_dimensions
@@ -16,8 +17,8 @@ from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.imagefile import decode_image
 
 DATA = Path(__file__).resolve().parents[2] / "data"
-CORPUS = Path(__file__).resolve().parents[3] / ".." / "shared" / "corpus"
-needs_corpus = pytest.mark.skipif(not (CORPUS / "manifest.csv").is_file(), reason="no corpus")
+CORPUS = shared_path("corpus")
+needs_corpus = needs_shared("corpus", "manifest.csv")
 
 
 def _code(data: bytes, **kwargs) -> str:

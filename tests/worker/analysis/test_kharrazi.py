@@ -1,5 +1,6 @@
 """Tests of the 34 Kharrazi features: API, degenerate input, known answers."""
 
+
 from pathlib import Path
 
 import cv2
@@ -15,8 +16,8 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi,
 )
 
-CORPUS = Path(__file__).parents[3] / ".." / "shared" / "corpus"
-CORPUS_PHOTO = CORPUS / "exif-py" / "jpg" / "Canon_40D.jpg"
+# A real camera original (Sony Mavica FD7, 640x480, CC0; tests/data/LICENSES.md).
+REAL_PHOTO = Path(__file__).resolve().parents[2] / "data" / "digicam_corpus_Sony_FD7_MVC-004F.JPG"
 
 
 def _textured_rgb(rng: np.random.Generator, rows: int = 96, cols: int = 128) -> np.ndarray:
@@ -160,7 +161,7 @@ def test_blurred_image_is_closer_to_its_denoised_copy():
 
 
 def test_real_photo_values_are_plausible():
-    bgr = cv2.imread(str(CORPUS_PHOTO), cv2.IMREAD_COLOR)
+    bgr = cv2.imread(str(REAL_PHOTO), cv2.IMREAD_COLOR)
     assert bgr is not None and min(bgr.shape[:2]) >= MIN_SIDE_PX
     f = compute_kharrazi(bgr[..., ::-1].copy())
     vector = f.as_vector()

@@ -1,0 +1,50 @@
+"""What each report flag (SPEC §2) tells the examiner, in words.
+
+Used where the report speaks to a person rather than to a program: the demo's
+closing lines and the HTML report's legend. The flag names themselves never
+change; these sentences may.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+FLAG_MEANINGS = {
+    "exif_missing": "the file has no EXIF camera make/model, so nothing is claimed",
+    "exif_model_mismatch": "the EXIF names one camera, the picture's own evidence another",
+    "unknown_camera": "the picture fits none of the enrolled cameras",
+    "low_confidence": "the enrolled cameras cannot be told apart with confidence here",
+    "edited_software": "the EXIF Software tag names an image editor",
+    "datetime_inconsistent": "the EXIF dates contradict each other",
+    "dimensions_unexpected": "the pixel size is not one the claimed camera writes",
+    "focal_out_of_range": "the EXIF focal length is impossible for that camera's lens",
+    "insufficient_lines": "too few straight lines to measure the lens distortion",
+    "lensfun_inconsistent": "the measured lens distortion differs from lensfun's "
+                            "calibration of the claimed camera",
+    "quantization_mismatch": "the JPEG quantisation tables were never seen in the claimed "
+                             "camera's reference photos",
+    "header_mismatch": "the JPEG/EXIF structure was never seen in the claimed camera's "
+                       "reference photos",
+    "hash_changed": "the file's bytes changed since ingest",
+}
+
+
+def claimed_camera(row: dict[str, Any]) -> str | None:
+    """The camera a report row's EXIF claims, as one name (``None`` without one)."""
+    make, model = row.get("exif_make"), row.get("exif_model")
+    if make and model and model.casefold().startswith(make.strip().casefold()):
+        return model
+    return " ".join(x for x in (make, model) if x) or None
+
+
+def explain_flags(row: dict[str, Any]) -> list[str]:
+    """One sentence per flag of a report row, with the row's own numbers where they help."""
+    sentences = []
+    for flag in row.get("flags") or []:
+        meaning = FLAG_MEANINGS.get(flag, "see SPEC §2")
+        if flag == "exif_model_mismatch" and row.get("predicted_camera"):
+            meaning = (f"the EXIF claims {claimed_camera(row) or 'a camera'}, but the picture "
+                       f"points to {row['predicted_camera']} (p = {row['probability']:.2f} "
+                       "among the enrolled cameras)")
+        sentences.append(f"{flag}: {meaning}")
+    return sentences
