@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 from functools import cache
 
+from celery.exceptions import SoftTimeLimitExceeded
 from celery.signals import worker_process_init
+from sqlalchemy import text
 from sqlalchemy.exc import DBAPIError, OperationalError
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session, configure_mappers, sessionmaker
 
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.worker.celery_app import app
 from lensprint.worker.jobs import run_job
 
 ANALYZE_IMAGE = "lensprint.analyze_image"
+log = logging.getLogger(__name__)
 
 
 @cache
@@ -30,17 +34,44 @@ def _limit_process(**_kwargs) -> None:
     from lensprint.worker.threads import use_single_numeric_thread
 
     use_single_numeric_thread()
+    # SQLAlchemy configures its mappers lazily, on the first query. Inside a task that
+    # first query runs under Celery's soft time limit: on a loaded machine the limit
+    # fired there and left this process's mappers broken for good, so every later
+    # task failed and the batch never finished. Configure them here, before any task.
+    import lensprint.schema.models  # noqa: F401  (every mapped class)
+
+    configure_mappers()
     limit_mb = WorkerLimits.from_env().memory_limit_mb
     if limit_mb > 0:
         resource.setrlimit(resource.RLIMIT_AS, (limit_mb << 20, limit_mb << 20))
     _factory.cache_clear()  # a forked child must open its own connections
+    _connect_once()
+
+
+def _connect_once() -> None:
+    """Open this process's first database connection before any task runs.
+
+    The first connection also initialises the dialect (server version, type
+    lookups: several round trips). Inside a task it ran under the soft time limit,
+    which on a loaded machine fired there, outside any analysis. A database that is
+    down now is not fatal: the task's own retries deal with it.
+    """
+    try:
+        with _factory()() as session:
+            session.execute(text("SELECT 1"))
+    except (OperationalError, DBAPIError) as exc:
+        log.warning("worker process start: database not reachable yet (%s)", exc.__class__.__name__)
 
 
 @app.task(
     name=ANALYZE_IMAGE,
     bind=True,
     acks_late=True,
-    autoretry_for=(OperationalError, DBAPIError, ConnectionError),
+    # The soft time limit is meant for the analysis, where run_job turns it into the
+    # file's `time_limit` failure. Raised anywhere else (claiming or storing on a
+    # loaded machine) it would end the task with the job unfinished and its message
+    # acknowledged, i.e. lost: such a job is tried again instead.
+    autoretry_for=(OperationalError, DBAPIError, ConnectionError, SoftTimeLimitExceeded),
     retry_backoff=2,
     retry_backoff_max=60,
     retry_jitter=True,

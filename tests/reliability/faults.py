@@ -62,16 +62,46 @@ def cli_env(**values: str) -> dict[str, str]:
     return env
 
 
+_HOOKS = Path(__file__).resolve().parent / "worker_hooks"
+
+
+def _with_hooks(**values: str) -> dict[str, str]:
+    path = os.pathsep.join(filter(None, (str(_HOOKS), os.environ.get("PYTHONPATH"))))
+    return {"PYTHONPATH": path, **values}
+
+
 def claim_barrier(folder: Path, processes: int) -> dict[str, str]:
     """Environment making ``processes`` worker processes each hold a job before any goes on.
 
-    See ``claim_barrier/sitecustomize.py``: a precondition such as "both workers
+    See ``worker_hooks/sitecustomize.py``: a precondition such as "both workers
     did some work" then holds by construction, not by the machine's timing.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    hook = Path(__file__).resolve().parent / "claim_barrier"
-    path = os.pathsep.join(filter(None, (str(hook), os.environ.get("PYTHONPATH"))))
-    return {"PYTHONPATH": path, "LENSPRINT_TEST_CLAIM_BARRIER": f"{folder}:{processes}"}
+    return _with_hooks(LENSPRINT_TEST_CLAIM_BARRIER=f"{folder}:{processes}")
+
+
+class ClaimHold:
+    """Makes worker processes keep the jobs they claim while engaged (test-only hook).
+
+    ``engage_until_held()`` before a kill guarantees that the kill finds a job
+    running (claimed and not finishable); ``release()`` lets work go on.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        folder.mkdir(parents=True, exist_ok=True)
+        self.env = _with_hooks(LENSPRINT_TEST_CLAIM_HOLD=str(folder))
+
+    def _held(self) -> int:
+        return len(list(self.folder.glob("held-*")))
+
+    def engage_until_held(self, timeout: float = 120) -> None:
+        before = self._held()
+        (self.folder / "hold").touch()
+        wait_until(lambda: self._held() > before, timeout, "a worker holding a claimed job")
+
+    def release(self) -> None:
+        (self.folder / "hold").unlink(missing_ok=True)
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, what: str,

@@ -10,6 +10,7 @@ from __future__ import annotations
 import pytest
 from cli_runner import run_cli
 from faults import (
+    ClaimHold,
     LensprintProcess,
     claim_barrier,
     cli_env,
@@ -27,7 +28,10 @@ def test_ingest_killed_twice_then_resumed(tmp_path, sqlite_url):
     root = tmp_path / "seized"
     photos = make_photos(root, 30, seed=11, size=(960, 720))  # caught mid-analysis
     before = snapshot(root)
-    env = cli_env(LENSPRINT_DATABASE_URL=sqlite_url)
+    # Before each kill the workers keep the jobs they claim: the kill is sure to find
+    # jobs running (and others queued), however fast or loaded the machine.
+    hold = ClaimHold(tmp_path / "hold")
+    env = cli_env(LENSPRINT_DATABASE_URL=sqlite_url, **hold.env)
     assert run_cli("init", env=env).returncode == 0
     finished_before = 0
     for round_ in range(2):
@@ -37,13 +41,15 @@ def test_ingest_killed_twice_then_resumed(tmp_path, sqlite_url):
             def mid_run(after=finished_before):
                 counts = job_counts(sqlite_url)
                 finished = counts["done"] + counts["failed"]
-                return counts if finished >= after + 3 and counts["running"] > 0 else None
+                return counts if finished >= after + 3 else None
 
             counts = wait_until(mid_run, 120, "analysis in progress", 0.05)
+            hold.engage_until_held()
         finally:
             ingest.kill()
         finished_before = counts["done"] + counts["failed"]
         after_kill = job_counts(sqlite_url)
+        hold.release()
         assert after_kill["running"] > 0  # held by processes that no longer exist
         assert after_kill["queued"] > 0  # the kill came mid-batch
 

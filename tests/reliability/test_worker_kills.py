@@ -8,7 +8,15 @@ from __future__ import annotations
 
 import pytest
 from cli_runner import run_cli
-from faults import LensprintProcess, cli_env, job_counts, make_photos, read_books, wait_until
+from faults import (
+    ClaimHold,
+    LensprintProcess,
+    cli_env,
+    job_counts,
+    make_photos,
+    read_books,
+    wait_until,
+)
 
 from lensprint.schema.jobs import JobStatus
 
@@ -26,8 +34,11 @@ FAST_REDELIVERY = {"LENSPRINT_VISIBILITY_TIMEOUT": "4", "LENSPRINT_REAP_INTERVAL
 def test_worker_killed_three_times_mid_batch(tmp_path, postgres_url, redis_server):
     photos = make_photos(tmp_path / "seized", 36, seed=7, size=MID_RUN_SIZE)
     (tmp_path / "seized" / "empty.jpg").write_bytes(b"")  # fails with its reason
+    # Before each kill the workers are made to keep the jobs they claim, so the kill
+    # is sure to find jobs running, however fast or loaded the machine.
+    hold = ClaimHold(tmp_path / "hold")
     env = cli_env(LENSPRINT_DATABASE_URL=postgres_url, LENSPRINT_BROKER_URL=redis_server.url,
-                  **FAST_REDELIVERY)
+                  **FAST_REDELIVERY, **hold.env)
     assert run_cli("init", env=env).returncode == 0
 
     def start_worker(round_: int) -> LensprintProcess:
@@ -44,12 +55,14 @@ def test_worker_killed_three_times_mid_batch(tmp_path, postgres_url, redis_serve
             def mid_batch(after=finished_before):
                 counts = job_counts(postgres_url)
                 finished = counts["done"] + counts["failed"]
-                return counts if finished >= after + 3 and counts["running"] > 0 else None
+                return counts if finished >= after + 3 else None
 
             counts = wait_until(mid_batch, 120, f"work in progress before kill {round_}", 0.05)
+            hold.engage_until_held()
             worker.kill()
             killed_running.append(job_counts(postgres_url)["running"])
             finished_before = counts["done"] + counts["failed"]
+            hold.release()
             worker = start_worker(round_)
         code = ingest.wait(180)
         assert code == 0, ingest.output() + worker.output()
