@@ -1,0 +1,218 @@
+"""The distortion estimator against multi-view (bundle-adjustment) calibrations of real photos.
+
+Run ``nice -n 5 python bench/distortion_sfm.py [--realdev PATH]`` (default
+``../shared/realdev`` relative to the repository root; the bench skips with a message
+when it is absent).  It writes ``bench/results/distortion_sfm.json``.
+
+Truth: ``realdev/sfm/*.json``, one pycolmap bundle adjustment per photo sequence of one
+camera at one focal length (see that folder's README), converted to SPEC section 1
+(k1, k2, half-diagonal units).  No pycolmap is needed here: the bench reads those files.
+
+For every registered photo of every sequence, lensprint's estimate is reported:
+
+* measured or not, with the estimator's reason;
+* ``covered_error_px``: the largest difference of the displacement curve
+  ``(k1 r^3 + k2 r^5) x half-diagonal`` between estimate and truth over
+  ``0 <= r <= max_radius``, the radius the photo's own lines reach;
+* ``error_r09_px`` and ``error_corner_px``: the difference at r = 0.9 and at the
+  corner (r = 1), where the lines usually do not reach: an extrapolation;
+* the stated one-sigma uncertainty at the same radii, and the time against a bare
+  decode of the same file (``cv2.imdecode`` to grey, one thread), as a ratio.
+
+Repeatability: every (camera, focal length) group of ``realdev/cameras`` (all photos,
+not only the sequences) with at least 3 measured photos gets the spread (standard
+deviation over photos) of the displacement at r = 0.5 / 0.75 and at each group's
+common covered radius, beside the median stated std there.  One camera at one focal
+length should repeat; a spread well above the stated std means the std lies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import statistics
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from lensprint.worker.analysis.distortion import DISTORTION_VERSION, estimate_distortion
+from lensprint.worker.analysis.errors import AnalysisError
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results" / "distortion_sfm.json"
+DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
+RADII = np.linspace(0.0, 1.0, 201)
+
+
+def displacement_px(k1: float, k2: float, radii: np.ndarray, half_diagonal_px: float
+                    ) -> np.ndarray:
+    """SPEC section 1 displacement of the correction at ``radii``, in pixels."""
+    return (k1 * radii**3 + k2 * radii**5) * half_diagonal_px
+
+
+def displacement_std_px(estimate, radii: np.ndarray, half_diagonal_px: float) -> np.ndarray:
+    """One-sigma of the displacement from the estimate's k1/k2 covariance."""
+    rho = estimate.k1_k2_correlation
+    covariance = np.array([
+        [estimate.k1_std**2, rho * estimate.k1_std * estimate.k2_std],
+        [rho * estimate.k1_std * estimate.k2_std, estimate.k2_std**2]])
+    basis = np.column_stack([radii**3, radii**5])
+    variance = np.einsum("ij,jk,ik->i", basis, covariance, basis)
+    return np.sqrt(np.maximum(variance, 0.0)) * half_diagonal_px
+
+
+def measure(path: Path) -> dict:
+    """Estimate one file; the time is taken against a bare decode of the same bytes."""
+    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+    decode_s = math.inf
+    for _ in range(2):
+        start = time.perf_counter()
+        gray = cv2.imdecode(data, DECODE_FLAGS)
+        decode_s = min(decode_s, time.perf_counter() - start)
+    if gray is None:
+        return {"status": "undecodable"}
+    start = time.perf_counter()
+    try:
+        estimate = estimate_distortion(gray)
+    except AnalysisError as exc:
+        return {"status": "error", "reason": str(exc)}
+    seconds = time.perf_counter() - start
+    record = {"status": estimate.status, "width": gray.shape[1], "height": gray.shape[0],
+              "n_lines": estimate.support.n_lines, "max_radius": estimate.support.max_radius,
+              "seconds": seconds, "decode_seconds": decode_s,
+              "time_per_decode": seconds / decode_s}
+    if estimate:
+        record.update(k1=estimate.k1, k2=estimate.k2, estimate=estimate)
+    else:
+        record["reason"] = estimate.reason
+    return record
+
+
+def compare(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None:
+    """Add the error figures of a measured record against the truth (k1, k2)."""
+    estimate = record["estimate"]
+    error = np.abs(displacement_px(record["k1"] - k1, record["k2"] - k2, RADII,
+                                   half_diagonal_px))
+    std = displacement_std_px(estimate, RADII, half_diagonal_px)
+    covered = RADII <= record["max_radius"] + 1e-9
+    at = {r: int(round(r * (len(RADII) - 1))) for r in (0.9, 1.0)}
+    record.update(
+        covered_error_px=float(error[covered].max()),
+        covered_std_px=float(std[covered].max()),
+        error_r09_px=float(error[at[0.9]]), std_r09_px=float(std[at[0.9]]),
+        error_corner_px=float(error[at[1.0]]), std_corner_px=float(std[at[1.0]]),
+        truth_corner_px=float(displacement_px(k1, k2, np.array([1.0]), half_diagonal_px)[0]),
+    )
+
+
+def sequences(realdev: Path, cache: dict[str, dict]) -> list[dict]:
+    rows = []
+    for path in sorted((realdev / "sfm").glob("*.json")):
+        truth = json.loads(path.read_text())
+        half_diagonal_px = math.hypot(truth["width"], truth["height"]) / 2.0
+        for name in truth["registered_images"]:
+            record = {"sequence": path.stem, "camera": truth["camera"],
+                      "focal_mm": truth["focal_length_mm"], "file": name}
+            relative = f"{truth['image_dir']}/{name}"
+            cache[relative] = measure(realdev / relative)
+            record.update(cache[relative])
+            if "k1" in record:
+                compare(record, truth["k1"], truth["k2"], half_diagonal_px)
+            rows.append(record)
+            print(_line(record), flush=True)
+    return rows
+
+
+def repeatability(realdev: Path, cache: dict[str, dict]) -> list[dict]:
+    """Spread of the displacement curve over the measured photos of one camera+focal."""
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for row in csv.DictReader((realdev / "manifest.csv").open()):
+        if row["set"] != "cameras":
+            continue
+        record = cache.get(row["file"])
+        if record is None:
+            record = cache[row["file"]] = measure(realdev / row["file"])
+        if "k1" in record:
+            groups[(row["camera"], row["focal_length_mm"])].append(record)
+    out = []
+    for (camera, focal), records in sorted(groups.items()):
+        if len(records) < 3:
+            continue
+        half = math.hypot(records[0]["width"], records[0]["height"]) / 2.0
+        common_radius = min(r["max_radius"] for r in records)
+        entry = {"camera": camera, "focal_mm": float(focal), "n_measured": len(records)}
+        for label, radius in (("r0.5", 0.5), ("r0.75", 0.75), ("common_covered", common_radius)):
+            values = [float(displacement_px(r["k1"], r["k2"], np.array([radius]), half)[0])
+                      for r in records]
+            stds = [float(displacement_std_px(r["estimate"], np.array([radius]), half)[0])
+                    for r in records]
+            entry[label] = {"radius": radius, "mean_px": statistics.fmean(values),
+                            "spread_px": statistics.stdev(values),
+                            "median_stated_std_px": statistics.median(stds) if stds else None}
+        out.append(entry)
+    return out
+
+
+def summary(rows: list[dict]) -> dict:
+    measured = [r for r in rows if "covered_error_px" in r]
+    by_camera: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        by_camera[r["camera"]].append(r)
+
+    def stats(subset: list[dict], all_rows: list[dict]) -> dict:
+        out = {"n_photos": len(all_rows), "n_measured": len(subset),
+               "share_measured": len(subset) / max(len(all_rows), 1)}
+        for key in ("covered_error_px", "error_r09_px", "error_corner_px"):
+            values = [r[key] for r in subset]
+            out[f"median_{key}"] = statistics.median(values) if values else None
+        within = [r["covered_error_px"] <= 3 * max(r["covered_std_px"], 1e-9) for r in subset]
+        out["share_truth_within_3_sigma_covered"] = (sum(within) / len(within)
+                                                     if within else None)
+        times = [r["time_per_decode"] for r in all_rows if "time_per_decode" in r]
+        out["median_time_per_decode"] = statistics.median(times) if times else None
+        return out
+
+    return {"all": stats(measured, rows),
+            "by_camera": {c: stats([r for r in rs if "covered_error_px" in r], rs)
+                          for c, rs in sorted(by_camera.items())}}
+
+
+def _line(r: dict) -> str:
+    if "covered_error_px" in r:
+        return (f"{r['sequence']:34s} {r['file']} ok  r<={r['max_radius']:.2f} "
+                f"err {r['covered_error_px']:6.2f} px (std {r['covered_std_px']:5.2f}) "
+                f"r0.9 {r['error_r09_px']:6.2f} corner {r['error_corner_px']:6.2f} "
+                f"t/dec {r['time_per_decode']:.1f}")
+    return f"{r['sequence']:34s} {r['file']} {r['status']}: {r.get('reason', '')}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--realdev", type=Path, default=ROOT / ".." / "shared" / "realdev")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if not (args.realdev / "sfm").is_dir():
+        print(f"skipped: no multi-view calibrations at {args.realdev / 'sfm'}")
+        sys.exit(0)
+    cv2.setNumThreads(1)
+    cache: dict[str, dict] = {}
+    rows = sequences(args.realdev, cache)
+    groups = repeatability(args.realdev, cache)
+    for r in rows:
+        r.pop("estimate", None)
+    result = {"version": DISTORTION_VERSION, "summary": summary(rows),
+              "repeatability": groups, "photos": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    print(json.dumps(result["summary"], indent=1))
+    print(json.dumps(groups, indent=1))
+
+
+if __name__ == "__main__":
+    main()
