@@ -67,6 +67,10 @@ def displacement_std_px(estimate, radii: np.ndarray, half_diagonal_px: float) ->
     return np.sqrt(np.maximum(variance, 0.0)) * half_diagonal_px
 
 
+PARAMS: dict = {}
+"""Overrides of ``DistortionParams`` given with ``--param NAME=VALUE``."""
+
+
 def measure(path: Path) -> dict:
     """Estimate one file; the time is taken against a bare decode of the same bytes."""
     data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
@@ -79,7 +83,7 @@ def measure(path: Path) -> dict:
         return {"status": "undecodable"}
     start = time.perf_counter()
     try:
-        estimate = estimate_distortion(gray)
+        estimate = estimate_distortion(gray, **PARAMS)
     except AnalysisError as exc:
         return {"status": "error", "reason": str(exc)}
     seconds = time.perf_counter() - start
@@ -196,7 +200,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--realdev", type=Path, default=ROOT / ".." / "shared" / "realdev")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a DistortionParams field (parameter sweeps)")
     args = parser.parse_args()
+    for item in args.param:
+        name, value = item.split("=", 1)
+        PARAMS[name] = int(value) if value.lstrip("-").isdigit() else float(value)
     if not (args.realdev / "sfm").is_dir():
         print(f"skipped: no multi-view calibrations at {args.realdev / 'sfm'}")
         sys.exit(0)
@@ -206,7 +215,7 @@ def main() -> None:
     groups = repeatability(args.realdev, cache)
     for r in rows:
         r.pop("estimate", None)
-    result = {"version": DISTORTION_VERSION, "summary": summary(rows),
+    result = {"version": DISTORTION_VERSION, "params": PARAMS, "summary": summary(rows),
               "repeatability": groups, "photos": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))

@@ -26,6 +26,7 @@ stored evidence then records which algorithm produced it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -34,6 +35,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.errors import AnalysisError
+from lensprint.worker.analysis.line_grouping import group_distant_collinear
 from lensprint.worker.analysis.line_segments import (
     EdgeChains,
     Segments,
@@ -102,10 +104,21 @@ class DistortionParams:
     canny_low, canny_high : float
         Canny hysteresis thresholds on the Sobel gradient magnitude.
     min_length_fraction : float
-        Shortest segment kept, as a fraction of the image diagonal.
+        Shortest segment kept, as a fraction of the image diagonal: the extent of
+        its line, gaps included, when pieces are grouped.
+    min_piece_fraction : float
+        Shortest edge chain and piece considered, as a fraction of the diagonal:
+        shorter pieces may still join others into a segment (a cornice broken by
+        windows), but alone they carry no curvature.
     corner_tolerance_px : float
         Polygonal-approximation tolerance: a chain is cut where it leaves the chord
-        by more than this (in the undistorted geometry of the current estimate).
+        by more than this (in the undistorted geometry of the current estimate);
+        also the tolerance of joins.  At least this many pixels ...
+    corner_tolerance_fraction : float
+        ... and at least this fraction of the image diagonal: the edge noise of a
+        large photo (phone sharpening, JPEG at 8-12 MP) and the bending left by a
+        first estimate grow with its size, and a fixed 1 px cuts its long lines
+        into pieces too short to keep.
     corner_trim_points : int
         Edge points (as traced, before ``chain_step_points`` thins them) dropped at
         each end of a piece (corners round edges off).
@@ -139,8 +152,13 @@ class DistortionParams:
         Largest radius (half-diagonals) reached by kept lines below this:
         ``insufficient_lines`` (k2 and even the sign of k1 are undetermined).
     max_uncertainty_px : float
-        One-sigma uncertainty of the displacement at the worst radius above this:
-        ``insufficient_lines``.
+        One-sigma uncertainty of the displacement at the worst radius the lines
+        cover (r up to ``max_radius``) above this: ``insufficient_lines``.  Beyond
+        the covered radius the curve is an extrapolation, reported as such
+        (``corner_displacement_std_px``, ``corner_extrapolated``), not gated.
+    covered_fraction_corner : float
+        Lines reaching this radius (half-diagonals) or beyond make the corner value
+        a measurement rather than an extrapolation.
     centre_uncertainty_fraction : float
         Standard deviation of the optical centre's offset from the image centre,
         as a fraction of the larger image side, propagated into k1_std, k2_std
@@ -153,7 +171,9 @@ class DistortionParams:
     canny_low: float = 30.0
     canny_high: float = 75.0
     min_length_fraction: float = 0.1
+    min_piece_fraction: float = 0.025
     corner_tolerance_px: float = 1.0
+    corner_tolerance_fraction: float = 0.001
     corner_trim_points: int = 2
     join_gap_fraction: float = 0.02
     join_angle_deg: float = 2.0
@@ -170,11 +190,13 @@ class DistortionParams:
     min_radius: float = 0.6
     max_uncertainty_px: float = 5.0
     centre_uncertainty_fraction: float = 0.005
+    covered_fraction_corner: float = 0.95
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
         positive = (
             "smoothing_sigma_px", "canny_low", "canny_high", "min_length_fraction",
+        "min_piece_fraction",
             "corner_tolerance_px", "join_gap_fraction", "robust_scale_px",
             "robust_scale_sigmas", "outlier_rms_sigmas", "outlier_rms_floor_px",
             "first_outlier_floor_px",
@@ -198,8 +220,14 @@ class DistortionParams:
             raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
         if not 0 < self.min_length_fraction < 1:
             raise AnalysisError("min_length_fraction must be in (0, 1)", code="bad_parameter")
+        if not 0 <= self.corner_tolerance_fraction < 0.01:
+            raise AnalysisError("corner_tolerance_fraction must be in [0, 0.01)",
+                                code="bad_parameter")
         if not 0 <= self.centre_uncertainty_fraction < 0.5:
             raise AnalysisError("centre_uncertainty_fraction must be in [0, 0.5)",
+                                code="bad_parameter")
+        if not 0 < self.covered_fraction_corner <= 1:
+            raise AnalysisError("covered_fraction_corner must be in (0, 1]",
                                 code="bad_parameter")
         if not 0 < self.min_radius <= 1:
             raise AnalysisError("min_radius must be in (0, 1]", code="bad_parameter")
@@ -243,9 +271,19 @@ class DistortionEstimate:
         RMS distance of the undistorted edge points to their lines.
     worst_radius_std_px : float
         One-sigma uncertainty of the displacement k1 r^3 + k2 r^5 at the radius in
-        [0, 1] where it is largest, in pixels.
+        [0, 1] where it is largest, in pixels (from the full k1/k2 covariance).
     n_iterations : int
         Re-cut/refit rounds run.
+    covered_radius_std_px : float
+        The same, over the radii the lines cover (0 <= r <= ``max_radius``): the
+        uncertainty of what was measured.
+    corner_displacement_px : float
+        (k1 + k2) x half-diagonal: the displacement at the corner, pixels.
+    corner_displacement_std_px : float
+        Its one-sigma uncertainty (covariance propagated).
+    corner_extrapolated : bool
+        True when no line reaches ``covered_fraction_corner`` of the half-diagonal:
+        the corner value then rests on the r^3/r^5 model, not on lines there.
     version : str
     """
 
@@ -258,6 +296,10 @@ class DistortionEstimate:
     residual_px: float
     worst_radius_std_px: float
     n_iterations: int
+    covered_radius_std_px: float = math.nan
+    corner_displacement_px: float = math.nan
+    corner_displacement_std_px: float = math.nan
+    corner_extrapolated: bool = True
     version: str = DISTORTION_VERSION
     status: Literal["ok"] = field(default="ok", init=False)
 
@@ -278,6 +320,10 @@ class DistortionEstimate:
             "max_radius": self.support.max_radius,
             "k1_k2_correlation": self.k1_k2_correlation,
             "worst_radius_std_px": self.worst_radius_std_px,
+            "covered_radius_std_px": self.covered_radius_std_px,
+            "corner_displacement_px": self.corner_displacement_px,
+            "corner_displacement_std_px": self.corner_displacement_std_px,
+            "corner_extrapolated": self.corner_extrapolated,
             "reason": None,
             "version": self.version,
         }
@@ -326,6 +372,10 @@ class FailedEstimate:
             "max_radius": self.support.max_radius,
             "k1_k2_correlation": None,
             "worst_radius_std_px": None,
+            "covered_radius_std_px": None,
+            "corner_displacement_px": None,
+            "corner_displacement_std_px": None,
+            "corner_extrapolated": None,
             "reason": self.reason,
             "version": self.version,
         }
@@ -368,19 +418,25 @@ def estimate_distortion(gray: np.ndarray, **params) -> DistortionEstimate | Fail
     half_diagonal_px = math.hypot(n_cols, n_rows) / 2.0
     centre = np.array([(n_rows - 1) / 2.0, (n_cols - 1) / 2.0])
     min_length_px = settings.min_length_fraction * 2.0 * half_diagonal_px
+    # The loop below reads one tolerance in pixels: this image's.
+    settings = dataclasses.replace(settings, corner_tolerance_px=max(
+        settings.corner_tolerance_px,
+        settings.corner_tolerance_fraction * 2.0 * half_diagonal_px))
+    min_piece_px = min(settings.min_piece_fraction, settings.min_length_fraction) * (
+        2.0 * half_diagonal_px)
 
-    chains = _edge_chains(image, min_length_px, settings)
+    chains = _edge_chains(image, min_piece_px, settings)
     if chains.n_chains == 0:
         return FailedEstimate("insufficient_lines", "no edge chain as long as the "
-                              f"minimum line length ({min_length_px:.0f} px)", _NO_SUPPORT)
+                              f"minimum piece length ({min_piece_px:.0f} px)", _NO_SUPPORT)
     # Fit in centred coordinates divided by the half-diagonal (SPEC section 1).
     normalised = (chains.points_px - centre) / half_diagonal_px
     centre_std_px = settings.centre_uncertainty_fraction * max(n_rows, n_cols)
-    return _iterate(chains, normalised, half_diagonal_px, min_length_px, centre_std_px,
-                    settings)
+    return _iterate(chains, normalised, half_diagonal_px, min_length_px, min_piece_px,
+                    centre_std_px, settings)
 
 
-def _edge_chains(image: np.ndarray, min_length_px: float,
+def _edge_chains(image: np.ndarray, min_piece_px: float,
                  settings: DistortionParams) -> EdgeChains:
     """Sub-pixel edge chains in full-resolution pixel coordinates.
 
@@ -395,7 +451,7 @@ def _edge_chains(image: np.ndarray, min_length_px: float,
             image, smoothing_sigma_px=settings.smoothing_sigma_px,
             low_threshold=settings.canny_low, high_threshold=settings.canny_high,
         )
-        return trace_edge_chains(edges, min_points=max(int(min_length_px), 3),
+        return trace_edge_chains(edges, min_points=max(int(min_piece_px), 3),
                                  step=settings.chain_step_points)
     n_rows, n_cols = image.shape
     small_size = (n_cols // factor, n_rows // factor)
@@ -411,7 +467,7 @@ def _edge_chains(image: np.ndarray, min_length_px: float,
         small, smoothing_sigma_px=settings.smoothing_sigma_px,
         low_threshold=settings.canny_low, high_threshold=settings.canny_high,
     )
-    coarse = trace_edge_chains(edges, min_points=max(int(min_length_px / factor), 3),
+    coarse = trace_edge_chains(edges, min_points=max(int(min_piece_px / factor), 3),
                                step=settings.chain_step_points)
     # Area reduction: small pixel i covers full pixels [i s, (i + 1) s).
     scale = np.array([n_rows / small.shape[0], n_cols / small.shape[1]])
@@ -430,6 +486,7 @@ def _iterate(
     normalised: np.ndarray,
     half_diagonal_px: float,
     min_length_px: float,
+    min_piece_px: float,
     centre_std_px: float,
     settings: DistortionParams,
 ) -> DistortionEstimate | FailedEstimate:
@@ -442,7 +499,8 @@ def _iterate(
     iteration = 0
     for iteration in range(1, settings.max_iterations + 1):
         undistorted_px = undistort(normalised, k) * half_diagonal_px
-        candidates = _straight_segments(chains, undistorted_px, min_length_px, settings)
+        candidates = _straight_segments(chains, undistorted_px, min_length_px, min_piece_px,
+                                        settings)
         # The same segments as last round (same outlier floor): the fit would find
         # the same k again (to well under 0.01 px), so the loop has converged.
         if (iteration > 2 and previous_candidates is not None
@@ -514,14 +572,13 @@ def _centre_covariance(
 
 def _straight_segments(
     chains: EdgeChains, undistorted_px: np.ndarray, min_length_px: float,
-    settings: DistortionParams,
+    min_piece_px: float, settings: DistortionParams,
 ) -> Segments:
-    # Pieces much shorter than a line cannot help a join enough to matter.
     starts, stops = cut_at_corners(
         undistorted_px, chains.bounds, tolerance_px=settings.corner_tolerance_px,
         # Both counted in traced points: the same lengths whatever the thinning.
         trim_points=-(-settings.corner_trim_points // settings.chain_step_points),
-        min_points=math.ceil(0.25 * min_length_px / settings.chain_step_points),
+        min_points=math.ceil(min_piece_px / settings.chain_step_points),
     )
     diagonal_px = min_length_px / settings.min_length_fraction
     segments = join_collinear(
@@ -530,6 +587,9 @@ def _straight_segments(
         max_angle_rad=math.radians(settings.join_angle_deg),
         tolerance_px=settings.corner_tolerance_px,
     )
+    segments = group_distant_collinear(
+        undistorted_px, segments, max_angle_rad=math.radians(settings.join_angle_deg),
+        tolerance_px=settings.corner_tolerance_px)
     long_enough = segment_lengths(undistorted_px, segments) >= min_length_px
     return select_segments(segments, long_enough)
 
@@ -631,15 +691,18 @@ def _result(
             f"lines reach only radius {support.max_radius:.2f} of the half-diagonal "
             f"(need {settings.min_radius:.2f}): k1, k2 undetermined", support,
         )
-    radii = np.linspace(0.0, 1.0, 101)
+    radii = np.linspace(0.0, 1.0, 201)
     basis = np.column_stack([radii**3, radii**5])
-    displacement_var = np.einsum("ij,jk,ik->i", basis, covariance, basis)
-    worst_std_px = float(np.sqrt(max(displacement_var.max(), 0.0)) * half_diagonal_px)
-    if worst_std_px > settings.max_uncertainty_px:
+    displacement_std = np.sqrt(np.maximum(
+        np.einsum("ij,jk,ik->i", basis, covariance, basis), 0.0)) * half_diagonal_px
+    worst_std_px = float(displacement_std.max())
+    covered_std_px = float(displacement_std[radii <= support.max_radius].max())
+    if covered_std_px > settings.max_uncertainty_px:
         return FailedEstimate(
             "insufficient_lines",
-            f"lines leave the distortion uncertain by {worst_std_px:.1f} px at the worst "
-            f"radius (limit {settings.max_uncertainty_px:.1f} px)", support,
+            f"lines leave the distortion uncertain by {covered_std_px:.1f} px within the "
+            f"radius they cover, r <= {support.max_radius:.2f} "
+            f"(limit {settings.max_uncertainty_px:.1f} px)", support,
         )
     k1_std, k2_std = np.sqrt(np.diag(covariance))
     return DistortionEstimate(
@@ -652,6 +715,10 @@ def _result(
         residual_px=float(np.sqrt(np.mean(fit.residual_px**2))),
         worst_radius_std_px=worst_std_px,
         n_iterations=iterations,
+        covered_radius_std_px=covered_std_px,
+        corner_displacement_px=float((fit.k[0] + fit.k[1]) * half_diagonal_px),
+        corner_displacement_std_px=float(displacement_std[-1]),
+        corner_extrapolated=bool(support.max_radius < settings.covered_fraction_corner),
     )
 
 

@@ -117,7 +117,7 @@ def trace_edge_chains(edges: SubpixelEdges, *, min_points: int, step: int = 1) -
     long_run = run_length >= min_points
     starts = run_start[long_run]
     lengths = (run_length[long_run] + step - 1) // step
-    take = _ranges_to_index(np.zeros_like(starts), lengths) * step + np.repeat(starts, lengths)
+    take = ranges_to_index(np.zeros_like(starts), lengths) * step + np.repeat(starts, lengths)
     points, gradient = edges.at(kept_linear[take])
     bounds = np.r_[0, np.cumsum(lengths)].astype(np.int64)
     return EdgeChains(points, bounds, gradient)
@@ -174,7 +174,7 @@ def cut_at_corners(
         lo, hi = lo[long_enough], hi[long_enough]
         if len(lo) == 0:
             break
-        interior = _ranges_to_index(lo + 1, hi)
+        interior = ranges_to_index(lo + 1, hi)
         n_interior = hi - lo - 1
         interval = np.repeat(np.arange(len(lo)), n_interior)
         anchor = points_px[lo]
@@ -264,11 +264,11 @@ def join_collinear(
     joined = merged.copy()
     if np.any(merged):
         members = np.flatnonzero(merged)
-        index = _ranges_to_index(starts[members], stops[members])
+        index = ranges_to_index(starts[members], stops[members])
         label = np.repeat(group[members], stops[members] - starts[members])
         _, label = np.unique(label, return_inverse=True)
         n_merged = int(label.max()) + 1
-        g_centroid, g_direction = _grouped_lines(points_px[index], label, n_merged)
+        g_centroid, g_direction = grouped_lines(points_px[index], label, n_merged)
         offset = points_px[index] - g_centroid[label]
         distance = np.abs(offset[:, 1] * g_direction[label, 0]
                           - offset[:, 0] * g_direction[label, 1])
@@ -285,7 +285,7 @@ def join_collinear(
     ordered_group = group[order]
     begins = ~joined[order] | np.r_[True, ordered_group[1:] != ordered_group[:-1]]
     lengths = stops[order] - starts[order]
-    point_index = _ranges_to_index(starts[order], stops[order])
+    point_index = ranges_to_index(starts[order], stops[order])
     piece_start = np.r_[0, np.cumsum(lengths)]
     bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
     return Segments(point_index, bounds)
@@ -297,7 +297,7 @@ def segment_lengths(points_px: np.ndarray, segments: Segments) -> np.ndarray:
         return np.zeros(0)
     seg = segments.segment_id()
     pts = points_px[segments.point_index]
-    centroid, direction = _grouped_lines(pts, seg, segments.n_segments)
+    centroid, direction = grouped_lines(pts, seg, segments.n_segments)
     along = np.sum((pts - centroid[seg]) * direction[seg], axis=1)
     starts = segments.bounds[:-1]
     return np.maximum.reduceat(along, starts) - np.minimum.reduceat(along, starts)
@@ -307,19 +307,19 @@ def select_segments(segments: Segments, keep: np.ndarray) -> Segments:
     """The segments flagged by the boolean array ``keep``."""
     starts = segments.bounds[:-1][keep]
     stops = segments.bounds[1:][keep]
-    point_index = segments.point_index[_ranges_to_index(starts, stops)]
+    point_index = segments.point_index[ranges_to_index(starts, stops)]
     return Segments(point_index, np.r_[0, np.cumsum(stops - starts)].astype(np.int64))
 
 
 def _piece_lines(
     points_px: np.ndarray, starts: np.ndarray, stops: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    index = _ranges_to_index(starts, stops)
+    index = ranges_to_index(starts, stops)
     group = np.repeat(np.arange(len(starts)), stops - starts)
-    return _grouped_lines(points_px[index], group, len(starts))
+    return grouped_lines(points_px[index], group, len(starts))
 
 
-def _grouped_lines(
+def grouped_lines(
     points: np.ndarray, group: np.ndarray, n_groups: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit direction of the total-least-squares line of each group."""
@@ -337,7 +337,7 @@ def _grouped_lines(
     return np.column_stack([mean_r, mean_c]), direction
 
 
-def _ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
+def ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     """Concatenation of ``arange(start, stop)`` for every pair, vectorised."""
     lengths = stops - starts
     total = int(lengths.sum())

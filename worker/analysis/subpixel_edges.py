@@ -23,6 +23,7 @@ from lensprint.worker.analysis.errors import AnalysisError
 
 # tan(22.5 deg): boundary between an axis-aligned and a diagonal gradient direction.
 _TAN_22_5 = 0.41421356
+_REMAP_ROWS = 32_000
 
 
 @dataclass(frozen=True)
@@ -176,8 +177,12 @@ def refine_along_gradient(
     offsets = np.arange(-half_width_px, half_width_px + 1, dtype=np.float64)
     rows = points_px[:, :1] + unit[:, :1] * offsets
     cols = points_px[:, 1:] + unit[:, 1:] * offsets
-    profile = cv2.remap(smooth, cols.astype(np.float32), rows.astype(np.float32),
-                        cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+    # cv2.remap takes maps of fewer than 2^15 rows: long point lists go in blocks.
+    profile = np.concatenate([
+        cv2.remap(smooth, cols[i:i + _REMAP_ROWS].astype(np.float32),
+                  rows[i:i + _REMAP_ROWS].astype(np.float32), cv2.INTER_LINEAR,
+                  borderMode=cv2.BORDER_REPLICATE)
+        for i in range(0, len(points_px), _REMAP_ROWS)]).astype(np.float64)
     # Derivative at the half-integer offsets -h + 0.5 ... h - 0.5.
     derivative = np.diff(profile, axis=1)
     inner = derivative[:, 1:-1]

@@ -16,7 +16,7 @@ from __future__ import annotations
 EXIF_VERSION = "exif-1"
 """EXIF extraction (``exif``)."""
 
-DISTORTION_VERSION = "distortion-1"
+DISTORTION_VERSION = "distortion-2"
 """Radial distortion estimate (``distortion``)."""
 
 # kharrazi-2: channel correlations of constant planes as documented (1.0 for

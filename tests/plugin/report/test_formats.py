@@ -13,6 +13,7 @@ from lensprint.plugin import api
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.render import csv_text_value
+from lensprint.worker.analysis.versions import DISTORTION_VERSION
 from lensprint.plugin.report.rows import ALL_FIELDS
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
@@ -45,7 +46,7 @@ def test_csv_and_json_round_trip_with_sidecar(report_case, tmp_path):
         sidecar = json.loads((tmp_path / f"case.{fmt}.provenance.json").read_text())
         assert sidecar["case"] == CASE and sidecar["model_version"] == NEW_MODEL
         assert sidecar["database"] == report_case.url and sidecar["rows_total"] == 10
-        assert sidecar["algorithm_versions"]["distortion"] == "distortion-1"
+        assert sidecar["algorithm_versions"]["distortion"] == DISTORTION_VERSION
     rows = json.loads(out_json.read_text())
     assert isinstance(rows, list) and len(rows) == 10
     for row in rows:

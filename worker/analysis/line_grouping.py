@@ -1,0 +1,163 @@
+"""Pieces of one straight line, however far apart, grouped into one constraint.
+
+A cornice cut by ten windows, a roof line behind a tree, a floor joint interrupted
+by furniture: in the picture these are many short edge pieces, each too short to
+show the lens's curvature, together the longest evidence in the frame.  Under the
+current distortion hypothesis (the points already undistorted by the estimate of
+the last round) the pieces of one 3-D line lie on one image line; pieces whose
+lines agree in direction and offset are grouped, whatever the gap between them,
+and a group counts as one segment of the fit.  This is the iterated form of the
+line-and-distortion grouping of M. Alemán-Flores, L. Alvarez, L. Gomez,
+D. Santana-Cedrés, "Automatic lens distortion correction using one-parameter
+division models", IPOL 4, 2014, doi:10.5201/ipol.2014.106 (there by a Hough vote
+over a distortion grid; here by re-grouping after each fit, as Devernay & Faugeras
+2001 re-cut their chains).
+
+A group is only kept joined if every point of it lies within the tolerance of the
+group's least-squares line: curves (arches, foliage) do not pass, whatever their
+length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from lensprint.worker.analysis.line_segments import (
+    Segments,
+    grouped_lines,
+    ranges_to_index,
+)
+
+
+def group_distant_collinear(
+    points_px: np.ndarray, segments: Segments, *, max_angle_rad: float,
+    tolerance_px: float,
+) -> Segments:
+    """Join segments that lie on one straight line, at any distance along it.
+
+    Parameters
+    ----------
+    points_px : ndarray, shape (n, 2)
+        Chain points in the geometry where straightness is judged (undistorted by
+        the current estimate).
+    segments : Segments
+        Candidate segments (each already straight within ``tolerance_px``).
+    max_angle_rad : float
+        Largest direction difference of two segments joined.
+    tolerance_px : float
+        Largest distance of a segment's ends from the other's line, and of any point
+        of a joined group from the group's line.
+
+    Returns
+    -------
+    Segments
+        Joined groups first, then the segments that stayed alone, each group's
+        points in their original order.
+
+    Notes
+    -----
+    Two segments overlapping along the line are not joined: they are two edges
+    seen side by side (the two borders of a thin ridge, a double edge), not two
+    pieces of one.
+    """
+    n = segments.n_segments
+    if n < 2:
+        return segments
+    seg = segments.segment_id()
+    pts = points_px[segments.point_index]
+    centroid, direction = grouped_lines(pts, seg, n)
+    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    angle = np.arctan2(direction[:, 1], direction[:, 0]) % np.pi
+    offset = np.einsum("ij,ij->i", normal, centroid)
+    along = np.einsum("ij,ij->i", pts - centroid[seg], direction[seg])
+    starts = segments.bounds[:-1]
+    lo = np.minimum.reduceat(along, starts)
+    hi = np.maximum.reduceat(along, starts)
+    head = centroid + lo[:, None] * direction
+    tail = centroid + hi[:, None] * direction
+    pairs = _candidate_pairs(angle, offset, centroid, max_angle_rad, tolerance_px)
+    group = np.arange(n)
+    if len(pairs):
+        a, b = pairs[:, 0], pairs[:, 1]
+        cross = np.abs(direction[a, 0] * direction[b, 1] - direction[a, 1] * direction[b, 0])
+        # Both ends of each within the tolerance of the other's line.
+        off = np.maximum.reduce([
+            _distance(head[b], centroid[a], normal[a]), _distance(tail[b], centroid[a], normal[a]),
+            _distance(head[a], centroid[b], normal[b]), _distance(tail[a], centroid[b], normal[b]),
+        ])
+        # Extents along a's direction must not overlap (beyond the tolerance).
+        b_lo = np.einsum("ij,ij->i", head[b] - centroid[a], direction[a])
+        b_hi = np.einsum("ij,ij->i", tail[b] - centroid[a], direction[a])
+        b_min, b_max = np.minimum(b_lo, b_hi), np.maximum(b_lo, b_hi)
+        apart = (b_min >= hi[a] - tolerance_px) | (b_max <= lo[a] + tolerance_px)
+        ok = (cross < np.sin(max_angle_rad)) & (off < tolerance_px) & apart
+        if np.any(ok):
+            graph = coo_matrix((np.ones(ok.sum()), (a[ok], b[ok])), shape=(n, n))
+            _, group = connected_components(graph, directed=False)
+    size = np.bincount(group, minlength=n)
+    joined = size[group] > 1
+    if np.any(joined):
+        joined &= ~_bent_groups(pts, seg, group, joined, tolerance_px)
+    label = np.where(joined, group, n + np.arange(n))
+    order = np.lexsort((np.arange(n), label))
+    ordered = label[order]
+    begins = np.r_[True, ordered[1:] != ordered[:-1]]
+    lengths = np.diff(segments.bounds)[order]
+    point_index = segments.point_index[ranges_to_index(starts[order], starts[order]
+                                                       + lengths)]
+    piece_start = np.r_[0, np.cumsum(lengths)]
+    bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
+    return Segments(point_index, bounds)
+
+
+def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray,
+                     max_angle_rad: float, tolerance_px: float) -> np.ndarray:
+    """Pairs (a < b) whose (direction, offset) lie close enough to be checked.
+
+    The offset of a line is measured from the image origin, so two nearly parallel
+    pieces of one line differ in offset by up to their distance times the angle:
+    the search box in offset is widened by the largest such term.
+    """
+    n = len(angle)
+    extent = float(np.ptp(centroid[:, 0]) + np.ptp(centroid[:, 1]) + 1.0)
+    offset_scale = tolerance_px + extent * np.sin(max_angle_rad)
+    # Directions wrap at pi: a line at angle pi - e is the line at -e with the
+    # opposite normal.
+    wrap = angle > np.pi - max_angle_rad
+    coords = np.column_stack([angle / max_angle_rad, offset / offset_scale])
+    extra = np.column_stack([(angle[wrap] - np.pi) / max_angle_rad,
+                             -offset[wrap] / offset_scale])
+    index = np.r_[np.arange(n), np.flatnonzero(wrap)]
+    found = cKDTree(np.r_[coords, extra]).query_pairs(np.sqrt(2.0), output_type="ndarray")
+    if len(found) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    a, b = index[found[:, 0]], index[found[:, 1]]
+    distinct = a != b
+    pairs = np.unique(np.sort(np.column_stack([a[distinct], b[distinct]]), axis=1), axis=0)
+    return pairs
+
+
+def _distance(point: np.ndarray, on_line: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    return np.abs(np.einsum("ij,ij->i", point - on_line, normal))
+
+
+def _bent_groups(pts: np.ndarray, seg: np.ndarray, group: np.ndarray, joined: np.ndarray,
+                 tolerance_px: float) -> np.ndarray:
+    """Per segment: whether its joined group leaves the tolerance of its own line."""
+    member = joined[seg]
+    _, label = np.unique(group[seg[member]], return_inverse=True)
+    n_groups = int(label.max()) + 1
+    g_centroid, g_direction = grouped_lines(pts[member], label, n_groups)
+    offset = pts[member] - g_centroid[label]
+    distance = np.abs(offset[:, 1] * g_direction[label, 0]
+                      - offset[:, 0] * g_direction[label, 1])
+    worst = np.zeros(n_groups)
+    np.maximum.at(worst, label, distance)
+    bent_points = np.zeros(len(seg), dtype=bool)
+    bent_points[member] = (worst > tolerance_px)[label]
+    bent = np.zeros(len(group), dtype=bool)
+    bent[seg[bent_points]] = True
+    return bent
