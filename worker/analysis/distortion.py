@@ -156,6 +156,9 @@ class DistortionParams:
         cover (r up to ``max_radius``) above this: ``insufficient_lines``.  Beyond
         the covered radius the curve is an extrapolation, reported as such
         (``corner_displacement_std_px``, ``corner_extrapolated``), not gated.
+    jackknife_covariance : bool
+        Take the leave-one-segment-out covariance of k when it is larger than the
+        cluster-robust one (see ``_jackknife_covariance``).
     covered_fraction_corner : float
         Lines reaching this radius (half-diagonals) or beyond make the corner value
         a measurement rather than an extrapolation.
@@ -191,6 +194,7 @@ class DistortionParams:
     max_uncertainty_px: float = 5.0
     centre_uncertainty_fraction: float = 0.005
     covered_fraction_corner: float = 0.95
+    jackknife_covariance: bool = True
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
@@ -532,8 +536,12 @@ def _iterate(
             f"{settings.min_lines} needed",
             _support(normalised, segments, half_diagonal_px, k),
         )
-    covariance = fit.result.covariance + _centre_covariance(
-        fit, half_diagonal_px, centre_std_px, settings)
+    statistical = fit.result.covariance
+    if settings.jackknife_covariance:
+        statistical = _larger_covariance(
+            statistical, _jackknife_covariance(fit))
+    covariance = statistical + _centre_covariance(fit, half_diagonal_px, centre_std_px,
+                                                  settings)
     return _result(fit.result, covariance, normalised, segments, half_diagonal_px, iteration,
                    settings)
 
@@ -541,6 +549,27 @@ def _iterate(
 def _same_segments(a: Segments, b: Segments) -> bool:
     return (a.n_segments == b.n_segments and np.array_equal(a.bounds, b.bounds)
             and np.array_equal(a.point_index, b.point_index))
+
+
+def _jackknife_covariance(fit: _Fit) -> np.ndarray:
+    """Leave-one-segment-out (jackknife) covariance of k.
+
+    With the 6-30 segments of a real photo the cluster-robust sandwich is biased
+    low (few clusters), and one line that is not quite straight in the scene (a
+    sagging cable, masonry, a printed box) moves k more than its point noise says.
+    The jackknife over segments measures that influence directly
+    (:meth:`RadialProblem.jackknife_covariance`).  On realdev/sfm it raised the
+    share of photos whose truth lies within 3 stated sigma (covered radius) from
+    60 % to 80 % (``bench/distortion_sfm.py``).
+    """
+    problem = RadialProblem(fit.points, fit.segment_id, fit.n_segments)
+    return problem.jackknife_covariance(fit.result.k, fit.result.weight)
+
+
+def _larger_covariance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The one of two covariances with the larger displacement variance at r = 0.75."""
+    basis = np.array([0.75**3, 0.75**5])
+    return a if basis @ a @ basis >= basis @ b @ basis else b
 
 
 def _centre_covariance(

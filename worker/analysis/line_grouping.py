@@ -70,8 +70,12 @@ def group_distant_collinear(
     pts = points_px[segments.point_index]
     centroid, direction = grouped_lines(pts, seg, n)
     normal = np.column_stack([-direction[:, 1], direction[:, 0]])
-    angle = np.arctan2(direction[:, 1], direction[:, 0]) % np.pi
-    offset = np.einsum("ij,ij->i", normal, centroid)
+    # Line parameters with the direction taken in [0, pi): a direction turned by
+    # pi turns the normal too, so the offset changes sign with it.
+    raw_angle = np.arctan2(direction[:, 1], direction[:, 0])
+    turned = raw_angle < 0
+    angle = np.where(turned, raw_angle + np.pi, raw_angle)
+    offset = np.einsum("ij,ij->i", normal, centroid) * np.where(turned, -1.0, 1.0)
     along = np.einsum("ij,ij->i", pts - centroid[seg], direction[seg])
     starts = segments.bounds[:-1]
     lo = np.minimum.reduceat(along, starts)

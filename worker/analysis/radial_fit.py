@@ -195,6 +195,30 @@ class RadialProblem:
         g = _lift(k, normal)
         return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
 
+    def jackknife_covariance(self, k: np.ndarray, weight: np.ndarray | None) -> np.ndarray:
+        """Leave-one-segment-out covariance of k, each refit by one Newton step.
+
+        Without segment i the optimum moves to k + (B - B_i)^-1 s_i (B: J^T W J of
+        all segments, B_i and s_i: segment i's share of it and its score; the scores
+        sum to zero at k).  The covariance of these moves, times (n - 1) / n, is
+        the one-step jackknife (B. Efron, C. Stein, Annals of Statistics 9(3), 1981,
+        doi:10.1214/aos/1176345462; the cluster form of MacKinnon & White's HC3,
+        J. Econometrics 29, 1985, doi:10.1016/0304-4076(85)90158-7).  Unlike the
+        sandwich it weighs a segment that alone holds k in place (a lone long line
+        near the corner) by how far k moves without it.
+        """
+        n = self.n_segments
+        weight = np.ones(len(self.z)) if weight is None else weight
+        _, scatter = self.scatter(weight)
+        segment_bread, score = _segment_terms(np.asarray(k, dtype=float), scatter)
+        without = segment_bread.sum(axis=0)[None] - segment_bread
+        try:
+            moves = np.linalg.solve(without, score[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            return np.full((2, 2), np.inf)
+        deviation = moves - moves.mean(axis=0)
+        return (n - 1) / max(n, 1) * deviation.T @ deviation
+
     def solve(
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,
         max_iterations: int = 100, tolerance: float = 1e-7,
@@ -257,8 +281,8 @@ def _lines(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normal, direction
 
 
-def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                               np.ndarray]:
+def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-segment J^T W J (n_segments, 2, 2) and score J^T W r (n_segments, 2)."""
     """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters.
 
     With r = g.z (g = K^T n), the k-derivatives e_j.z (e_j: the normal n placed in
@@ -276,8 +300,15 @@ def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.nd
     f_c_f = np.maximum(gram[:, 1, 1], 1e-300)
     e_c_f = gram[:, 2:, 1]
     score = gram[:, 2:, 0]
-    bread = np.sum(gram[:, 2:, 2:] - e_c_f[:, :, None] * e_c_f[:, None, :]
-                   / f_c_f[:, None, None], axis=0)
+    bread = gram[:, 2:, 2:] - e_c_f[:, :, None] * e_c_f[:, None, :] / f_c_f[:, None, None]
+    return bread, score
+
+
+def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                               np.ndarray]:
+    """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters."""
+    segment_bread, score = _segment_terms(k, scatter)
+    bread = segment_bread.sum(axis=0)
     try:
         step = -np.linalg.solve(bread, score.sum(axis=0))
     except np.linalg.LinAlgError:

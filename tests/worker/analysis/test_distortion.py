@@ -210,6 +210,26 @@ def test_json_has_spec_keys():
     assert bad.to_json()["reason"]
 
 
+def test_uncertainty_is_split_into_covered_radius_and_extrapolated_corner():
+    """The covered-radius std never exceeds the worst over [0, 1]; the corner value is
+    k1 + k2 in pixels, flagged as extrapolated when no line reaches the corner."""
+    image = render(0.05, -0.01, seed=2)
+    estimate = estimate_distortion(image)
+    assert estimate
+    half_diagonal = math.hypot(*image.shape) / 2.0
+    record = estimate.to_json()
+    assert 0 < record["covered_radius_std_px"] <= record["worst_radius_std_px"]
+    assert record["corner_displacement_px"] == pytest.approx(
+        (estimate.k1 + estimate.k2) * half_diagonal)
+    assert record["corner_displacement_std_px"] > 0
+    assert record["corner_extrapolated"] is (record["max_radius"] < 0.95)
+    # Without the jackknife the (cluster-robust) uncertainty can only be smaller.
+    plain = estimate_distortion(image, jackknife_covariance=False)
+    assert plain.covered_radius_std_px <= estimate.covered_radius_std_px + 1e-9
+    bad = estimate_distortion(np.full((300, 400), 128, np.uint8)).to_json()
+    assert bad["corner_displacement_px"] is None and bad["corner_extrapolated"] is None
+
+
 def test_float_input_matches_uint8():
     image = render(0.05, -0.01, seed=4)
     as_uint8 = estimate_distortion(image)

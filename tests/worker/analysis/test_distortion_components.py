@@ -183,3 +183,15 @@ def test_tracing_keeps_every_nth_point_of_each_chain():
     np.testing.assert_array_equal(thinned.points_px, whole.points_px[::3])
     np.testing.assert_array_equal(thinned.gradient, whole.gradient[::3])
     np.testing.assert_array_equal(thinned.bounds, [0, len(whole.points_px[::3])])
+
+
+def test_refinement_takes_more_points_than_one_opencv_remap():
+    """cv2.remap maps are limited to 2^15 rows: 70,000 points are refined in blocks."""
+    cols = np.arange(100, dtype=np.float64)
+    from scipy.special import erf
+    row_profile = 60 + 120 * 0.5 * (1 + erf((cols - 40.3) / (1.5 * math.sqrt(2))))
+    image = np.tile(row_profile, (50, 1)).astype(np.float32)
+    rows = np.linspace(10, 40, 70_000)
+    start = np.column_stack([rows, np.full(len(rows), 39.5)])
+    refined = refine_along_gradient(image, start, np.tile([0.0, 1.0], (len(rows), 1)))
+    np.testing.assert_allclose(refined[:, 1], 40.3, atol=0.03)

@@ -1,0 +1,79 @@
+"""Tests of the grouping of distant collinear pieces (``line_grouping``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lensprint.worker.analysis.line_grouping import group_distant_collinear
+from lensprint.worker.analysis.line_segments import Segments
+
+
+def _pieces(*polylines: np.ndarray) -> tuple[np.ndarray, Segments]:
+    """All points, and one segment per given piece."""
+    points = np.concatenate(polylines)
+    bounds = np.r_[0, np.cumsum([len(p) for p in polylines])].astype(np.int64)
+    return points, Segments(np.arange(len(points), dtype=np.int64), bounds)
+
+
+def _piece(start: tuple[float, float], stop: tuple[float, float], rng, noise=0.1):
+    n = int(math.hypot(stop[0] - start[0], stop[1] - start[1]))
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    points = np.asarray(start) + t * (np.asarray(stop) - np.asarray(start))
+    return points + rng.normal(0.0, noise, points.shape)
+
+
+def test_a_line_broken_by_windows_becomes_one_segment():
+    """Five 60 px pieces of one slanted cornice, 200 px gaps: one constraint."""
+    rng = np.random.default_rng(13)
+    slope = 0.05
+    pieces = [_piece((100 + slope * c, c), (100 + slope * (c + 60), c + 60), rng)
+              for c in range(0, 1300, 260)]
+    other = _piece((400, 0), (400, 300), rng)  # a parallel line elsewhere stays alone
+    points, segments = _pieces(*pieces, other)
+    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(2.0),
+                                      tolerance_px=1.0)
+    sizes = sorted(np.diff(grouped.bounds).tolist())
+    assert grouped.n_segments == 2
+    assert sizes == sorted([sum(len(p) for p in pieces), len(other)])
+    # Every point is kept exactly once.
+    assert sorted(grouped.point_index.tolist()) == list(range(len(points)))
+
+
+def test_the_two_borders_of_a_thin_ridge_are_not_one_line():
+    """Two overlapping parallel edges 0.8 px apart (a ridge's borders) stay two."""
+    rng = np.random.default_rng(14)
+    upper = _piece((200.0, 10.0), (200.0, 400.0), rng, noise=0.02)
+    lower = _piece((200.8, 10.0), (200.8, 400.0), rng, noise=0.02)
+    points, segments = _pieces(upper, lower)
+    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(2.0),
+                                      tolerance_px=1.0)
+    assert grouped.n_segments == 2
+
+
+def test_pieces_of_an_arch_are_not_joined():
+    """Pieces along a circle of 3000 px radius: each is straight within 1 px, together
+    they bend by far more, so the joint straightness check keeps them apart."""
+    rng = np.random.default_rng(15)
+    radius = 3000.0
+    arcs = []
+    for start in np.radians([80.0, 86.0, 92.0, 98.0]):
+        angle = np.linspace(start, start + math.radians(1.5), 80)
+        arcs.append(np.column_stack([radius * np.sin(angle), radius * np.cos(angle)])
+                    + rng.normal(0.0, 0.05, (80, 2)))
+    points, segments = _pieces(*arcs)
+    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(6.0),
+                                      tolerance_px=1.0)
+    assert grouped.n_segments == 4
+
+
+def test_directions_near_the_wrap_are_compared():
+    """A vertical line whose pieces fit angles just below pi and just above 0."""
+    rng = np.random.default_rng(16)
+    top = _piece((0.0, 300.0), (100.0, 300.02), rng, noise=0.05)
+    bottom = _piece((400.0, 300.0), (500.0, 299.98), rng, noise=0.05)
+    points, segments = _pieces(top, bottom)
+    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(2.0),
+                                      tolerance_px=1.0)
+    assert grouped.n_segments == 1
