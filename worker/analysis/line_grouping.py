@@ -29,6 +29,7 @@ from lensprint.worker.analysis.line_segments import (
     Segments,
     grouped_lines,
     ranges_to_index,
+    worst_line_distance,
 )
 
 
@@ -154,12 +155,7 @@ def _bent_groups(pts: np.ndarray, seg: np.ndarray, group: np.ndarray, joined: np
     member = joined[seg]
     _, label = np.unique(group[seg[member]], return_inverse=True)
     n_groups = int(label.max()) + 1
-    g_centroid, g_direction = grouped_lines(pts[member], label, n_groups)
-    offset = pts[member] - g_centroid[label]
-    distance = np.abs(offset[:, 1] * g_direction[label, 0]
-                      - offset[:, 0] * g_direction[label, 1])
-    worst = np.zeros(n_groups)
-    np.maximum.at(worst, label, distance)
+    worst = worst_line_distance(pts[member], label, n_groups)
     bent_points = np.zeros(len(seg), dtype=bool)
     bent_points[member] = (worst > tolerance_px)[label]
     bent = np.zeros(len(group), dtype=bool)

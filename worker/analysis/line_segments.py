@@ -268,12 +268,7 @@ def join_collinear(
         label = np.repeat(group[members], stops[members] - starts[members])
         _, label = np.unique(label, return_inverse=True)
         n_merged = int(label.max()) + 1
-        g_centroid, g_direction = grouped_lines(points_px[index], label, n_merged)
-        offset = points_px[index] - g_centroid[label]
-        distance = np.abs(offset[:, 1] * g_direction[label, 0]
-                          - offset[:, 0] * g_direction[label, 1])
-        worst = np.zeros(n_merged)
-        np.maximum.at(worst, label, distance)
+        worst = worst_line_distance(points_px[index], label, n_merged)
         bent = np.zeros(n_pieces, dtype=bool)
         bent[members] = (worst > tolerance_px)[label[np.r_[0, np.cumsum(
             stops[members] - starts[members])[:-1]]]]
@@ -335,6 +330,16 @@ def grouped_lines(
     angle = 0.5 * np.arctan2(2.0 * s_rc, s_rr - s_cc)
     direction = np.column_stack([np.cos(angle), np.sin(angle)])
     return np.column_stack([mean_r, mean_c]), direction
+
+
+def worst_line_distance(points: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """Largest distance of each group's points from the group's least-squares line."""
+    centroid, direction = grouped_lines(points, group, n_groups)
+    offset = points - centroid[group]
+    distance = np.abs(offset[:, 1] * direction[group, 0] - offset[:, 0] * direction[group, 1])
+    worst = np.zeros(n_groups)
+    np.maximum.at(worst, group, distance)
+    return worst
 
 
 def ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:

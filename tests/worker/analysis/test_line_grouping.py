@@ -17,6 +17,12 @@ def _pieces(*polylines: np.ndarray) -> tuple[np.ndarray, Segments]:
     return points, Segments(np.arange(len(points), dtype=np.int64), bounds)
 
 
+def _grouped_count(*pieces: np.ndarray, max_angle_deg: float = 2.0) -> int:
+    points, segments = _pieces(*pieces)
+    return group_distant_collinear(points, segments, max_angle_rad=math.radians(max_angle_deg),
+                                   tolerance_px=1.0).n_segments
+
+
 def _piece(start: tuple[float, float], stop: tuple[float, float], rng, noise=0.1):
     n = int(math.hypot(stop[0] - start[0], stop[1] - start[1]))
     t = np.linspace(0.0, 1.0, n)[:, None]
@@ -46,10 +52,7 @@ def test_the_two_borders_of_a_thin_ridge_are_not_one_line():
     rng = np.random.default_rng(14)
     upper = _piece((200.0, 10.0), (200.0, 400.0), rng, noise=0.02)
     lower = _piece((200.8, 10.0), (200.8, 400.0), rng, noise=0.02)
-    points, segments = _pieces(upper, lower)
-    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(2.0),
-                                      tolerance_px=1.0)
-    assert grouped.n_segments == 2
+    assert _grouped_count(upper, lower) == 2
 
 
 def test_pieces_of_an_arch_are_not_joined():
@@ -62,10 +65,7 @@ def test_pieces_of_an_arch_are_not_joined():
         angle = np.linspace(start, start + math.radians(1.5), 80)
         arcs.append(np.column_stack([radius * np.sin(angle), radius * np.cos(angle)])
                     + rng.normal(0.0, 0.05, (80, 2)))
-    points, segments = _pieces(*arcs)
-    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(6.0),
-                                      tolerance_px=1.0)
-    assert grouped.n_segments == 4
+    assert _grouped_count(*arcs, max_angle_deg=6.0) == 4
 
 
 def test_directions_near_the_wrap_are_compared():
@@ -73,7 +73,4 @@ def test_directions_near_the_wrap_are_compared():
     rng = np.random.default_rng(16)
     top = _piece((0.0, 300.0), (100.0, 300.02), rng, noise=0.05)
     bottom = _piece((400.0, 300.0), (500.0, 299.98), rng, noise=0.05)
-    points, segments = _pieces(top, bottom)
-    grouped = group_distant_collinear(points, segments, max_angle_rad=math.radians(2.0),
-                                      tolerance_px=1.0)
-    assert grouped.n_segments == 1
+    assert _grouped_count(top, bottom) == 1
