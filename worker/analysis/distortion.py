@@ -6,8 +6,10 @@ camera identification by K. S. Choi, E. Y. Lam, K. K. Y. Wong, Optics Express
 14(24):11551, 2006, doi:10.1364/OE.14.011551.
 
 1. Sub-pixel edge points (:mod:`lensprint.worker.analysis.subpixel_edges`).
-2. Chains of edge points, cut at corners, joined across small gaps, short pieces
-   dropped (:mod:`lensprint.worker.analysis.line_segments`).
+2. Chains of edge points, cut at corners, joined across small gaps
+   (:mod:`lensprint.worker.analysis.line_segments`), pieces of one straight line
+   grouped at any distance along it under the current estimate
+   (:mod:`lensprint.worker.analysis.line_grouping`), short lines dropped.
 3. k1, k2 minimising the squared distances of undistorted points to their segment's
    line (:mod:`lensprint.worker.analysis.radial_fit`), iterated as Devernay does:
    the chains are re-cut and re-selected in the undistorted geometry of the last
@@ -88,6 +90,22 @@ class DistortionParams:
       ok 100 %, within 3 sigma 100 % (median error/sigma 0.68 vs 0.73), honest
       100 %; line-rich CPU time 3.68 vs 3.93 x decode.  The error bars stay honest
       because the covariance treats segments, not points, as the independent units.
+
+    distortion-2 additions, chosen on real photos (``bench/distortion_sfm.py`` over the
+    77 registered photos of ``realdev/sfm``; figures: measured of 77, median error
+    within the covered radius), reported beside the simulated figures:
+
+    * grouping of distant collinear pieces with ``min_piece_fraction`` 0.025:
+      32, 5.0 px (distortion-1: 28, 6.2 px); 0.01: 43, 3.9 px but 2x slower.
+    * ``corner_tolerance_fraction`` (1 px fixed before): 0.0007 gave 47, 4.1 px;
+      0.001 gave 53, 4.3 px, the large photos (D60, E4200, Redmi) gaining most;
+      a fixed 2 / 3 px gave 50 / 52 but hurt the 640x480 Samsung set.
+    * ``jackknife_covariance``: truth within 3 stated sigma 60 -> 80 %, median
+      error/sigma 2.6 -> 1.9; 45 measured (the honest gate drops 8), 3.8 px.
+      Simulated (seed 2024, 20 line-rich per camera): median 0.31 px, p90 0.97 px,
+      ok 100 %, truth within 3 sigma 100 %.
+    * With everything else kept, ``min_piece_fraction`` 0.015 gives 49, 3.7 px,
+      corner 5.1 px, within 3 sigma 78 % (not adopted: slower, measured last).
 
     Attributes
     ----------
