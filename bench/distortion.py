@@ -1,9 +1,12 @@
 """Accuracy, honesty and speed of the radial-distortion estimator on simulated photos.
 
-Run ``python bench/distortion.py [--n N] [--n-hard M]``.  For each camera (Canon
-PowerShot A80, Casio EX-Z4, Ricoh Caplio GX at the wide end) it simulates line-rich
-1600x1200 photos (facade, interior) and line-poor ones (few_lines, central_lines,
-no_lines) with ``lensprint.plugin.simulate.generate_dataset`` (lensfun's calibration,
+Run ``python bench/distortion.py [--n N] [--n-hard M] [--n-street S]``.  For each
+camera (Canon PowerShot A80, Casio EX-Z4, Ricoh Caplio GX at the wide end) it simulates
+line-rich 1600x1200 photos (facade, interior: ``line_rich``, the first simulator's
+scenes), street photos (thin and broken lines, brick/render, trees, people, strong
+perspective, defocus, shake, JPEG loss: ``street``; pooled with the first as
+``line_rich_new_mix``, the line-rich part of the default mix) and line-poor ones
+(few_lines, central_lines, no_lines) with ``lensprint.plugin.simulate.generate_dataset`` (lensfun's calibration,
 optical centre off the image centre, k jittered per shot), then measures:
 
 * error at the worst radius: max over r in [0, 1] of |dk1 r^3 + dk2 r^5| times the
@@ -43,6 +46,9 @@ from lensprint.worker.analysis.distortion import (
 
 CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX")
 LINE_RICH = {"facade": 0.5, "interior": 0.5}
+#: The hard line-rich scene added to the simulator's default mix (thin and broken
+#: lines, brick/render, trees, people, strong perspective, defocus, shake, JPEG loss).
+STREET = {"street": 1.0}
 LINE_POOR = {"few_lines": 1.0, "central_lines": 1.0, "no_lines": 1.0}
 RESULTS = Path(__file__).resolve().parent / "results" / "distortion.json"
 
@@ -95,17 +101,11 @@ def measure(folder: Path, repeats: int = 3, **params) -> list[dict]:
     return records
 
 
-def summarise(rich: list[dict], poor: list[dict]) -> dict:
+def rich_figures(rich: list[dict]) -> dict:
+    """Accuracy figures of line-rich records (error at the worst radius, share ok)."""
     errors = np.array([r["error_px"] for r in rich if r["status"] == "ok"])
     ok_fraction = float(np.mean([r["status"] == "ok" for r in rich]))
-    honest = [
-        r["status"] == "insufficient_lines"
-        or (r["status"] == "ok" and r["error_px"] <= 3.0 * r["std_px"])
-        for r in poor
-    ]
     z = np.array([r["error_px"] / r["std_px"] for r in rich if r["status"] == "ok"])
-    ratio = np.array([r["estimate_s"] / r["decode_s"] for r in rich + poor])
-    cpu_ratio = np.array([r["estimate_cpu_s"] / r["decode_cpu_s"] for r in rich + poor])
     offsets = np.array([r["centre_offset_px"] for r in rich if r["status"] == "ok"])
     per_camera = {}
     for camera in CAMERAS:
@@ -117,19 +117,32 @@ def summarise(rich: list[dict], poor: list[dict]) -> dict:
             "median_error_px": float(np.median(cam)) if len(cam) else None,
             "p90_error_px": float(np.percentile(cam, 90)) if len(cam) else None,
         }
+    if len(errors) == 0:
+        return {"n": len(rich), "ok_fraction": ok_fraction, "per_camera": per_camera}
+    return {
+        "n": len(rich), "ok_fraction": ok_fraction,
+        "median_error_px": float(np.median(errors)),
+        "p90_error_px": float(np.percentile(errors, 90)),
+        "max_error_px": float(errors.max()),
+        "fraction_within_3_std": float(np.mean(z <= 3.0)),
+        "median_error_over_std": float(np.median(z)),
+        "error_vs_centre_offset_correlation": float(np.corrcoef(offsets, errors)[0, 1])
+        if len(errors) > 2 and np.ptp(offsets) > 0 else None,
+        "per_camera": per_camera,
+    }
+
+
+def summarise(rich: list[dict], poor: list[dict]) -> dict:
+    honest = [
+        r["status"] == "insufficient_lines"
+        or (r["status"] == "ok" and r["error_px"] <= 3.0 * r["std_px"])
+        for r in poor
+    ]
+    ratio = np.array([r["estimate_s"] / r["decode_s"] for r in rich + poor])
+    cpu_ratio = np.array([r["estimate_cpu_s"] / r["decode_cpu_s"] for r in rich + poor])
     return {
         "version": DISTORTION_VERSION,
-        "line_rich": {
-            "n": len(rich), "ok_fraction": ok_fraction,
-            "median_error_px": float(np.median(errors)),
-            "p90_error_px": float(np.percentile(errors, 90)),
-            "max_error_px": float(errors.max()),
-            "fraction_within_3_std": float(np.mean(z <= 3.0)),
-            "median_error_over_std": float(np.median(z)),
-            "error_vs_centre_offset_correlation": float(np.corrcoef(offsets, errors)[0, 1])
-            if len(errors) > 2 and np.ptp(offsets) > 0 else None,
-            "per_camera": per_camera,
-        },
+        "line_rich": rich_figures(rich),
         "line_poor": {
             "n": len(poor), "honest_fraction": float(np.mean(honest)),
             "insufficient_fraction": float(np.mean(
@@ -156,16 +169,22 @@ def summarise(rich: list[dict], poor: list[dict]) -> dict:
     }
 
 
-def dataset_folders(root: Path, n: int, n_hard: int, seed: int) -> list[tuple[str, Path]]:
+def dataset_folders(root: Path, n: int, n_hard: int, seed: int,
+                    n_street: int = 0) -> list[tuple[str, Path]]:
     """Simulate (or reuse, when ``root`` already holds them) the benchmark datasets.
 
     ``generate_dataset`` is deterministic, so a folder named by its arguments can be
-    reused between runs.  Returns (kind, folder) pairs, kind "rich" or "poor".
+    reused between runs.  Returns (kind, folder) pairs, kind "rich" or "poor" (the
+    street scenes count as "rich"; their records carry scene "street").
     """
     folders = []
     for index, camera in enumerate(CAMERAS):
-        for kind, mix, count in (("rich", LINE_RICH, n), ("poor", LINE_POOR, n_hard)):
+        for kind, mix, count in (("rich", LINE_RICH, n), ("poor", LINE_POOR, n_hard),
+                                 ("street", STREET, n_street)):
+            if count == 0:
+                continue
             folder = root / f"{index}-{kind}-n{count}-s{seed + index}"
+            kind = "poor" if kind == "poor" else "rich"
             if not (folder / "manifest.csv").is_file():
                 generate_dataset(folder, camera, n=count, seed=seed + index,
                                  size=(1600, 1200), scene_mix=mix)
@@ -203,6 +222,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=20, help="line-rich photos per camera")
     parser.add_argument("--n-hard", type=int, default=10, help="line-poor photos per camera")
+    parser.add_argument("--n-street", type=int, default=12,
+                        help="street (hard line-rich) photos per camera; with --n 20 the "
+                             "line-rich part of the simulator's default mix (0.25 facade, "
+                             "0.25 interior, 0.3 street)")
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--cache", type=Path, default=None,
                         help="folder keeping the simulated photos between runs")
@@ -215,12 +238,18 @@ def main() -> None:
     params = dict(parse_param(p) for p in args.param)
     with tempfile.TemporaryDirectory() as tmp:
         root = args.cache if args.cache is not None else Path(tmp)
-        folders = dataset_folders(root, args.n, args.n_hard, args.seed)
+        folders = dataset_folders(root, args.n, args.n_hard, args.seed, args.n_street)
         cv2.setNumThreads(1)
         before = conditions()
         rich, poor = run(folders, repeats=args.repeats, **params)
         after = conditions()
-    summary = summarise(rich, poor)
+    plain = [r for r in rich if r["scene"] != "street"]
+    street = [r for r in rich if r["scene"] == "street"]
+    # "line_rich" keeps the first simulator's scenes (the figures before the street
+    # scenes existed); the new mix pools them with the street scenes.
+    summary = summarise(plain, poor)
+    summary["street"] = rich_figures(street) if street else None
+    summary["line_rich_new_mix"] = rich_figures(rich)
     summary["conditions"] = {"before": before, "after": after, "repeats": args.repeats}
     summary["params"] = params
     summary["images"] = rich + poor

@@ -29,6 +29,7 @@ from lensprint.plugin.simulate.camera_pipeline import (
 from lensprint.plugin.simulate.jpeg_exif import ShotMetadata, exif_make, write_jpeg
 from lensprint.plugin.simulate.lens import LensGeometry, apply_distortion, undistorted_lookup
 from lensprint.plugin.simulate.scenes import SCENE_KINDS, render_scene
+from lensprint.plugin.simulate.shot_degradation import degrade_shot
 from lensprint.worker.analysis.lensfun_model import (
     LensfunCamera,
     close_camera_names,
@@ -63,14 +64,22 @@ MANIFEST_COLUMNS = (
     "chroma_subsampling",
 )
 
-#: Default scene mix: mostly line-rich scenes, a fifth hard ones.
+#: Default scene mix: mostly line-rich scenes, a fifth hard ones.  The plain
+#: facades and interiors of the first simulator stay as part of the mix; the
+#: street scenes (thin and broken lines, brick and render, trees, people, strong
+#: perspective, defocus, shake, JPEG loss) are there because real photos are that
+#: hard and the plain scenes flattered the estimator.
 DEFAULT_SCENE_MIX: Mapping[str, float] = {
-    "facade": 0.4,
-    "interior": 0.4,
+    "facade": 0.25,
+    "interior": 0.25,
+    "street": 0.3,
     "few_lines": 0.2 / 3,
     "central_lines": 0.2 / 3,
     "no_lines": 0.2 / 3,
 }
+
+#: Scene kinds whose shots are also defocused, shaken and JPEG-degraded.
+DEGRADED_SCENES = frozenset({"street"})
 
 # Largest optical-centre offset of a simulated unit, as a fraction of the width.
 MAX_CENTRE_OFFSET_FRACTION = 0.01
@@ -232,7 +241,10 @@ def render_shot(
     canvas_h = math.ceil((max_row - origin_row + 3) * SUPERSAMPLING)
     ideal = render_scene(scene, rng, canvas_h, canvas_w)
     distorted = apply_distortion(ideal, lookup, origin_col, origin_row, SUPERSAMPLING)
-    return develop(distorted, camera.profile, random_shot_conditions(rng), rng)
+    developed = develop(distorted, camera.profile, random_shot_conditions(rng), rng)
+    if scene in DEGRADED_SCENES:
+        developed, _ = degrade_shot(rng, developed)
+    return developed
 
 
 def generate_dataset(

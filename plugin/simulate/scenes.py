@@ -18,6 +18,9 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
+from lensprint.plugin.simulate.scene_geometry import paste as _paste
+from lensprint.plugin.simulate.scene_geometry import plane_homography, quad_homography
+from lensprint.plugin.simulate.street import render_street
 from lensprint.plugin.simulate.textures import (
     add_blobs,
     add_foliage,
@@ -25,80 +28,17 @@ from lensprint.plugin.simulate.textures import (
     fractal_noise,
     jitter_colour,
     natural_background,
+    sky_and_street,
     stone_texture,
 )
 
-LINE_RICH_SCENES = ("facade", "interior")
+LINE_RICH_SCENES = ("facade", "interior", "street")
 HARD_SCENES = ("few_lines", "central_lines", "no_lines")
 SCENE_KINDS = LINE_RICH_SCENES + HARD_SCENES
 
 _WALLS = [(186, 160, 130), (200, 190, 170), (150, 90, 70), (170, 170, 165), (214, 200, 160)]
 _GLASS = [(40, 52, 66), (70, 90, 110), (30, 34, 40)]
 _FRAMES = [(235, 235, 230), (60, 50, 45), (120, 120, 118)]
-
-
-def plane_homography(
-    rng: np.random.Generator,
-    texture_w: int,
-    texture_h: int,
-    canvas_w: int,
-    canvas_h: int,
-    *,
-    yaw_deg: float,
-    pitch_deg: float,
-    width_fraction: float,
-    centre: tuple[float, float],
-) -> np.ndarray:
-    """Homography texture → canvas of a planar rectangle seen by a pinhole camera.
-
-    The texture is a rectangle in 3-D, rotated by yaw (about the vertical axis),
-    pitch and a small roll, placed in front of a camera whose focal length is the
-    canvas width (a ~53 degree field of view), and scaled so it spans about
-    ``width_fraction`` of the canvas width around ``centre`` (fractions of the canvas).
-    """
-    focal = float(canvas_w)
-    yaw, pitch = math.radians(yaw_deg), math.radians(pitch_deg)
-    roll = math.radians(rng.uniform(-2.0, 2.0))
-    rot_y = np.array(
-        [[math.cos(yaw), 0, math.sin(yaw)], [0, 1, 0], [-math.sin(yaw), 0, math.cos(yaw)]]
-    )
-    rot_x = np.array(
-        [[1, 0, 0], [0, math.cos(pitch), -math.sin(pitch)], [0, math.sin(pitch), math.cos(pitch)]]
-    )
-    rot_z = np.array(
-        [[math.cos(roll), -math.sin(roll), 0], [math.sin(roll), math.cos(roll), 0], [0, 0, 1]]
-    )
-    rotation = rot_z @ rot_x @ rot_y
-    corners_tex = np.array(
-        [[0, 0], [texture_w, 0], [texture_w, texture_h], [0, texture_h]], np.float64
-    )
-    # Plane coordinates centred on the texture, 1 unit = 1 texture pixel.
-    local = np.column_stack([corners_tex - [texture_w / 2, texture_h / 2], np.zeros(4)])
-    depth = focal * texture_w / (width_fraction * canvas_w)
-    points = local @ rotation.T + [
-        (centre[0] - 0.5) * canvas_w * depth / focal,
-        (centre[1] - 0.5) * canvas_h * depth / focal,
-        depth,
-    ]
-    projected = focal * points[:, :2] / points[:, 2:3] + [canvas_w / 2, canvas_h / 2]
-    return cv2.getPerspectiveTransform(corners_tex.astype(np.float32), projected.astype(np.float32))
-
-
-def _paste(canvas: np.ndarray, texture: np.ndarray, homography: np.ndarray) -> None:
-    # BORDER_TRANSPARENT leaves canvas pixels outside the plane as they are.
-    cv2.warpPerspective(
-        texture,
-        homography,
-        (canvas.shape[1], canvas.shape[0]),
-        dst=canvas,
-        flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_TRANSPARENT,
-    )
-
-
-def _quad_homography(texture_w: int, texture_h: int, quad: np.ndarray) -> np.ndarray:
-    source = np.array([[0, 0], [texture_w, 0], [texture_w, texture_h], [0, texture_h]], np.float32)
-    return cv2.getPerspectiveTransform(source, quad.astype(np.float32))
 
 
 def facade_texture(rng: np.random.Generator, width: int, height: int) -> np.ndarray:
@@ -141,19 +81,9 @@ def facade_texture(rng: np.random.Generator, width: int, height: int) -> np.ndar
     return texture
 
 
-def _sky_and_ground(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
-    canvas = natural_background(rng, height, width)
-    # Streets are flat: a paved band at the bottom keeps the horizon roughly level.
-    street_row = int(height * rng.uniform(0.75, 0.9))
-    canvas[street_row:] = stone_texture(
-        rng, height - street_row, width, [(70, 70, 72), (110, 108, 104)]
-    )
-    return canvas
-
-
 def render_facade(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
     """One or two building fronts in perspective over sky and street, with clutter."""
-    canvas = _sky_and_ground(rng, height, width)
+    canvas = sky_and_street(rng, height, width)
     n_buildings = int(rng.integers(1, 3))
     for index in range(n_buildings):
         tex_w = int(width * rng.uniform(0.6, 1.0))
@@ -233,9 +163,9 @@ def render_interior(rng: np.random.Generator, height: int, width: int) -> np.nda
         texture = _corridor_texture(rng, size[0], size[1], texture_kind)
         if kind == "left":
             texture = texture[:, ::-1].copy()  # doors' depth axis runs towards the back
-        _paste(canvas, texture, _quad_homography(size[0], size[1], quad))
+        _paste(canvas, texture, quad_homography(size[0], size[1], quad))
     back_texture = facade_texture(rng, size[0] // 2, size[1] // 2)
-    _paste(canvas, back_texture, _quad_homography(size[0] // 2, size[1] // 2, back))
+    _paste(canvas, back_texture, quad_homography(size[0] // 2, size[1] // 2, back))
     add_blobs(rng, canvas, count=int(rng.integers(2, 10)), size_fraction=(0.02, 0.1))
     if rng.random() < 0.5:
         add_foliage(rng, canvas, coverage=rng.uniform(0.02, 0.08))  # plants
@@ -301,6 +231,7 @@ def render_no_lines(rng: np.random.Generator, height: int, width: int) -> np.nda
 _RENDERERS: dict[str, Callable[[np.random.Generator, int, int], np.ndarray]] = {
     "facade": render_facade,
     "interior": render_interior,
+    "street": render_street,
     "few_lines": render_few_lines,
     "central_lines": render_central_lines,
     "no_lines": render_no_lines,

@@ -135,3 +135,14 @@ def stone_texture(
     return cv2.resize(
         colourise(noise, colours or _STONE), (width, height), interpolation=cv2.INTER_LINEAR
     )
+
+
+def sky_and_street(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
+    """Natural background with a paved street band at the bottom."""
+    canvas = natural_background(rng, height, width)
+    # Streets are flat: a paved band at the bottom keeps the horizon roughly level.
+    street_row = int(height * rng.uniform(0.75, 0.9))
+    canvas[street_row:] = stone_texture(
+        rng, height - street_row, width, [(70, 70, 72), (110, 108, 104)]
+    )
+    return canvas

@@ -18,6 +18,7 @@ from lensprint.plugin.simulate.dataset import (
     resolve_camera,
     scene_plan,
 )
+from lensprint.plugin.simulate.scenes import LINE_RICH_SCENES
 from lensprint.worker.analysis.lensfun_model import lensfun_distortion
 
 SIZE = (400, 300)
@@ -165,8 +166,10 @@ def test_the_five_cameras_resolve(name):
 
 
 def test_default_scene_mix_is_mostly_line_rich():
-    plan = scene_plan(10, DEFAULT_SCENE_MIX, np.random.default_rng(0))
-    assert sum(kind in ("facade", "interior") for kind in plan) == 8
+    plan = scene_plan(100, DEFAULT_SCENE_MIX, np.random.default_rng(0))
+    assert sum(kind in LINE_RICH_SCENES for kind in plan) == 80
+    # The first simulator's scenes stay part of the mix beside the street scenes.
+    assert {"facade", "interior", "street"} <= set(plan)
     assert scene_plan(3, {"no_lines": 1.0}, np.random.default_rng(0)) == ["no_lines"] * 3
     with pytest.raises(ValueError, match="unknown scene"):
         scene_plan(3, {"beach": 1.0}, np.random.default_rng(0))

@@ -30,10 +30,11 @@ def test_line_rich_scenes_have_long_lines_and_no_lines_scenes_have_none():
             len(_segments(render_scene(kind, np.random.default_rng(s), HEIGHT, WIDTH), 80))
             for s in range(4)
         )
-        for kind in ("facade", "interior", "no_lines")
+        for kind in ("facade", "interior", "street", "no_lines")
     }
     assert long_segments["facade"] >= 8
     assert long_segments["interior"] >= 8
+    assert long_segments["street"] >= 8
     assert long_segments["no_lines"] == 0
 
 
@@ -69,3 +70,21 @@ def test_plane_homography_keeps_collinear_points_collinear():
     assert abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)) < 1e-2 * np.hypot(x2 - x0, y2 - y0)
     # Perspective, not affine: equal steps on the plane are unequal in the image.
     assert abs(np.hypot(x1 - x0, y1 - y0) - np.hypot(x2 - x1, y2 - y1)) > 5.0
+
+
+def test_street_scenes_hold_thin_dark_lines():
+    """Mullions, mortar joints and cables: dark ridges at most a few pixels wide, which
+    a plain step-edge scene never has.  A black-top-hat (dark features narrower than
+    5 px) keeps them; the plain facade has far fewer."""
+    height, width = 600, 800
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (5, 5))
+
+    def thin_share(kind):
+        total = 0.0
+        for seed in range(3):
+            grey = cv2.cvtColor(render_scene(kind, np.random.default_rng(seed), height, width),
+                                cv2.COLOR_RGB2GRAY)
+            total += np.mean(cv2.morphologyEx(grey, cv2.MORPH_BLACKHAT, kernel) > 40)
+        return total / 3
+
+    assert thin_share("street") > 2 * thin_share("facade")
