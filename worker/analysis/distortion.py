@@ -37,7 +37,10 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.errors import AnalysisError
-from lensprint.worker.analysis.line_grouping import group_distant_collinear
+from lensprint.worker.analysis.line_grouping import (
+    group_distant_collinear,
+    pair_parallel_twins,
+)
 from lensprint.worker.analysis.line_segments import (
     EdgeChains,
     Segments,
@@ -175,8 +178,12 @@ class DistortionParams:
         the covered radius the curve is an extrapolation, reported as such
         (``corner_displacement_std_px``, ``corner_extrapolated``), not gated.
     jackknife_covariance : bool
-        Take the leave-one-segment-out covariance of k when it is larger than the
-        cluster-robust one (see ``_jackknife_covariance``).
+        Take the leave-one-cluster-out covariance of k when it is larger than the
+        cluster-robust one (see ``_statistical_covariance``).
+    twin_separation_fraction : float
+        Parallel overlapping segments closer than this fraction of the diagonal
+        (and at least twice the cut tolerance) are twins, the borders of one thin
+        line, and count as one cluster in the uncertainty.
     covered_fraction_corner : float
         Lines reaching this radius (half-diagonals) or beyond make the corner value
         a measurement rather than an extrapolation.
@@ -213,6 +220,7 @@ class DistortionParams:
     centre_uncertainty_fraction: float = 0.005
     covered_fraction_corner: float = 0.95
     jackknife_covariance: bool = True
+    twin_separation_fraction: float = 0.002
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
@@ -242,6 +250,9 @@ class DistortionParams:
             raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
         if not 0 < self.min_length_fraction < 1:
             raise AnalysisError("min_length_fraction must be in (0, 1)", code="bad_parameter")
+        if not 0 <= self.twin_separation_fraction < 0.05:
+            raise AnalysisError("twin_separation_fraction must be in [0, 0.05)",
+                                code="bad_parameter")
         if not 0 <= self.corner_tolerance_fraction < 0.01:
             raise AnalysisError("corner_tolerance_fraction must be in [0, 0.01)",
                                 code="bad_parameter")
@@ -554,12 +565,8 @@ def _iterate(
             f"{settings.min_lines} needed",
             _support(normalised, segments, half_diagonal_px, k),
         )
-    statistical = fit.result.covariance
-    if settings.jackknife_covariance:
-        statistical = _larger_covariance(
-            statistical, _jackknife_covariance(fit))
-    covariance = statistical + _centre_covariance(fit, half_diagonal_px, centre_std_px,
-                                                  settings)
+    covariance = _statistical_covariance(fit, settings, half_diagonal_px) + _centre_covariance(
+        fit, half_diagonal_px, centre_std_px, settings)
     return _result(fit.result, covariance, normalised, segments, half_diagonal_px, iteration,
                    settings)
 
@@ -569,19 +576,37 @@ def _same_segments(a: Segments, b: Segments) -> bool:
             and np.array_equal(a.point_index, b.point_index))
 
 
-def _jackknife_covariance(fit: _Fit) -> np.ndarray:
-    """Leave-one-segment-out (jackknife) covariance of k.
+def _statistical_covariance(fit: _Fit, settings: DistortionParams,
+                            half_diagonal_px: float) -> np.ndarray:
+    """Covariance of k from the lines themselves, twins counted once.
 
-    With the 6-30 segments of a real photo the cluster-robust sandwich is biased
-    low (few clusters), and one line that is not quite straight in the scene (a
-    sagging cable, masonry, a printed box) moves k more than its point noise says.
-    The jackknife over segments measures that influence directly
-    (:meth:`RadialProblem.jackknife_covariance`).  On realdev/sfm it raised the
-    share of photos whose truth lies within 3 stated sigma (covered radius) from
-    60 % to 80 % (``bench/distortion_sfm.py``).
+    The cluster-robust sandwich treats segments as independent clusters.  Two
+    corrections make it tell the truth on real photos:
+
+    * twins (the two borders of a 1-4 px cornice, mullion or cable,
+      :func:`pair_parallel_twins`) share their errors and form one cluster;
+    * with the 6-30 clusters of a real photo the sandwich is biased low, and one
+      line that is not quite straight in the scene (a sagging cable, masonry, a
+      printed box) moves k more than its point noise says: the one-step jackknife
+      over clusters measures that influence directly, and the larger of the two
+      (at r = 0.75) is kept.  On realdev/sfm the jackknife raised the share of
+      photos whose truth lies within 3 stated sigma (covered radius) from 60 % to
+      80 % (``bench/distortion_sfm.py``).
     """
+    separation_px = max(2.0 * settings.corner_tolerance_px,
+                        settings.twin_separation_fraction * 2.0 * half_diagonal_px)
+    # The fit's own (subsampled) points and segments, undistorted by its k.
+    undistorted_px = undistort(fit.points, fit.result.k) * half_diagonal_px
+    counts = np.bincount(fit.segment_id, minlength=fit.n_segments)
+    fitted = Segments(np.arange(len(fit.points)), np.r_[0, np.cumsum(counts)])
+    cluster = pair_parallel_twins(undistorted_px, fitted,
+                                  max_angle_rad=math.radians(settings.join_angle_deg),
+                                  max_separation_px=separation_px)
     problem = RadialProblem(fit.points, fit.segment_id, fit.n_segments)
-    return problem.jackknife_covariance(fit.result.k, fit.result.weight)
+    sandwich, jackknife = problem.covariances(fit.result.k, fit.result.weight, cluster)
+    if not settings.jackknife_covariance:
+        return sandwich
+    return _larger_covariance(sandwich, jackknife)
 
 
 def _larger_covariance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -672,7 +697,8 @@ def _fit_without_outliers(
     scale_px = settings.robust_scale_px
     weight = None
     updates = settings.weight_updates
-    for _ in range(4):
+    rounds = 4
+    for attempt in range(rounds):
         result = problem.solve(k, pixels_per_unit=half_diagonal_px,
                                robust_scale_px=scale_px, weight=weight,
                                weight_updates=updates)
@@ -682,7 +708,9 @@ def _fit_without_outliers(
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)
         straight = result.segment_rms_px <= limit
         k = result.k
-        if straight.all() or straight.sum() < settings.min_lines:
+        # No selection after the last fit: the segments returned are the fitted ones.
+        if (straight.all() or straight.sum() < settings.min_lines
+                or attempt == rounds - 1):
             break
         segments = select_segments(segments, straight)
         rows = straight[segment_id]

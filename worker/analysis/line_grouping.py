@@ -20,6 +20,8 @@ length.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -69,21 +71,11 @@ def group_distant_collinear(
         return segments
     seg = segments.segment_id()
     pts = points_px[segments.point_index]
-    centroid, direction = grouped_lines(pts, seg, n)
-    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
-    # Line parameters with the direction taken in [0, pi): a direction turned by
-    # pi turns the normal too, so the offset changes sign with it.
-    raw_angle = np.arctan2(direction[:, 1], direction[:, 0])
-    turned = raw_angle < 0
-    angle = np.where(turned, raw_angle + np.pi, raw_angle)
-    offset = np.einsum("ij,ij->i", normal, centroid) * np.where(turned, -1.0, 1.0)
-    along = np.einsum("ij,ij->i", pts - centroid[seg], direction[seg])
     starts = segments.bounds[:-1]
-    lo = np.minimum.reduceat(along, starts)
-    hi = np.maximum.reduceat(along, starts)
-    head = centroid + lo[:, None] * direction
-    tail = centroid + hi[:, None] * direction
-    pairs = _candidate_pairs(angle, offset, centroid, max_angle_rad, tolerance_px)
+    lines = _SegmentLines.of(pts, seg, starts, n)
+    centroid, direction, normal = lines.centroid, lines.direction, lines.normal
+    lo, hi, head, tail = lines.lo, lines.hi, lines.head, lines.tail
+    pairs = _candidate_pairs(lines.angle, lines.offset, centroid, max_angle_rad, tolerance_px)
     group = np.arange(n)
     if len(pairs):
         a, b = pairs[:, 0], pairs[:, 1]
@@ -116,6 +108,98 @@ def group_distant_collinear(
     piece_start = np.r_[0, np.cumsum(lengths)]
     bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
     return Segments(point_index, bounds)
+
+
+def pair_parallel_twins(
+    points_px: np.ndarray, segments: Segments, *, max_angle_rad: float,
+    max_separation_px: float,
+) -> np.ndarray:
+    """Cluster label of every segment: twins (the two borders of one thin ridge, a
+    double edge) share one.
+
+    A cornice, mullion or cable 1-4 px wide gives two parallel edges side by side.
+    Both are straight and both are fitted, but they are one scene line: their
+    errors (the line's own bend, its blur, its JPEG blocks) are shared, so for the
+    uncertainty of k they must count as one cluster, not two (C. Steger, "An
+    unbiased detector of curvilinear structures", IEEE PAMI 20(2), 1998,
+    doi:10.1109/34.659930, treats such a ridge as one centre line).
+
+    Parameters
+    ----------
+    points_px : ndarray, shape (n, 2)
+    segments : Segments
+    max_angle_rad : float
+        Largest direction difference of twins.
+    max_separation_px : float
+        Largest distance between the twins' lines (the ridge width).
+
+    Returns
+    -------
+    ndarray of int, shape (n_segments,)
+        Labels 0 .. n_clusters - 1.
+    """
+    n = segments.n_segments
+    if n < 2:
+        return np.arange(n)
+    seg = segments.segment_id()
+    pts = points_px[segments.point_index]
+    lines = _SegmentLines.of(pts, seg, segments.bounds[:-1], n)
+    pairs = _candidate_pairs(lines.angle, lines.offset, lines.centroid, max_angle_rad,
+                             max_separation_px)
+    if len(pairs) == 0:
+        return np.arange(n)
+    a, b = pairs[:, 0], pairs[:, 1]
+    cross = np.abs(lines.direction[a, 0] * lines.direction[b, 1]
+                   - lines.direction[a, 1] * lines.direction[b, 0])
+    separation = _distance(lines.centroid[b], lines.centroid[a], lines.normal[a])
+    # Overlap along a's direction, at least half of the shorter one.
+    b_ends = np.column_stack([
+        np.einsum("ij,ij->i", lines.head[b] - lines.centroid[a], lines.direction[a]),
+        np.einsum("ij,ij->i", lines.tail[b] - lines.centroid[a], lines.direction[a])])
+    overlap = (np.minimum(lines.hi[a], b_ends.max(axis=1))
+               - np.maximum(lines.lo[a], b_ends.min(axis=1)))
+    shorter = np.minimum(lines.hi[a] - lines.lo[a], lines.hi[b] - lines.lo[b])
+    twin = ((cross < np.sin(max_angle_rad)) & (separation <= max_separation_px)
+            & (overlap >= 0.5 * shorter))
+    if not np.any(twin):
+        return np.arange(n)
+    graph = coo_matrix((np.ones(twin.sum()), (a[twin], b[twin])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+@dataclass(frozen=True)
+class _SegmentLines:
+    """Each segment's least-squares line and extent along it.
+
+    ``angle`` is the direction taken in [0, pi), ``offset`` the signed distance of
+    the line from the origin with the normal that goes with that direction.
+    """
+
+    centroid: np.ndarray
+    direction: np.ndarray
+    normal: np.ndarray
+    angle: np.ndarray
+    offset: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    head: np.ndarray
+    tail: np.ndarray
+
+    @classmethod
+    def of(cls, pts: np.ndarray, seg: np.ndarray, starts: np.ndarray,
+           n: int) -> _SegmentLines:
+        centroid, direction = grouped_lines(pts, seg, n)
+        normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+        # A direction turned by pi turns the normal too: the offset changes sign.
+        raw_angle = np.arctan2(direction[:, 1], direction[:, 0])
+        turned = raw_angle < 0
+        angle = np.where(turned, raw_angle + np.pi, raw_angle)
+        offset = np.einsum("ij,ij->i", normal, centroid) * np.where(turned, -1.0, 1.0)
+        along = np.einsum("ij,ij->i", pts - centroid[seg], direction[seg])
+        lo = np.minimum.reduceat(along, starts)
+        hi = np.maximum.reduceat(along, starts)
+        return cls(centroid, direction, normal, angle, offset, lo, hi,
+                   centroid + lo[:, None] * direction, centroid + hi[:, None] * direction)
 
 
 def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray,

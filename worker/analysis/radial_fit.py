@@ -195,29 +195,58 @@ class RadialProblem:
         g = _lift(k, normal)
         return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
 
-    def jackknife_covariance(self, k: np.ndarray, weight: np.ndarray | None) -> np.ndarray:
-        """Leave-one-segment-out covariance of k, each refit by one Newton step.
+    def covariances(self, k: np.ndarray, weight: np.ndarray | None,
+                    cluster: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Cluster-robust sandwich and one-step jackknife covariances of k.
 
-        Without segment i the optimum moves to k + (B - B_i)^-1 s_i (B: J^T W J of
-        all segments, B_i and s_i: segment i's share of it and its score; the scores
-        sum to zero at k).  The covariance of these moves, times (n - 1) / n, is
-        the one-step jackknife (B. Efron, C. Stein, Annals of Statistics 9(3), 1981,
+        Parameters
+        ----------
+        k : ndarray, shape (2,)
+            The fitted (k1, k2).
+        weight : ndarray, optional
+            The final robust point weights (default all one).
+        cluster : ndarray of int, shape (n_segments,), optional
+            Cluster of every segment (default: each segment its own).  Segments
+            sharing their errors (the two borders of one thin ridge) form one.
+
+        Returns
+        -------
+        sandwich, jackknife : ndarray, shape (2, 2)
+
+        Notes
+        -----
+        Sandwich: B^-1 (sum_c s_c s_c^T) B^-1 times G / (G - 1) for G clusters
+        (Liang & Zeger 1986).  Jackknife: without cluster c the optimum moves to
+        k + (B - B_c)^-1 s_c (B: J^T W J of all segments, B_c and s_c: the
+        cluster's share of it and its score; the scores sum to zero at k); the
+        covariance of these moves times (G - 1) / G is the one-step jackknife
+        (B. Efron, C. Stein, Annals of Statistics 9(3), 1981,
         doi:10.1214/aos/1176345462; the cluster form of MacKinnon & White's HC3,
         J. Econometrics 29, 1985, doi:10.1016/0304-4076(85)90158-7).  Unlike the
-        sandwich it weighs a segment that alone holds k in place (a lone long line
+        sandwich it weighs a cluster that alone holds k in place (a lone long line
         near the corner) by how far k moves without it.
         """
-        n = self.n_segments
         weight = np.ones(len(self.z)) if weight is None else weight
         _, scatter = self.scatter(weight)
         segment_bread, score = _segment_terms(np.asarray(k, dtype=float), scatter)
-        without = segment_bread.sum(axis=0)[None] - segment_bread
+        if cluster is not None:
+            n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
+            cluster_bread = np.zeros((n_clusters, 2, 2))
+            cluster_score = np.zeros((n_clusters, 2))
+            np.add.at(cluster_bread, cluster, segment_bread)
+            np.add.at(cluster_score, cluster, score)
+            segment_bread, score = cluster_bread, cluster_score
+        n = len(score)
+        bread = segment_bread.sum(axis=0)
+        infinite = np.full((2, 2), np.inf)
         try:
-            moves = np.linalg.solve(without, score[:, :, None])[:, :, 0]
+            bread_inv = np.linalg.inv(bread)
+            moves = np.linalg.solve(bread[None] - segment_bread, score[:, :, None])[:, :, 0]
         except np.linalg.LinAlgError:
-            return np.full((2, 2), np.inf)
+            return infinite, infinite
+        sandwich = n / max(n - 1, 1) * bread_inv @ (score.T @ score) @ bread_inv
         deviation = moves - moves.mean(axis=0)
-        return (n - 1) / max(n, 1) * deviation.T @ deviation
+        return sandwich, (n - 1) / max(n, 1) * deviation.T @ deviation
 
     def solve(
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,

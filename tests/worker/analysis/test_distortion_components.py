@@ -195,3 +195,28 @@ def test_refinement_takes_more_points_than_one_opencv_remap():
     start = np.column_stack([rows, np.full(len(rows), 39.5)])
     refined = refine_along_gradient(image, start, np.tile([0.0, 1.0], (len(rows), 1)))
     np.testing.assert_allclose(refined[:, 1], 40.3, atol=0.03)
+
+
+def test_twins_counted_as_one_cluster_do_not_halve_the_uncertainty():
+    """Every line seen twice (both borders of a thin ridge, here exact copies): as
+    independent segments the sandwich variance halves, a claim the image does not
+    support; as clusters of two it stays the single-copy variance."""
+    points, ids, n_lines = _line_problem(seed=8, outliers=0)
+    kwargs = {"pixels_per_unit": 1000.0, "robust_scale_px": 0.5, "tolerance": 1e-12}
+    single = fit_radial_distortion(points, ids, n_lines, k_start=np.zeros(2), **kwargs)
+    twice_ids = np.concatenate([2 * ids, 2 * ids + 1])
+    order = np.argsort(twice_ids, kind="stable")
+    twice_points = np.concatenate([points, points])[order]
+    twice_ids = twice_ids[order]
+    problem = RadialProblem(twice_points, twice_ids, 2 * n_lines)
+    twice = problem.solve(np.zeros(2), **kwargs)
+    np.testing.assert_allclose(twice.k, single.k, atol=1e-9)
+    weight = twice.weight
+    unclustered, _ = problem.covariances(twice.k, weight)
+    clustered, jackknife = problem.covariances(twice.k, weight,
+                                               np.arange(2 * n_lines) // 2)
+    one, one_jackknife = RadialProblem(points, ids, n_lines).covariances(single.k,
+                                                                        single.weight)
+    np.testing.assert_allclose(clustered, one, rtol=1e-6)
+    np.testing.assert_allclose(jackknife, one_jackknife, rtol=1e-6)
+    assert np.trace(unclustered) < 0.6 * np.trace(one)

@@ -6,7 +6,10 @@ import math
 
 import numpy as np
 
-from lensprint.worker.analysis.line_grouping import group_distant_collinear
+from lensprint.worker.analysis.line_grouping import (
+    group_distant_collinear,
+    pair_parallel_twins,
+)
 from lensprint.worker.analysis.line_segments import Segments
 
 
@@ -74,3 +77,18 @@ def test_directions_near_the_wrap_are_compared():
     top = _piece((0.0, 300.0), (100.0, 300.02), rng, noise=0.05)
     bottom = _piece((400.0, 300.0), (500.0, 299.98), rng, noise=0.05)
     assert _grouped_count(top, bottom) == 1
+
+
+def test_the_two_borders_of_a_ridge_are_one_cluster_of_evidence():
+    """Borders 2.5 px apart of one cable are twins; a line 40 px away and a piece
+    further along the same line (no overlap) are not."""
+    rng = np.random.default_rng(17)
+    upper = _piece((300.0, 50.0), (310.0, 650.0), rng, noise=0.05)
+    lower = _piece((302.5, 60.0), (312.5, 640.0), rng, noise=0.05)
+    parallel = _piece((340.0, 50.0), (350.0, 650.0), rng, noise=0.05)
+    further = _piece((311.0, 670.0), (316.0, 970.0), rng, noise=0.05)
+    points, segments = _pieces(upper, lower, parallel, further)
+    cluster = pair_parallel_twins(points, segments, max_angle_rad=math.radians(2.0),
+                                  max_separation_px=4.0)
+    assert cluster[0] == cluster[1]
+    assert len({cluster[0], cluster[2], cluster[3]}) == 3
