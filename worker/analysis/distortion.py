@@ -46,6 +46,7 @@ from lensprint.worker.analysis.line_segments import (
     Segments,
     cut_at_corners,
     join_collinear,
+    ranges_to_index,
     segment_lengths,
     select_segments,
     trace_edge_chains,
@@ -107,8 +108,11 @@ class DistortionParams:
       error/sigma 2.6 -> 1.9; 45 measured (the honest gate drops 8), 3.8 px.
       Simulated (seed 2024, 20 line-rich per camera): median 0.31 px, p90 0.97 px,
       ok 100 %, truth within 3 sigma 100 %.
-    * With everything else kept, ``min_piece_fraction`` 0.015 gives 49, 3.7 px,
-      corner 5.1 px, within 3 sigma 78 % (not adopted: slower, measured last).
+    * ``min_piece_fraction`` then 0.025 / 0.015 / 0.01 (with twins counted once):
+      44 / 50 / 47 measured, 4.0 / 3.6 / 3.6 px covered, corner 7.0 / 5.2 / 5.0 px,
+      within 3 sigma 77 / 80 / 83 %; 0.015 adopted (about 20 % slower than 0.025
+      at 4032x3024).  Simulated with it (seed 2024): first scenes 0.21 / 0.89 px
+      (median / p90) ok 100 %; with the street scenes 0.28 / 0.89 px ok 99 %.
 
     Attributes
     ----------
@@ -199,7 +203,7 @@ class DistortionParams:
     canny_low: float = 30.0
     canny_high: float = 75.0
     min_length_fraction: float = 0.1
-    min_piece_fraction: float = 0.025
+    min_piece_fraction: float = 0.015
     corner_tolerance_px: float = 1.0
     corner_tolerance_fraction: float = 0.001
     corner_trim_points: int = 2
@@ -505,6 +509,8 @@ def _edge_chains(image: np.ndarray, min_piece_px: float,
     # Area reduction: small pixel i covers full pixels [i s, (i + 1) s).
     scale = np.array([n_rows / small.shape[0], n_cols / small.shape[1]])
     approximate = (coarse.points_px + 0.5) * scale - 0.5
+    coarse, approximate = _chains_with_straight_pieces(coarse, approximate, min_piece_px,
+                                                       settings)
     # cv2.GaussianBlur's float kernel (+-4 sigma), applied to 8-bit input directly.
     sigma = settings.smoothing_sigma_px
     kernel = cv2.getGaussianKernel(round(8.0 * sigma + 1.0) | 1, sigma, cv2.CV_32F)
@@ -512,6 +518,38 @@ def _edge_chains(image: np.ndarray, min_piece_px: float,
                              borderType=cv2.BORDER_REPLICATE)
     refined = refine_along_gradient(smooth, approximate, coarse.gradient / scale)
     return EdgeChains(refined, coarse.bounds, coarse.gradient / scale)
+
+
+def _chains_with_straight_pieces(
+    chains: EdgeChains, points_px: np.ndarray, min_piece_px: float,
+    settings: DistortionParams,
+) -> tuple[EdgeChains, np.ndarray]:
+    """Only the chains holding a straight piece of ``min_piece_px`` or more.
+
+    Most chains of a real photo are texture (brick, foliage, gravel): wiggly at
+    every scale, without one straight piece.  The lens cannot make them straight
+    either: over a piece of 1.5 % of the diagonal its bending is a small fraction of
+    the cut tolerance.  So they are dropped before the full-resolution refinement
+    and never re-cut in the loop (a third of the points remain on a line-rich
+    facade at 4032x3024).  The check runs on the coarse positions with a tolerance
+    widened by the coarse localisation error (half a reduced pixel).
+    """
+    factor = settings.detection_downsample
+    tolerance_px = settings.corner_tolerance_px + 0.5 * factor
+    starts, stops = cut_at_corners(
+        points_px, chains.bounds, tolerance_px=tolerance_px, trim_points=0,
+        min_points=max(2, math.ceil(min_piece_px / (factor * settings.chain_step_points))))
+    if len(starts) == 0:
+        return EdgeChains(np.empty((0, 2)), np.zeros(1, dtype=np.int64),
+                          np.empty((0, 2))), np.empty((0, 2))
+    chain_of_piece = np.searchsorted(chains.bounds, starts, side="right") - 1
+    keep = np.zeros(chains.n_chains, dtype=bool)
+    keep[chain_of_piece] = True
+    first, last = chains.bounds[:-1][keep], chains.bounds[1:][keep]
+    index = ranges_to_index(first, last)
+    bounds = np.r_[0, np.cumsum(last - first)].astype(np.int64)
+    gradient = None if chains.gradient is None else chains.gradient[index]
+    return EdgeChains(chains.points_px[index], bounds, gradient), points_px[index]
 
 
 def _iterate(
