@@ -6,8 +6,10 @@ camera identification by K. S. Choi, E. Y. Lam, K. K. Y. Wong, Optics Express
 14(24):11551, 2006, doi:10.1364/OE.14.011551.
 
 1. Sub-pixel edge points (:mod:`lensprint.worker.analysis.subpixel_edges`).
-2. Chains of edge points, cut at corners, joined across small gaps, short pieces
-   dropped (:mod:`lensprint.worker.analysis.line_segments`).
+2. Chains of edge points, cut at corners, joined across small gaps
+   (:mod:`lensprint.worker.analysis.line_segments`), pieces of one straight line
+   grouped at any distance along it under the current estimate
+   (:mod:`lensprint.worker.analysis.line_grouping`), short lines dropped.
 3. k1, k2 minimising the squared distances of undistorted points to their segment's
    line (:mod:`lensprint.worker.analysis.radial_fit`), iterated as Devernay does:
    the chains are re-cut and re-selected in the undistorted geometry of the last
@@ -26,6 +28,7 @@ stored evidence then records which algorithm produced it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -34,11 +37,16 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.errors import AnalysisError
+from lensprint.worker.analysis.line_grouping import (
+    group_distant_collinear,
+    pair_parallel_twins,
+)
 from lensprint.worker.analysis.line_segments import (
     EdgeChains,
     Segments,
     cut_at_corners,
     join_collinear,
+    ranges_to_index,
     segment_lengths,
     select_segments,
     trace_edge_chains,
@@ -87,6 +95,25 @@ class DistortionParams:
       100 %; line-rich CPU time 3.68 vs 3.93 x decode.  The error bars stay honest
       because the covariance treats segments, not points, as the independent units.
 
+    distortion-2 additions, chosen on real photos (``bench/distortion_sfm.py`` over the
+    77 registered photos of ``realdev/sfm``; figures: measured of 77, median error
+    within the covered radius), reported beside the simulated figures:
+
+    * grouping of distant collinear pieces with ``min_piece_fraction`` 0.025:
+      32, 5.0 px (distortion-1: 28, 6.2 px); 0.01: 43, 3.9 px but 2x slower.
+    * ``corner_tolerance_fraction`` (1 px fixed before): 0.0007 gave 47, 4.1 px;
+      0.001 gave 53, 4.3 px, the large photos (D60, E4200, Redmi) gaining most;
+      a fixed 2 / 3 px gave 50 / 52 but hurt the 640x480 Samsung set.
+    * ``jackknife_covariance``: truth within 3 stated sigma 60 -> 80 %, median
+      error/sigma 2.6 -> 1.9; 45 measured (the honest gate drops 8), 3.8 px.
+      Simulated (seed 2024, 20 line-rich per camera): median 0.31 px, p90 0.97 px,
+      ok 100 %, truth within 3 sigma 100 %.
+    * ``min_piece_fraction`` then 0.025 / 0.015 / 0.01 (with twins counted once):
+      44 / 50 / 47 measured, 4.0 / 3.6 / 3.6 px covered, corner 7.0 / 5.2 / 5.0 px,
+      within 3 sigma 77 / 80 / 83 %; 0.015 adopted (about 20 % slower than 0.025
+      at 4032x3024).  Simulated with it (seed 2024): first scenes 0.21 / 0.89 px
+      (median / p90) ok 100 %; with the street scenes 0.28 / 0.89 px ok 99 %.
+
     Attributes
     ----------
     detection_downsample : int
@@ -102,10 +129,21 @@ class DistortionParams:
     canny_low, canny_high : float
         Canny hysteresis thresholds on the Sobel gradient magnitude.
     min_length_fraction : float
-        Shortest segment kept, as a fraction of the image diagonal.
+        Shortest segment kept, as a fraction of the image diagonal: the extent of
+        its line, gaps included, when pieces are grouped.
+    min_piece_fraction : float
+        Shortest edge chain and piece considered, as a fraction of the diagonal:
+        shorter pieces may still join others into a segment (a cornice broken by
+        windows), but alone they carry no curvature.
     corner_tolerance_px : float
         Polygonal-approximation tolerance: a chain is cut where it leaves the chord
-        by more than this (in the undistorted geometry of the current estimate).
+        by more than this (in the undistorted geometry of the current estimate);
+        also the tolerance of joins.  At least this many pixels ...
+    corner_tolerance_fraction : float
+        ... and at least this fraction of the image diagonal: the edge noise of a
+        large photo (phone sharpening, JPEG at 8-12 MP) and the bending left by a
+        first estimate grow with its size, and a fixed 1 px cuts its long lines
+        into pieces too short to keep.
     corner_trim_points : int
         Edge points (as traced, before ``chain_step_points`` thins them) dropped at
         each end of a piece (corners round edges off).
@@ -139,8 +177,20 @@ class DistortionParams:
         Largest radius (half-diagonals) reached by kept lines below this:
         ``insufficient_lines`` (k2 and even the sign of k1 are undetermined).
     max_uncertainty_px : float
-        One-sigma uncertainty of the displacement at the worst radius above this:
-        ``insufficient_lines``.
+        One-sigma uncertainty of the displacement at the worst radius the lines
+        cover (r up to ``max_radius``) above this: ``insufficient_lines``.  Beyond
+        the covered radius the curve is an extrapolation, reported as such
+        (``corner_displacement_std_px``, ``corner_extrapolated``), not gated.
+    jackknife_covariance : bool
+        Take the leave-one-cluster-out covariance of k when it is larger than the
+        cluster-robust one (see ``_statistical_covariance``).
+    twin_separation_fraction : float
+        Parallel overlapping segments closer than this fraction of the diagonal
+        (and at least twice the cut tolerance) are twins, the borders of one thin
+        line, and count as one cluster in the uncertainty.
+    covered_fraction_corner : float
+        Lines reaching this radius (half-diagonals) or beyond make the corner value
+        a measurement rather than an extrapolation.
     centre_uncertainty_fraction : float
         Standard deviation of the optical centre's offset from the image centre,
         as a fraction of the larger image side, propagated into k1_std, k2_std
@@ -153,7 +203,9 @@ class DistortionParams:
     canny_low: float = 30.0
     canny_high: float = 75.0
     min_length_fraction: float = 0.1
+    min_piece_fraction: float = 0.015
     corner_tolerance_px: float = 1.0
+    corner_tolerance_fraction: float = 0.001
     corner_trim_points: int = 2
     join_gap_fraction: float = 0.02
     join_angle_deg: float = 2.0
@@ -170,11 +222,15 @@ class DistortionParams:
     min_radius: float = 0.6
     max_uncertainty_px: float = 5.0
     centre_uncertainty_fraction: float = 0.005
+    covered_fraction_corner: float = 0.95
+    jackknife_covariance: bool = True
+    twin_separation_fraction: float = 0.002
 
     def validate(self) -> None:
         """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
         positive = (
             "smoothing_sigma_px", "canny_low", "canny_high", "min_length_fraction",
+        "min_piece_fraction",
             "corner_tolerance_px", "join_gap_fraction", "robust_scale_px",
             "robust_scale_sigmas", "outlier_rms_sigmas", "outlier_rms_floor_px",
             "first_outlier_floor_px",
@@ -198,8 +254,17 @@ class DistortionParams:
             raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
         if not 0 < self.min_length_fraction < 1:
             raise AnalysisError("min_length_fraction must be in (0, 1)", code="bad_parameter")
+        if not 0 <= self.twin_separation_fraction < 0.05:
+            raise AnalysisError("twin_separation_fraction must be in [0, 0.05)",
+                                code="bad_parameter")
+        if not 0 <= self.corner_tolerance_fraction < 0.01:
+            raise AnalysisError("corner_tolerance_fraction must be in [0, 0.01)",
+                                code="bad_parameter")
         if not 0 <= self.centre_uncertainty_fraction < 0.5:
             raise AnalysisError("centre_uncertainty_fraction must be in [0, 0.5)",
+                                code="bad_parameter")
+        if not 0 < self.covered_fraction_corner <= 1:
+            raise AnalysisError("covered_fraction_corner must be in (0, 1]",
                                 code="bad_parameter")
         if not 0 < self.min_radius <= 1:
             raise AnalysisError("min_radius must be in (0, 1]", code="bad_parameter")
@@ -243,9 +308,19 @@ class DistortionEstimate:
         RMS distance of the undistorted edge points to their lines.
     worst_radius_std_px : float
         One-sigma uncertainty of the displacement k1 r^3 + k2 r^5 at the radius in
-        [0, 1] where it is largest, in pixels.
+        [0, 1] where it is largest, in pixels (from the full k1/k2 covariance).
     n_iterations : int
         Re-cut/refit rounds run.
+    covered_radius_std_px : float
+        The same, over the radii the lines cover (0 <= r <= ``max_radius``): the
+        uncertainty of what was measured.
+    corner_displacement_px : float
+        (k1 + k2) x half-diagonal: the displacement at the corner, pixels.
+    corner_displacement_std_px : float
+        Its one-sigma uncertainty (covariance propagated).
+    corner_extrapolated : bool
+        True when no line reaches ``covered_fraction_corner`` of the half-diagonal:
+        the corner value then rests on the r^3/r^5 model, not on lines there.
     version : str
     """
 
@@ -258,6 +333,10 @@ class DistortionEstimate:
     residual_px: float
     worst_radius_std_px: float
     n_iterations: int
+    covered_radius_std_px: float = math.nan
+    corner_displacement_px: float = math.nan
+    corner_displacement_std_px: float = math.nan
+    corner_extrapolated: bool = True
     version: str = DISTORTION_VERSION
     status: Literal["ok"] = field(default="ok", init=False)
 
@@ -278,6 +357,10 @@ class DistortionEstimate:
             "max_radius": self.support.max_radius,
             "k1_k2_correlation": self.k1_k2_correlation,
             "worst_radius_std_px": self.worst_radius_std_px,
+            "covered_radius_std_px": self.covered_radius_std_px,
+            "corner_displacement_px": self.corner_displacement_px,
+            "corner_displacement_std_px": self.corner_displacement_std_px,
+            "corner_extrapolated": self.corner_extrapolated,
             "reason": None,
             "version": self.version,
         }
@@ -326,6 +409,10 @@ class FailedEstimate:
             "max_radius": self.support.max_radius,
             "k1_k2_correlation": None,
             "worst_radius_std_px": None,
+            "covered_radius_std_px": None,
+            "corner_displacement_px": None,
+            "corner_displacement_std_px": None,
+            "corner_extrapolated": None,
             "reason": self.reason,
             "version": self.version,
         }
@@ -368,19 +455,25 @@ def estimate_distortion(gray: np.ndarray, **params) -> DistortionEstimate | Fail
     half_diagonal_px = math.hypot(n_cols, n_rows) / 2.0
     centre = np.array([(n_rows - 1) / 2.0, (n_cols - 1) / 2.0])
     min_length_px = settings.min_length_fraction * 2.0 * half_diagonal_px
+    # The loop below reads one tolerance in pixels: this image's.
+    settings = dataclasses.replace(settings, corner_tolerance_px=max(
+        settings.corner_tolerance_px,
+        settings.corner_tolerance_fraction * 2.0 * half_diagonal_px))
+    min_piece_px = min(settings.min_piece_fraction, settings.min_length_fraction) * (
+        2.0 * half_diagonal_px)
 
-    chains = _edge_chains(image, min_length_px, settings)
+    chains = _edge_chains(image, min_piece_px, settings)
     if chains.n_chains == 0:
         return FailedEstimate("insufficient_lines", "no edge chain as long as the "
-                              f"minimum line length ({min_length_px:.0f} px)", _NO_SUPPORT)
+                              f"minimum piece length ({min_piece_px:.0f} px)", _NO_SUPPORT)
     # Fit in centred coordinates divided by the half-diagonal (SPEC section 1).
     normalised = (chains.points_px - centre) / half_diagonal_px
     centre_std_px = settings.centre_uncertainty_fraction * max(n_rows, n_cols)
-    return _iterate(chains, normalised, half_diagonal_px, min_length_px, centre_std_px,
-                    settings)
+    return _iterate(chains, normalised, half_diagonal_px, min_length_px, min_piece_px,
+                    centre_std_px, settings)
 
 
-def _edge_chains(image: np.ndarray, min_length_px: float,
+def _edge_chains(image: np.ndarray, min_piece_px: float,
                  settings: DistortionParams) -> EdgeChains:
     """Sub-pixel edge chains in full-resolution pixel coordinates.
 
@@ -395,7 +488,7 @@ def _edge_chains(image: np.ndarray, min_length_px: float,
             image, smoothing_sigma_px=settings.smoothing_sigma_px,
             low_threshold=settings.canny_low, high_threshold=settings.canny_high,
         )
-        return trace_edge_chains(edges, min_points=max(int(min_length_px), 3),
+        return trace_edge_chains(edges, min_points=max(int(min_piece_px), 3),
                                  step=settings.chain_step_points)
     n_rows, n_cols = image.shape
     small_size = (n_cols // factor, n_rows // factor)
@@ -411,11 +504,13 @@ def _edge_chains(image: np.ndarray, min_length_px: float,
         small, smoothing_sigma_px=settings.smoothing_sigma_px,
         low_threshold=settings.canny_low, high_threshold=settings.canny_high,
     )
-    coarse = trace_edge_chains(edges, min_points=max(int(min_length_px / factor), 3),
+    coarse = trace_edge_chains(edges, min_points=max(int(min_piece_px / factor), 3),
                                step=settings.chain_step_points)
     # Area reduction: small pixel i covers full pixels [i s, (i + 1) s).
     scale = np.array([n_rows / small.shape[0], n_cols / small.shape[1]])
     approximate = (coarse.points_px + 0.5) * scale - 0.5
+    coarse, approximate = _chains_with_straight_pieces(coarse, approximate, min_piece_px,
+                                                       settings)
     # cv2.GaussianBlur's float kernel (+-4 sigma), applied to 8-bit input directly.
     sigma = settings.smoothing_sigma_px
     kernel = cv2.getGaussianKernel(round(8.0 * sigma + 1.0) | 1, sigma, cv2.CV_32F)
@@ -425,11 +520,44 @@ def _edge_chains(image: np.ndarray, min_length_px: float,
     return EdgeChains(refined, coarse.bounds, coarse.gradient / scale)
 
 
+def _chains_with_straight_pieces(
+    chains: EdgeChains, points_px: np.ndarray, min_piece_px: float,
+    settings: DistortionParams,
+) -> tuple[EdgeChains, np.ndarray]:
+    """Only the chains holding a straight piece of ``min_piece_px`` or more.
+
+    Most chains of a real photo are texture (brick, foliage, gravel): wiggly at
+    every scale, without one straight piece.  The lens cannot make them straight
+    either: over a piece of 1.5 % of the diagonal its bending is a small fraction of
+    the cut tolerance.  So they are dropped before the full-resolution refinement
+    and never re-cut in the loop (a third of the points remain on a line-rich
+    facade at 4032x3024).  The check runs on the coarse positions with a tolerance
+    widened by the coarse localisation error (half a reduced pixel).
+    """
+    factor = settings.detection_downsample
+    tolerance_px = settings.corner_tolerance_px + 0.5 * factor
+    starts, stops = cut_at_corners(
+        points_px, chains.bounds, tolerance_px=tolerance_px, trim_points=0,
+        min_points=max(2, math.ceil(min_piece_px / (factor * settings.chain_step_points))))
+    if len(starts) == 0:
+        return EdgeChains(np.empty((0, 2)), np.zeros(1, dtype=np.int64),
+                          np.empty((0, 2))), np.empty((0, 2))
+    chain_of_piece = np.searchsorted(chains.bounds, starts, side="right") - 1
+    keep = np.zeros(chains.n_chains, dtype=bool)
+    keep[chain_of_piece] = True
+    first, last = chains.bounds[:-1][keep], chains.bounds[1:][keep]
+    index = ranges_to_index(first, last)
+    bounds = np.r_[0, np.cumsum(last - first)].astype(np.int64)
+    gradient = None if chains.gradient is None else chains.gradient[index]
+    return EdgeChains(chains.points_px[index], bounds, gradient), points_px[index]
+
+
 def _iterate(
     chains: EdgeChains,
     normalised: np.ndarray,
     half_diagonal_px: float,
     min_length_px: float,
+    min_piece_px: float,
     centre_std_px: float,
     settings: DistortionParams,
 ) -> DistortionEstimate | FailedEstimate:
@@ -442,7 +570,8 @@ def _iterate(
     iteration = 0
     for iteration in range(1, settings.max_iterations + 1):
         undistorted_px = undistort(normalised, k) * half_diagonal_px
-        candidates = _straight_segments(chains, undistorted_px, min_length_px, settings)
+        candidates = _straight_segments(chains, undistorted_px, min_length_px, min_piece_px,
+                                        settings)
         # The same segments as last round (same outlier floor): the fit would find
         # the same k again (to well under 0.01 px), so the loop has converged.
         if (iteration > 2 and previous_candidates is not None
@@ -474,7 +603,7 @@ def _iterate(
             f"{settings.min_lines} needed",
             _support(normalised, segments, half_diagonal_px, k),
         )
-    covariance = fit.result.covariance + _centre_covariance(
+    covariance = _statistical_covariance(fit, settings, half_diagonal_px) + _centre_covariance(
         fit, half_diagonal_px, centre_std_px, settings)
     return _result(fit.result, covariance, normalised, segments, half_diagonal_px, iteration,
                    settings)
@@ -483,6 +612,45 @@ def _iterate(
 def _same_segments(a: Segments, b: Segments) -> bool:
     return (a.n_segments == b.n_segments and np.array_equal(a.bounds, b.bounds)
             and np.array_equal(a.point_index, b.point_index))
+
+
+def _statistical_covariance(fit: _Fit, settings: DistortionParams,
+                            half_diagonal_px: float) -> np.ndarray:
+    """Covariance of k from the lines themselves, twins counted once.
+
+    The cluster-robust sandwich treats segments as independent clusters.  Two
+    corrections make it tell the truth on real photos:
+
+    * twins (the two borders of a 1-4 px cornice, mullion or cable,
+      :func:`pair_parallel_twins`) share their errors and form one cluster;
+    * with the 6-30 clusters of a real photo the sandwich is biased low, and one
+      line that is not quite straight in the scene (a sagging cable, masonry, a
+      printed box) moves k more than its point noise says: the one-step jackknife
+      over clusters measures that influence directly, and the larger of the two
+      (at r = 0.75) is kept.  On realdev/sfm the jackknife raised the share of
+      photos whose truth lies within 3 stated sigma (covered radius) from 60 % to
+      80 % (``bench/distortion_sfm.py``).
+    """
+    separation_px = max(2.0 * settings.corner_tolerance_px,
+                        settings.twin_separation_fraction * 2.0 * half_diagonal_px)
+    # The fit's own (subsampled) points and segments, undistorted by its k.
+    undistorted_px = undistort(fit.points, fit.result.k) * half_diagonal_px
+    counts = np.bincount(fit.segment_id, minlength=fit.n_segments)
+    fitted = Segments(np.arange(len(fit.points)), np.r_[0, np.cumsum(counts)])
+    cluster = pair_parallel_twins(undistorted_px, fitted,
+                                  max_angle_rad=math.radians(settings.join_angle_deg),
+                                  max_separation_px=separation_px)
+    problem = RadialProblem(fit.points, fit.segment_id, fit.n_segments)
+    sandwich, jackknife = problem.covariances(fit.result.k, fit.result.weight, cluster)
+    if not settings.jackknife_covariance:
+        return sandwich
+    return _larger_covariance(sandwich, jackknife)
+
+
+def _larger_covariance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The one of two covariances with the larger displacement variance at r = 0.75."""
+    basis = np.array([0.75**3, 0.75**5])
+    return a if basis @ a @ basis >= basis @ b @ basis else b
 
 
 def _centre_covariance(
@@ -514,14 +682,13 @@ def _centre_covariance(
 
 def _straight_segments(
     chains: EdgeChains, undistorted_px: np.ndarray, min_length_px: float,
-    settings: DistortionParams,
+    min_piece_px: float, settings: DistortionParams,
 ) -> Segments:
-    # Pieces much shorter than a line cannot help a join enough to matter.
     starts, stops = cut_at_corners(
         undistorted_px, chains.bounds, tolerance_px=settings.corner_tolerance_px,
         # Both counted in traced points: the same lengths whatever the thinning.
         trim_points=-(-settings.corner_trim_points // settings.chain_step_points),
-        min_points=math.ceil(0.25 * min_length_px / settings.chain_step_points),
+        min_points=math.ceil(min_piece_px / settings.chain_step_points),
     )
     diagonal_px = min_length_px / settings.min_length_fraction
     segments = join_collinear(
@@ -530,6 +697,9 @@ def _straight_segments(
         max_angle_rad=math.radians(settings.join_angle_deg),
         tolerance_px=settings.corner_tolerance_px,
     )
+    segments = group_distant_collinear(
+        undistorted_px, segments, max_angle_rad=math.radians(settings.join_angle_deg),
+        tolerance_px=settings.corner_tolerance_px)
     long_enough = segment_lengths(undistorted_px, segments) >= min_length_px
     return select_segments(segments, long_enough)
 
@@ -565,7 +735,8 @@ def _fit_without_outliers(
     scale_px = settings.robust_scale_px
     weight = None
     updates = settings.weight_updates
-    for _ in range(4):
+    rounds = 4
+    for attempt in range(rounds):
         result = problem.solve(k, pixels_per_unit=half_diagonal_px,
                                robust_scale_px=scale_px, weight=weight,
                                weight_updates=updates)
@@ -575,7 +746,9 @@ def _fit_without_outliers(
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)
         straight = result.segment_rms_px <= limit
         k = result.k
-        if straight.all() or straight.sum() < settings.min_lines:
+        # No selection after the last fit: the segments returned are the fitted ones.
+        if (straight.all() or straight.sum() < settings.min_lines
+                or attempt == rounds - 1):
             break
         segments = select_segments(segments, straight)
         rows = straight[segment_id]
@@ -631,15 +804,18 @@ def _result(
             f"lines reach only radius {support.max_radius:.2f} of the half-diagonal "
             f"(need {settings.min_radius:.2f}): k1, k2 undetermined", support,
         )
-    radii = np.linspace(0.0, 1.0, 101)
+    radii = np.linspace(0.0, 1.0, 201)
     basis = np.column_stack([radii**3, radii**5])
-    displacement_var = np.einsum("ij,jk,ik->i", basis, covariance, basis)
-    worst_std_px = float(np.sqrt(max(displacement_var.max(), 0.0)) * half_diagonal_px)
-    if worst_std_px > settings.max_uncertainty_px:
+    displacement_std = np.sqrt(np.maximum(
+        np.einsum("ij,jk,ik->i", basis, covariance, basis), 0.0)) * half_diagonal_px
+    worst_std_px = float(displacement_std.max())
+    covered_std_px = float(displacement_std[radii <= support.max_radius].max())
+    if covered_std_px > settings.max_uncertainty_px:
         return FailedEstimate(
             "insufficient_lines",
-            f"lines leave the distortion uncertain by {worst_std_px:.1f} px at the worst "
-            f"radius (limit {settings.max_uncertainty_px:.1f} px)", support,
+            f"lines leave the distortion uncertain by {covered_std_px:.1f} px within the "
+            f"radius they cover, r <= {support.max_radius:.2f} "
+            f"(limit {settings.max_uncertainty_px:.1f} px)", support,
         )
     k1_std, k2_std = np.sqrt(np.diag(covariance))
     return DistortionEstimate(
@@ -652,6 +828,10 @@ def _result(
         residual_px=float(np.sqrt(np.mean(fit.residual_px**2))),
         worst_radius_std_px=worst_std_px,
         n_iterations=iterations,
+        covered_radius_std_px=covered_std_px,
+        corner_displacement_px=float((fit.k[0] + fit.k[1]) * half_diagonal_px),
+        corner_displacement_std_px=float(displacement_std[-1]),
+        corner_extrapolated=bool(support.max_radius < settings.covered_fraction_corner),
     )
 
 

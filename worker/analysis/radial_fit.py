@@ -195,6 +195,59 @@ class RadialProblem:
         g = _lift(k, normal)
         return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
 
+    def covariances(self, k: np.ndarray, weight: np.ndarray | None,
+                    cluster: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Cluster-robust sandwich and one-step jackknife covariances of k.
+
+        Parameters
+        ----------
+        k : ndarray, shape (2,)
+            The fitted (k1, k2).
+        weight : ndarray, optional
+            The final robust point weights (default all one).
+        cluster : ndarray of int, shape (n_segments,), optional
+            Cluster of every segment (default: each segment its own).  Segments
+            sharing their errors (the two borders of one thin ridge) form one.
+
+        Returns
+        -------
+        sandwich, jackknife : ndarray, shape (2, 2)
+
+        Notes
+        -----
+        Sandwich: B^-1 (sum_c s_c s_c^T) B^-1 times G / (G - 1) for G clusters
+        (Liang & Zeger 1986).  Jackknife: without cluster c the optimum moves to
+        k + (B - B_c)^-1 s_c (B: J^T W J of all segments, B_c and s_c: the
+        cluster's share of it and its score; the scores sum to zero at k); the
+        covariance of these moves times (G - 1) / G is the one-step jackknife
+        (B. Efron, C. Stein, Annals of Statistics 9(3), 1981,
+        doi:10.1214/aos/1176345462; the cluster form of MacKinnon & White's HC3,
+        J. Econometrics 29, 1985, doi:10.1016/0304-4076(85)90158-7).  Unlike the
+        sandwich it weighs a cluster that alone holds k in place (a lone long line
+        near the corner) by how far k moves without it.
+        """
+        weight = np.ones(len(self.z)) if weight is None else weight
+        _, scatter = self.scatter(weight)
+        segment_bread, score = _segment_terms(np.asarray(k, dtype=float), scatter)
+        if cluster is not None:
+            n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
+            cluster_bread = np.zeros((n_clusters, 2, 2))
+            cluster_score = np.zeros((n_clusters, 2))
+            np.add.at(cluster_bread, cluster, segment_bread)
+            np.add.at(cluster_score, cluster, score)
+            segment_bread, score = cluster_bread, cluster_score
+        n = len(score)
+        bread = segment_bread.sum(axis=0)
+        infinite = np.full((2, 2), np.inf)
+        try:
+            bread_inv = np.linalg.inv(bread)
+            moves = np.linalg.solve(bread[None] - segment_bread, score[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            return infinite, infinite
+        sandwich = n / max(n - 1, 1) * bread_inv @ (score.T @ score) @ bread_inv
+        deviation = moves - moves.mean(axis=0)
+        return sandwich, (n - 1) / max(n, 1) * deviation.T @ deviation
+
     def solve(
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,
         max_iterations: int = 100, tolerance: float = 1e-7,
@@ -257,8 +310,8 @@ def _lines(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normal, direction
 
 
-def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                               np.ndarray]:
+def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-segment J^T W J (n_segments, 2, 2) and score J^T W r (n_segments, 2)."""
     """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters.
 
     With r = g.z (g = K^T n), the k-derivatives e_j.z (e_j: the normal n placed in
@@ -276,8 +329,15 @@ def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.nd
     f_c_f = np.maximum(gram[:, 1, 1], 1e-300)
     e_c_f = gram[:, 2:, 1]
     score = gram[:, 2:, 0]
-    bread = np.sum(gram[:, 2:, 2:] - e_c_f[:, :, None] * e_c_f[:, None, :]
-                   / f_c_f[:, None, None], axis=0)
+    bread = gram[:, 2:, 2:] - e_c_f[:, :, None] * e_c_f[:, None, :] / f_c_f[:, None, None]
+    return bread, score
+
+
+def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                               np.ndarray]:
+    """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters."""
+    segment_bread, score = _segment_terms(k, scatter)
+    bread = segment_bread.sum(axis=0)
     try:
         step = -np.linalg.solve(bread, score.sum(axis=0))
     except np.linalg.LinAlgError:
