@@ -15,12 +15,25 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.plugin.cases import get_or_create_case
+from lensprint.plugin.container_walk import (
+    ContainerLimits,
+    ContainerRecord,
+    MemberHashed,
+    walk_container,
+)
+from lensprint.plugin.container_records import (
+    count_container_files,
+    is_container,
+    needs_verification,
+    store_container,
+)
 from lensprint.plugin.walk import FoundPath, walk_files
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import Case, CaseItem, EvidenceFile, IngestProblem
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.container_layout import sniff_format
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
+from lensprint.worker.evidence import sniff
 from lensprint.worker.evidence_io import hash_file
 
 # Names that promise an image: such a file is registered even if its content is
@@ -39,6 +52,8 @@ class IngestSummary:
     new_files: int = 0
     already_in_case: int = 0
     skipped: int = 0
+    containers: int = 0
+    deleted: int = 0
     problems: list[tuple[str, str]] = field(default_factory=list)
     job_ids: list[int] = field(default_factory=list)
 
@@ -46,7 +61,9 @@ class IngestSummary:
         """One summary line for the terminal."""
         return (f"{self.found} files found, {self.registered} registered "
                 f"({self.new_files} new contents, {self.already_in_case} already in the case), "
-                f"{self.skipped} skipped as not images, {len(self.problems)} unreadable")
+                f"{self.skipped} skipped as not images, {len(self.problems)} unreadable"
+                + (f", {self.containers} containers walked ({self.deleted} deleted files "
+                   "registered)" if self.containers else ""))
 
 
 @dataclass(frozen=True)
@@ -55,16 +72,30 @@ class _Hashed:
     sha256: str
     size_bytes: int
     format: str | None
+    container_kind: str | None = None  # a disk image or archive, by its first bytes
+    head: bytes = b""
+    # Inside a container: its path (innermost), deleted entry, inode.
+    container: str | None = None
+    deleted: bool = False
+    inode: int | None = None
 
 
 def hash_and_sniff(path: str) -> _Hashed:
     """Stream a file's SHA-256 (read-only) and detect its format from its first bytes."""
-    sha256, size, head = hash_file(path)
-    return _Hashed(path, sha256, size, sniff_format(head))
+    sha256, size, head = hash_file(path, head_bytes=sniff.HEAD_BYTES)
+    image_format = sniff_format(head[:64])
+    kind = None if image_format else sniff.container_kind(head)
+    return _Hashed(path, sha256, size, image_format, kind, head)
+
+
+def _from_member(member: MemberHashed) -> _Hashed:
+    return _Hashed(member.path, member.sha256, member.size_bytes, member.format,
+                   container=member.container, deleted=member.deleted, inode=member.inode)
 
 
 def _register_batch(session: Session, case_id: int, batch: list[_Hashed],
-                    summary: IngestSummary, evidence_ref: str | None) -> None:
+                    summary: IngestSummary, evidence_ref: str | None,
+                    container_ids: dict[str, int]) -> None:
     # A handful of set-based queries per batch, not three per file: registration
     # is bound by hashing, not by database round trips.
     digests = {h.sha256 for h in batch}
@@ -90,7 +121,10 @@ def _register_batch(session: Session, case_id: int, batch: list[_Hashed],
             summary.already_in_case += 1
         else:
             session.add(CaseItem(case_id=case_id, file_id=file.id, source_path=hashed.path,
-                                 evidence_ref=evidence_ref))
+                                 evidence_ref=evidence_ref, deleted=hashed.deleted,
+                                 inode=hashed.inode,
+                                 container_id=container_ids.get(hashed.container or "")))
+            summary.deleted += int(hashed.deleted)
             items.add((file.id, hashed.path))
         summary.registered += 1
         if file.id not in with_job:
@@ -115,14 +149,22 @@ def _record_problem(session: Session, case_id: int, found: FoundPath,
 def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.PathLike[str]],
                    case_name: str, *, follow_symlinks: bool = False,
                    evidence_ref: str | None = None,
-                   on_progress: Callable[[IngestSummary], None] | None = None) -> IngestSummary:
+                   on_progress: Callable[[IngestSummary], None] | None = None,
+                   verify_containers: bool = True,
+                   on_verify: Callable[[str, int, int], None] | None = None,
+                   container_limits: ContainerLimits | None = None) -> IngestSummary:
     """Register every image under ``paths`` in case ``case_name`` (committed in batches).
 
     A file is an image if its content says so; a file whose name promises an image
     is registered whatever its content (its analysis then fails with the reason);
     other files are counted as skipped. Unreadable paths are recorded as problems.
+    A disk image or archive (by content) is recorded as a container and every file
+    in it is handled the same way, at its path ``<container>!/<partition>/<path>``;
+    ``verify_containers`` recomputes an EWF image's stored hashes (``on_verify``
+    gets the path, bytes read and media size).
     """
     summary = IngestSummary()
+    container_ids: dict[str, int] = {}
     with transaction(factory) as session:
         case_id = get_or_create_case(session, case_name).id
     batch: list[_Hashed] = []
@@ -130,7 +172,7 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
 
     def flush() -> None:
         with transaction(factory) as session:
-            _register_batch(session, case_id, batch, summary, evidence_ref)
+            _register_batch(session, case_id, batch, summary, evidence_ref, container_ids)
             for found in problems:
                 _record_problem(session, case_id, found, summary)
         batch.clear()
@@ -152,15 +194,65 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                 code = "permission_denied" if isinstance(exc, PermissionError) else "read_failed"
                 problems.append(FoundPath(found.path, code, f"cannot read: {exc.strerror}"))
             else:
-                if hashed.format is None and Path(found.path).suffix.lower() not in IMAGE_SUFFIXES:
-                    summary.skipped += 1
-                else:
+                if hashed.container_kind and is_container(hashed.path, hashed.container_kind,
+                                                          hashed.head):
+                    flush()  # the container's row is committed before its files
+                    _ingest_container(factory, case_id, hashed, summary, batch, problems,
+                                      container_ids, flush, verify_containers, on_verify,
+                                      container_limits)
+                elif _is_registrable(hashed):
                     batch.append(hashed)
+                else:
+                    summary.skipped += 1
         if len(batch) + len(problems) >= _BATCH_FILES:
             flush()
     flush()
     summary.job_ids = unfinished_job_ids(factory, case_name)
     return summary
+
+
+def _is_registrable(hashed: _Hashed) -> bool:
+    return hashed.format is not None or \
+        Path(hashed.path.rsplit("/", 1)[-1]).suffix.lower() in IMAGE_SUFFIXES
+
+
+def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashed,
+                      summary: IngestSummary, batch: list[_Hashed], problems: list[FoundPath],
+                      container_ids: dict[str, int], flush: Callable[[], None],
+                      verify: bool, on_verify: Callable[[str, int, int], None] | None,
+                      limits: ContainerLimits | None) -> None:
+    """Walk one host container: its records, its files (in batches), its problems."""
+    with factory() as session:
+        verify = verify and needs_verification(session, case_id, host.path, host.sha256)
+    found: dict[str, list[int]] = {}  # container path -> [files, deleted files]
+    events = walk_container(
+        host.path, host.container_kind, host.sha256, host.size_bytes, verify=verify,
+        limits=limits,
+        on_verify=(lambda done, total: on_verify(host.path, done, total)) if on_verify else None)
+    for event in events:
+        if isinstance(event, ContainerRecord):
+            with transaction(factory) as session:
+                container_ids[event.path] = store_container(session, case_id, event)
+            summary.containers += 1
+            found[event.path] = [0, 0]
+            continue
+        summary.found += 1
+        if isinstance(event, FoundPath):
+            problems.append(event)
+        else:
+            counts = found[event.container]
+            counts[0] += 1
+            counts[1] += int(event.deleted)
+            hashed = _from_member(event)
+            if _is_registrable(hashed):
+                batch.append(hashed)
+            else:
+                summary.skipped += 1
+        if len(batch) + len(problems) >= _BATCH_FILES:
+            flush()
+    flush()
+    with transaction(factory) as session:
+        count_container_files(session, {container_ids[p]: c for p, c in found.items()})
 
 
 def unfinished_job_ids(factory: sessionmaker[Session], case_name: str) -> list[int]:

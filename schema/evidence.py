@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from sqlalchemy import BigInteger, CheckConstraint, ForeignKey, String, Text, UniqueConstraint
+from sqlalchemy import (
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    ForeignKey,
+    String,
+    Text,
+    UniqueConstraint,
+    false,
+)
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from lensprint.schema.base import Base, CreatedAt, IdPk, Sha256Hex
@@ -52,6 +61,12 @@ class CaseItem(Base):
     source_path: Mapped[str] = mapped_column(Text)
     # The host evidence system's own id for this item, to join results back.
     evidence_ref: Mapped[str | None] = mapped_column(String(200))
+    # Inside a disk image or archive: the innermost container, whether the entry
+    # was deleted (TSK's UNALLOC flags) and its inode / MFT entry / FAT entry address.
+    container_id: Mapped[int | None] = mapped_column(
+        ForeignKey("lensprint_containers.id"), index=True)
+    deleted: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
+    inode: Mapped[int | None] = mapped_column(BigInteger)
     found_at: Mapped[CreatedAt]
 
     case: Mapped[Case] = relationship(back_populates="items")

@@ -1,6 +1,7 @@
 """All lensprint models, imported in one place for Alembic and the application."""
 
 from lensprint.schema.base import Base
+from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.evidence import Case, CaseItem, EvidenceFile, IngestProblem
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import (
@@ -19,6 +20,7 @@ __all__ = [
     "CameraModelRow",
     "Case",
     "CaseItem",
+    "ContainerEvidence",
     "DistortionEstimateRow",
     "EvidenceFile",
     "ExifRecordRow",

@@ -22,7 +22,7 @@ from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.image_analysis import Note, analyze_bytes
 from lensprint.worker.config import WorkerLimits
-from lensprint.worker.evidence_io import read_evidence
+from lensprint.worker.evidence.reader import read_evidence_at
 from lensprint.worker.store import store_analysis, store_notes
 
 log = logging.getLogger(__name__)
@@ -147,7 +147,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         path, sha256 = job.source_path, job.file.sha256
     started = time.perf_counter()
     try:
-        data = read_evidence(path, expected_sha256=sha256, max_bytes=limits.max_file_bytes)
+        data = read_evidence_at(path, expected_sha256=sha256, max_bytes=limits.max_file_bytes)
     except AnalysisError as exc:
         fail_job(factory, job_id, exc.code, str(exc), flag=exc.code == "hash_changed")
         return JobStatus.FAILED

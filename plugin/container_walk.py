@@ -1,0 +1,217 @@
+"""Walking a disk image or archive at ingest: its record, its files hashed, its problems.
+
+Recursion follows content: a member that is itself a ZIP, a TAR or a raw disk image
+is opened in place and walked, up to ``max_depth`` containers deep. Archive bombs
+are bounded three ways over one top-level container: nesting depth, the total of
+the archive members' uncompressed sizes, and the number of files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from lensprint.plugin.walk import FoundPath
+from lensprint.worker.analysis.container_layout import sniff_format
+from lensprint.worker.evidence import integrity, sniff
+from lensprint.worker.evidence.members import Container, ContainerError, Member, Problem
+from lensprint.worker.evidence.opening import open_container, open_media
+from lensprint.worker.evidence.paths import inside
+from lensprint.worker.evidence.reader import open_nested
+from lensprint.worker.evidence.sources import EwfMedia
+
+_CHUNK_BYTES = 1 << 20
+
+# Names that promise a disk image: such a file whose content TSK cannot read is
+# recorded with the reason (a corrupt image), other files with a stray 0x55AA at
+# offset 510 are just not containers.
+DISK_IMAGE_SUFFIXES = frozenset({".dd", ".raw", ".img", ".bin", ".iso", ".dmg", ".000",
+                                 ".001", ".e01", ".ex01", ".vhd"})
+
+
+def _env_int(name: str, default: int) -> int:
+    value = os.environ.get(name, "").strip()
+    return int(value) if value else default
+
+
+@dataclass(frozen=True)
+class ContainerLimits:
+    """Bounds of one top-level container's walk (environment overrides)."""
+
+    max_depth: int = 4
+    max_archive_bytes: int = 1 << 40
+    max_files: int = 1_000_000
+
+    @classmethod
+    def from_env(cls) -> ContainerLimits:
+        """``LENSPRINT_MAX_CONTAINER_DEPTH``, ``…_ARCHIVE_BYTES``, ``…_CONTAINER_FILES``."""
+        return cls(_env_int("LENSPRINT_MAX_CONTAINER_DEPTH", cls.max_depth),
+                   _env_int("LENSPRINT_MAX_ARCHIVE_BYTES", cls.max_archive_bytes),
+                   _env_int("LENSPRINT_MAX_CONTAINER_FILES", cls.max_files))
+
+
+@dataclass
+class ContainerRecord:
+    """What the case records about one container (schema.containers.ContainerEvidence)."""
+
+    path: str
+    kind: str
+    sha256: str
+    size_bytes: int
+    segments: list[dict[str, Any]]
+    media_size_bytes: int | None = None
+    volume_system: str | None = None
+    acquisition: dict[str, str] = field(default_factory=dict)
+    stored_md5: str | None = None
+    stored_sha1: str | None = None
+    verification: str = integrity.NO_STORED_HASH
+    verification_detail: str | None = None
+
+
+@dataclass(frozen=True)
+class MemberHashed:
+    """A file inside a container, hashed; ``container`` is its innermost container's path."""
+
+    path: str
+    sha256: str
+    size_bytes: int
+    format: str | None
+    container: str
+    deleted: bool
+    inode: int | None
+
+
+Event = ContainerRecord | MemberHashed | FoundPath
+
+
+@dataclass
+class _Budget:
+    limits: ContainerLimits
+    archive_bytes: int = 0
+    files: int = 0
+    exceeded: str | None = None
+
+
+def _hash_member(member: Member) -> tuple[str, bytes]:
+    digest = hashlib.sha256()
+    source = member.open()
+    head, offset = b"", 0
+    while offset < member.size:
+        chunk = source.read_at(offset, min(_CHUNK_BYTES, member.size - offset))
+        if not chunk:
+            raise OSError(f"only {offset} of {member.size} bytes readable")
+        if offset == 0:
+            head = chunk[:sniff.HEAD_BYTES]
+        digest.update(chunk)
+        offset += len(chunk)
+    return digest.hexdigest(), head
+
+
+def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
+                   limits: ContainerLimits | None = None,
+                   on_verify: Callable[[int, int], None] | None = None) -> Iterator[Event]:
+    """Yield the record of the host container at ``path``, then its files and problems.
+
+    Parameters
+    ----------
+    path : str
+        The container file (an EWF set's first segment, a split raw's first part).
+    kind : str
+        ``sniff.container_kind`` of its first bytes.
+    sha256, size : str, int
+        Of the file at ``path``, already hashed by the caller.
+    verify : bool
+        Recompute an EWF image's stored MD5/SHA-1 (streamed); False records ``skipped``.
+    """
+    limits = limits or ContainerLimits.from_env()
+    try:
+        media, files = open_media(path, kind)
+    except ContainerError as exc:
+        yield FoundPath(path, exc.code, str(exc))
+        return
+    record = ContainerRecord(path, kind, sha256, size,
+                             [{"name": os.path.basename(path), "size": size, "sha256": sha256}],
+                             media_size_bytes=media.size)
+    try:
+        if len(files) > 1:
+            record.segments += integrity.segment_digests(files[1:])
+        if isinstance(media, EwfMedia):
+            record.acquisition, stored = integrity.ewf_acquisition(media)
+            record.stored_md5, record.stored_sha1 = stored.get("MD5"), stored.get("SHA1")
+            if verify:
+                outcome = integrity.verify_ewf(media, stored, on_verify)
+                record.verification, record.verification_detail = outcome.status, outcome.detail
+            else:
+                record.verification = integrity.SKIPPED
+                record.verification_detail = "verification skipped (--no-verify)"
+        try:
+            container = open_container(media, kind)
+        except ContainerError as exc:
+            yield record
+            yield FoundPath(path, exc.code, str(exc))
+            return
+        record.volume_system = getattr(container, "volume_system", None)
+        yield record
+        yield from _walk(container, path, 1, _Budget(limits))
+    finally:
+        media.close()
+
+
+def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Iterator[Event]:
+    archive = container.kind in sniff.ARCHIVES
+    for item in container.walk():
+        if isinstance(item, Problem):
+            yield FoundPath(inside(prefix, item.inner_path) if item.inner_path else prefix,
+                            item.code, item.message)
+            continue
+        budget.files += 1
+        budget.archive_bytes += item.size if archive else 0
+        if budget.files > budget.limits.max_files:
+            budget.exceeded = f"more than {budget.limits.max_files} files"
+        elif budget.archive_bytes > budget.limits.max_archive_bytes:
+            budget.exceeded = (f"archive members total more than "
+                               f"{budget.limits.max_archive_bytes} uncompressed bytes")
+        if budget.exceeded:
+            yield FoundPath(prefix, "archive_bomb", f"walk stopped: {budget.exceeded}")
+            return
+        yield from _member_events(item, prefix, depth, budget)
+        if budget.exceeded:
+            return
+
+
+def _member_events(member: Member, prefix: str, depth: int,
+                   budget: _Budget) -> Iterator[Event]:
+    path = inside(prefix, member.inner_path)
+    try:
+        sha256, head = _hash_member(member)
+    except (OSError, ContainerError) as exc:
+        code = "deleted_unreadable" if member.deleted else "read_failed"
+        yield FoundPath(path, code, f"cannot read inside its container: {exc}")
+        return
+    image_format = sniff_format(head[:64])
+    kind = None if image_format else sniff.container_kind(head)
+    if kind is not None:
+        if depth >= budget.limits.max_depth:
+            yield FoundPath(path, "archive_bomb",
+                            f"container nested deeper than {budget.limits.max_depth}")
+            return
+        try:
+            nested = open_nested(member)
+        except (ContainerError, OSError) as exc:
+            weak = kind == sniff.DISK and sniff.disk_signature(head) == "boot_sector"
+            if not weak:
+                yield FoundPath(path, getattr(exc, "code", "read_failed"), str(exc))
+                return
+        else:
+            yield ContainerRecord(path, nested.kind, sha256, member.size,
+                                  [{"name": member.inner_path.rsplit("/", 1)[-1],
+                                    "size": member.size, "sha256": sha256}],
+                                  media_size_bytes=member.size,
+                                  volume_system=getattr(nested, "volume_system", None))
+            yield from _walk(nested, path, depth + 1, budget)
+            return
+    yield MemberHashed(path, sha256, member.size, image_format, prefix, member.deleted,
+                       member.inode)

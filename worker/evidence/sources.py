@@ -1,0 +1,184 @@
+"""Random-access byte sources: a host file, split raw segments, an EWF set, a member.
+
+Every layer of a container (disk image, partition, file inside, archive member)
+is read through one small interface, ``size`` and ``read_at(offset, n)``, so that
+nesting (a ZIP inside a FAT partition inside an E01) needs no special case.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Protocol
+
+from lensprint.worker.evidence_io import open_read_only
+
+
+class ByteSource(Protocol):
+    """What every layer offers: its size and positioned reads."""
+
+    size: int
+
+    def read_at(self, offset: int, length: int) -> bytes:
+        """Up to ``length`` bytes at ``offset`` (fewer only at the end)."""
+
+
+class HostFiles:
+    """One file, or split raw segments read as one stream, opened read-only.
+
+    ``os.pread`` never moves a shared file position, so one object can serve
+    TSK's callbacks and a hash stream alike.
+    """
+
+    def __init__(self, paths: Sequence[str | os.PathLike[str]]) -> None:
+        self.paths = [os.fspath(p) for p in paths]
+        self._fds: list[int] = []
+        self._starts: list[int] = []
+        total = 0
+        try:
+            for path in self.paths:
+                fd = open_read_only(Path(path))
+                self._fds.append(fd)
+                self._starts.append(total)
+                total += os.fstat(fd).st_size
+        except OSError:
+            self.close()
+            raise
+        self.size = total
+
+    def read_at(self, offset: int, length: int) -> bytes:
+        chunks = []
+        end = min(offset + max(length, 0), self.size)
+        while offset < end:
+            index = _segment_of(self._starts, offset)
+            segment_end = (self._starts[index + 1] if index + 1 < len(self._starts)
+                           else self.size)
+            want = min(end, segment_end) - offset
+            chunk = os.pread(self._fds[index], want, offset - self._starts[index])
+            if not chunk:
+                break
+            chunks.append(chunk)
+            offset += len(chunk)
+        return b"".join(chunks)
+
+    def close(self) -> None:
+        for fd in self._fds:
+            os.close(fd)
+        self._fds.clear()
+
+
+def _segment_of(starts: list[int], offset: int) -> int:
+    low, high = 0, len(starts) - 1
+    while low < high:  # the last segment starting at or before offset
+        middle = (low + high + 1) // 2
+        if starts[middle] <= offset:
+            low = middle
+        else:
+            high = middle - 1
+    return low
+
+
+_SPLIT_RAW = re.compile(r"^(?P<stem>.*\.)(?P<number>0+[01])$")
+
+
+def split_raw_segments(path: str) -> list[str]:
+    """``path`` and its following split-raw segments (``x.000``/``x.001``, ``x.002`` …).
+
+    A name not ending in a first segment number is a single file.
+    """
+    match = _SPLIT_RAW.match(path)
+    if not match:
+        return [path]
+    stem, number = match["stem"], match["number"]
+    width, index = len(number), int(number)
+    segments = []
+    while os.path.isfile(candidate := f"{stem}{index:0{width}d}"):
+        segments.append(candidate)
+        index += 1
+    return segments or [path]
+
+
+class EwfMedia:
+    """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only."""
+
+    def __init__(self, segments: Sequence[str]) -> None:
+        import pyewf
+
+        self.paths = list(segments)
+        self.handle = pyewf.handle()
+        self.handle.open(self.paths, "r")
+        self.size = self.handle.get_media_size()
+
+    def read_at(self, offset: int, length: int) -> bytes:
+        length = max(0, min(length, self.size - offset))
+        return self.handle.read_buffer_at_offset(length, offset) if length else b""
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+class Slice:
+    """A window of another source (a partition of a disk, a member stored uncompressed)."""
+
+    def __init__(self, parent: ByteSource, start: int, size: int) -> None:
+        self.parent, self.start, self.size = parent, start, size
+
+    def read_at(self, offset: int, length: int) -> bytes:
+        length = max(0, min(length, self.size - offset))
+        return self.parent.read_at(self.start + offset, length) if length else b""
+
+
+class SourceReader(io.RawIOBase):
+    """A seekable read-only file object over a :class:`ByteSource` (for zipfile/tarfile)."""
+
+    def __init__(self, source: ByteSource) -> None:
+        self.source, self.position = source, 0
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def tell(self) -> int:
+        return self.position
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self.position, io.SEEK_END: self.source.size}
+        self.position = max(0, base[whence] + offset)
+        return self.position
+
+    def readinto(self, buffer) -> int:
+        data = self.source.read_at(self.position, len(buffer))
+        buffer[:len(data)] = data
+        self.position += len(data)
+        return len(data)
+
+
+class StreamSource:
+    """A member only readable as a stream (a compressed ZIP or TAR member).
+
+    Positioned reads reopen the stream when they go backwards; reading forwards,
+    as hashing and analysis do, reads it once.
+    """
+
+    def __init__(self, opener, size: int) -> None:
+        self._opener, self.size = opener, size
+        self._stream, self._position = None, 0
+
+    def read_at(self, offset: int, length: int) -> bytes:
+        if self._stream is None or offset < self._position:
+            if self._stream is not None:
+                self._stream.close()
+            self._stream, self._position = self._opener(), 0
+        while self._position < offset:  # skip forwards
+            skipped = self._stream.read(min(1 << 20, offset - self._position))
+            if not skipped:
+                return b""
+            self._position += len(skipped)
+        data = self._stream.read(length)
+        self._position += len(data)
+        return data
