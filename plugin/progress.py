@@ -24,6 +24,8 @@ class RateColumn(ProgressColumn):
 
     def render(self, task: Task) -> Text:
         speed = task.finished_speed or task.speed
+        if speed and task.description == "verifying":  # that bar counts bytes
+            return Text(f"{speed / (1 << 20):.1f} MiB/s")
         return Text(f"{speed:.1f} files/s" if speed else "")
 
 
@@ -38,6 +40,7 @@ class IngestProgressBars:
             TimeRemainingColumn(), console=console or Console(stderr=True), transient=False)
         self._register = None
         self._analyse = None
+        self._verify = None
 
     def __enter__(self) -> IngestProgressBars:
         self._progress.start()
@@ -52,6 +55,16 @@ class IngestProgressBars:
             self._register, completed=summary.found,
             detail=f"found {summary.found}, registered {summary.registered}, "
                    f"skipped {summary.skipped}, unreadable {len(summary.problems)}")
+
+    def verifying(self, path: str, done: int, total: int) -> None:
+        """Bytes of an EWF image's media read while its stored hashes are recomputed."""
+        if self._verify is None:
+            self._verify = self._progress.add_task("verifying", total=total, detail="")
+        self._progress.update(self._verify, completed=done, total=total,
+                              detail=f"{path.rsplit('/', 1)[-1]}: {done >> 20} of "
+                                     f"{total >> 20} MiB")
+        if done >= total:
+            self._verify = None
 
     def analysing(self, total: int) -> None:
         self._progress.update(self._register, total=self._progress.tasks[0].completed)

@@ -11,6 +11,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.evidence import IngestProblem
 
 NOT_SCORED = "not scored"
@@ -46,6 +47,9 @@ class CaseSummary:
         Distortion status (other than ok) → files: k is null there, with a reason.
     ingest_problems : tuple of (path, code, message)
         Paths found at ingest that could not be registered.
+    containers : tuple of ContainerEvidence
+        Disk images and archives of the case, with digests, acquisition record
+        and whether their stored hash verified (or that verification was skipped).
     """
 
     files: int
@@ -56,6 +60,7 @@ class CaseSummary:
     failures: tuple[Failure, ...]
     distortion_unmeasured: dict[str, int]
     ingest_problems: tuple[tuple[str, str, str], ...]
+    containers: tuple[ContainerEvidence, ...] = ()
 
 
 def _camera_label(row: dict[str, Any]) -> str:
@@ -99,4 +104,6 @@ def summarise_case(session: Session, case_id: int,
         failures=tuple(Failure(code, tuple(files)) for code, files in sorted(failures.items())),
         distortion_unmeasured=dict(unmeasured.most_common()),
         ingest_problems=problems,
+        containers=tuple(session.scalars(select(ContainerEvidence).where(
+            ContainerEvidence.case_id == case_id).order_by(ContainerEvidence.id))),
     )

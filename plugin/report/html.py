@@ -16,6 +16,7 @@ from typing import Any
 
 from lensprint.plugin.report import plots
 from lensprint.plugin.report.case_summary import CaseSummary
+from lensprint.plugin.report.containers import container_section
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import RegistryView
 from lensprint.plugin.report.rows import flagged_first
@@ -105,6 +106,7 @@ def _summary(summary: CaseSummary) -> str:
         parts.append(_table(("path", "code", "message"), summary.ingest_problems))
     else:
         parts.append("<p>No ingest problems were recorded.</p>")
+    parts.append(container_section(summary.containers))
     parts.append("</section>")
     return "".join(parts)
 

@@ -28,6 +28,8 @@ from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERS
 REPORT_FIELDS = ("sha256", "path", "paths", "exif_make", "exif_model", "focal_length_mm",
                  "predicted_camera", "probability", "zoom_interval", "k1", "k2",
                  "distortion_status", "flags", "error")
+# SPEC §2's "deleted": the file was found only through deleted directory entries.
+REPORT_FIELDS += ("deleted",)
 # Added keys (SPEC allows additions): measurement quality, EXIF context, provenance.
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
@@ -106,15 +108,17 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
     """
     case = find_case(session, case_name)
     items = session.execute(
-        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256)
+        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256, CaseItem.deleted)
         .join(EvidenceFile, EvidenceFile.id == CaseItem.file_id)
         .where(CaseItem.case_id == case.id).order_by(CaseItem.id)).all()
     paths: dict[int, list[str]] = defaultdict(list)
     sha: dict[int, str] = {}
-    for file_id, path, digest in items:
+    deleted: dict[int, bool] = {}
+    for file_id, path, digest, item_deleted in items:
         if path not in paths[file_id]:
             paths[file_id].append(path)
         sha[file_id] = digest
+        deleted[file_id] = deleted.get(file_id, True) and bool(item_deleted)
     ids = select(CaseItem.file_id).where(CaseItem.case_id == case.id).scalar_subquery()
     jobs = _by_file(session, AnalysisJob, _JOB_COLUMNS, ids, ANALYSIS_VERSION)
     exifs = _by_file(session, ExifRecordRow, _EXIF_COLUMNS, ids, EXIF_VERSION)
@@ -145,6 +149,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "distortion_status": estimate.status if estimate else None,
             "flags": row_flags,
             "error": _error(job),
+            "deleted": deleted[file_id],
             "status": _status(job),
             "error_code": job.error_code if job else None,
             "k1_std": estimate.k1_std if estimate else None,
