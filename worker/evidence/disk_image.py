@@ -23,6 +23,8 @@ from lensprint.worker.evidence.sources import ByteSource
 # are found through their directory entries instead).
 _VIRTUAL_TYPES = (pytsk3.TSK_FS_META_TYPE_VIRT, pytsk3.TSK_FS_META_TYPE_VIRT_DIR)
 _MAX_DIRECTORY_DEPTH = 256
+# TSK lists a FAT volume label as a file named "<label> (Volume Label Entry)".
+_FAT_LABEL = "(Volume Label Entry)"
 
 
 class _TskImage(pytsk3.Img_Info):
@@ -127,13 +129,15 @@ class DiskImage:
             try:
                 entries = sorted(((_name(e), e) for e in fs.open_dir(inode=inode)
                                   if e.info.meta is not None),
-                                 key=lambda pair: pair[0], reverse=True)
+                                 key=lambda pair: pair[0])
             except (OSError, RuntimeError) as exc:
                 yield Problem(folder, "unreadable_directory",
                               f"cannot list directory (inode {inode}): {_tsk_reason(exc)}")
                 continue
+            folders = []
             for name, entry in entries:
-                if name in (".", "..") or (inode == root and name == "$OrphanFiles"):
+                if name in (".", "..") or (inode == root and name == "$OrphanFiles") or \
+                        name.endswith(_FAT_LABEL):
                     continue
                 meta = entry.info.meta
                 path = f"{folder}/{name}" if folder else name
@@ -148,10 +152,11 @@ class DiskImage:
                                       f"more than {_MAX_DIRECTORY_DEPTH} nested directories")
                     else:
                         seen.add(meta.addr)
-                        stack.append((path, meta.addr, deleted, depth + 1))
+                        folders.append((path, meta.addr, deleted, depth + 1))
                 elif meta.type == pytsk3.TSK_FS_META_TYPE_REG:
                     yield _member(fs, path, meta, deleted)
                 # other types: links, devices, sockets, TSK's virtual files
+            stack.extend(reversed(folders))  # walked in name order
 
     def candidates(self, inner_path: str) -> list[Member]:
         """Files at ``inner_path``, allocated first, then deleted entries of that name."""

@@ -1,0 +1,169 @@
+"""Forensic test media built with the real tools: FAT16 (mkfs.fat, mtools), ext4
+(mke2fs -d, debugfs), an MBR disk with two partitions (sfdisk), EWF sets (ewfacquire)
+and ZIP archives, each with simulated JPEGs in DCIM/ and one of them deleted.
+
+The tools come from Debian's dosfstools, mtools, e2fsprogs, fdisk and ewf-tools
+(installed by .ci/run); a test whose tool is missing skips with the reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+from evidence_folder import synthetic_jpeg
+
+SECTOR = 512
+
+
+def require(*tools: str) -> None:
+    """Skip the calling test when a command-line tool it needs is not installed."""
+    missing = [tool for tool in tools if shutil.which(tool) is None]
+    if missing:
+        pytest.skip(f"needs {', '.join(missing)} (Debian: dosfstools, mtools, e2fsprogs, "
+                    "fdisk, ewf-tools; .ci/run installs them)")
+
+
+def _run(*command: str | Path) -> None:
+    subprocess.run([str(c) for c in command], check=True, capture_output=True)
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+@dataclass
+class Volume:
+    """A file-system image and what is in it (inner path → bytes)."""
+
+    image: Path
+    live: dict[str, bytes] = field(default_factory=dict)
+    deleted: dict[str, bytes] = field(default_factory=dict)
+
+
+def photos(seed: int, names: list[str], size: tuple[int, int] = (320, 240)) -> dict[str, bytes]:
+    rng = np.random.default_rng(seed)
+    return {name: synthetic_jpeg(rng, *size) for name in names}
+
+
+def fat16(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int = 16) -> Volume:
+    """A FAT16 image with ``files`` in DCIM/; ``delete`` removed with mdel afterwards.
+
+    FAT keeps a deleted file's first cluster and size in its directory entry (the
+    first name byte becomes 0xE5, which TSK shows as ``_``), so a contiguous file is
+    recoverable as long as its clusters were not reused.
+    """
+    require("mkfs.fat", "mmd", "mcopy", "mdel")
+    with open(path, "wb") as handle:
+        handle.truncate(size_mib << 20)
+    _run("mkfs.fat", "-F", "16", "-n", "CARD", path)
+    _run("mmd", "-i", path, "::DCIM")
+    staging = path.with_suffix(".files")
+    staging.mkdir()
+    for name, data in files.items():
+        (staging / name).write_bytes(data)
+        _run("mcopy", "-i", path, staging / name, f"::DCIM/{name}")
+    shutil.rmtree(staging)
+    for name in delete:
+        _run("mdel", "-i", path, f"::DCIM/{name}")
+    volume = Volume(path)
+    for name, data in files.items():
+        if name in delete:
+            volume.deleted[f"DCIM/_{name[1:]}"] = data
+        else:
+            volume.live[f"DCIM/{name}"] = data
+    return volume
+
+
+def ext4(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int = 8) -> Volume:
+    """An ext4 image made from a folder (mke2fs -d); ``delete`` removed with debugfs rm."""
+    require("mke2fs", "debugfs")
+    root = path.with_suffix(".root")
+    (root / "DCIM").mkdir(parents=True)
+    for name, data in files.items():
+        (root / "DCIM" / name).write_bytes(data)
+    _run("mke2fs", "-q", "-F", "-t", "ext4", "-d", root, path, f"{size_mib}M")
+    shutil.rmtree(root)
+    for name in delete:
+        _run("debugfs", "-w", "-R", f"rm /DCIM/{name}", path)
+    volume = Volume(path)
+    for name, data in files.items():
+        (volume.deleted if name in delete else volume.live)[f"DCIM/{name}"] = data
+    return volume
+
+
+def mbr_disk(path: Path, volumes: list[tuple[Path, str]]) -> None:
+    """An MBR disk (sfdisk) whose partitions hold the given images (type ids in hex)."""
+    require("sfdisk")
+    start, layout = 2048, ["label: dos"]
+    for image, type_id in volumes:
+        sectors = -(-image.stat().st_size // SECTOR)
+        layout.append(f"start={start}, size={sectors}, type={type_id}")
+        start += sectors + 2048 - sectors % 2048
+    with open(path, "wb") as handle:
+        handle.truncate((start + 2048) * SECTOR)
+    subprocess.run(["sfdisk", "-q", str(path)], input="\n".join(layout) + "\n", text=True,
+                   check=True, capture_output=True)
+    start = 2048
+    with open(path, "r+b") as disk:
+        for image, _ in volumes:
+            disk.seek(start * SECTOR)
+            disk.write(image.read_bytes())
+            sectors = -(-image.stat().st_size // SECTOR)
+            start += sectors + 2048 - sectors % 2048
+
+
+def ewf(source: Path, target: Path, *, segment_bytes: int | None = None,
+        compression: str = "deflate:fast") -> list[Path]:
+    """``source`` acquired as an EWF set at ``target`` (no suffix) with case metadata."""
+    require("ewfacquire")
+    command = ["ewfacquire", "-u", "-q", "-c", compression, "-d", "sha1", "-C", "CASE-16",
+               "-E", "EV-7", "-e", "Test Examiner", "-D", "SD card of the suspect",
+               "-N", "built by the test", "-t", str(target)]
+    if segment_bytes:
+        command += ["-S", str(segment_bytes)]
+    subprocess.run([*command, str(source)], check=True, capture_output=True)
+    return sorted(target.parent.glob(target.name + ".E*"))
+
+
+def zip_of(path: Path, files: dict[str, bytes], stored: bool = False) -> None:
+    method = zipfile.ZIP_STORED if stored else zipfile.ZIP_DEFLATED
+    with zipfile.ZipFile(path, "w", method) as archive:
+        for name, data in files.items():
+            archive.writestr(name, data)
+
+
+@dataclass
+class CardSet:
+    """An SD card as a raw MBR disk with a FAT16 and an ext4 partition."""
+
+    disk: Path
+    partitions: dict[str, Volume]
+
+    def expected(self, container: Path) -> tuple[dict[str, bytes], dict[str, bytes]]:
+        """(live, deleted) evidence paths inside ``container`` → bytes."""
+        live, deleted = {}, {}
+        for prefix, volume in self.partitions.items():
+            live.update({f"{container}!/{prefix}/{p}": d for p, d in volume.live.items()})
+            deleted.update({f"{container}!/{prefix}/{p}": d for p, d in volume.deleted.items()})
+        return live, deleted
+
+
+def sd_card(folder: Path, seed: int = 5) -> CardSet:
+    """The partitioned card: p1 FAT16 (IMG_0001 deleted), p2 ext4 (IMG_0004 deleted)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fat = fat16(folder / "p1.fat", photos(seed, ["IMG_0000.JPG", "IMG_0001.JPG",
+                                                  "IMG_0002.JPG"]), ["IMG_0001.JPG"])
+    ext = ext4(folder / "p2.ext4", photos(seed + 1, ["IMG_0003.JPG", "IMG_0004.JPG",
+                                                      "IMG_0005.JPG"]), ["IMG_0004.JPG"])
+    disk = folder / "card.dd"
+    mbr_disk(disk, [(fat.image, "6"), (ext.image, "83")])
+    fat.image.unlink()
+    ext.image.unlink()
+    return CardSet(disk, {"p1": fat, "p2": ext})

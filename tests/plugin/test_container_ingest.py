@@ -1,0 +1,135 @@
+"""Ingest of disk images and archives end to end: walk, deleted files, worker, report.
+
+The media are built by the real tools (tests/container_images.py): an MBR card with
+a FAT16 and an ext4 partition, each with a deleted JPEG, as raw, E01 and split E01,
+and a ZIP of a folder. The embedded worker re-reads every file through its container.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+
+import container_images as media
+from cli_runner import run_cli
+from sqlalchemy import select
+
+from lensprint.plugin import api
+from lensprint.schema.containers import ContainerEvidence
+from lensprint.schema.database import make_engine, session_factory
+from lensprint.schema.evidence import CaseItem, EvidenceFile, IngestProblem
+from lensprint.schema.jobs import AnalysisJob, JobStatus
+
+
+def snapshot(root):
+    """Bytes, mtime and ctime (ns) of every file under ``root``: any write shows."""
+    return {p: (p.read_bytes(), p.stat().st_mtime_ns, p.stat().st_ctime_ns)
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _books(url):
+    engine = make_engine(url)
+    try:
+        with session_factory(engine)() as session:
+            files = {f.id: f.sha256 for f in session.scalars(select(EvidenceFile))}
+            items = {i.source_path: i for i in session.scalars(select(CaseItem))}
+            jobs = {j.file_id: j for j in session.scalars(select(AnalysisJob))}
+            containers = {c.path: c for c in session.scalars(select(ContainerEvidence))}
+            problems = [(p.path, p.code, p.message)
+                        for p in session.scalars(select(IngestProblem))]
+            for item in items.values():
+                session.expunge(item)
+            for container in containers.values():
+                session.expunge(container)
+            return files, items, jobs, containers, problems
+    finally:
+        engine.dispose()
+
+
+def _assert_card_found(url, card, container, items, files, jobs):
+    live, deleted = card.expected(container)
+    for path, data in {**live, **deleted}.items():
+        assert path in items, f"{path} not registered; got {sorted(items)}"
+        item = items[path]
+        assert files[item.file_id] == media.sha256(data)
+        assert item.deleted == (path in deleted)
+        assert item.inode is not None and item.inode > 0
+        job = jobs[item.file_id]
+        assert job.status == JobStatus.DONE, (path, job.error_code, job.error_reason)
+
+
+def test_e01_split_e01_raw_and_zip_walked_with_deleted_files(tmp_path, sqlite_url):
+    card = media.sd_card(tmp_path / "build")
+    seized = tmp_path / "seized"
+    seized.mkdir()
+    e01 = media.ewf(card.disk, seized / "card")
+    split = media.ewf(card.disk, seized / "split", segment_bytes=1 << 20, compression="none")
+    assert len(e01) == 1 and len(split) >= 3
+    raw = seized / "card.dd"
+    shutil.copy(card.disk, raw)
+    phone = media.photos(9, ["DCIM/Camera/P_0001.jpg", "DCIM/Camera/P_0002.jpg"])
+    media.zip_of(seized / "phone.zip", {**phone, "notes.txt": b"not a photo"})
+    before = snapshot(seized)
+    api.init_database(sqlite_url)
+
+    first = api.ingest([seized], "card", database_url=sqlite_url, processes=1)
+
+    files, items, jobs, containers, problems = _books(sqlite_url)
+    assert problems == []
+    for container in (e01[0], split[0], raw):
+        _assert_card_found(sqlite_url, card, container, items, files, jobs)
+    for name, data in phone.items():
+        item = items[f"{seized / 'phone.zip'}!/{name}"]
+        assert files[item.file_id] == media.sha256(data) and not item.deleted
+        assert jobs[item.file_id].status == JobStatus.DONE
+    assert not any(path.startswith(str(seized / "split.E02")) for path in items)
+    assert first.summary.containers == 4 and first.summary.deleted == 6
+    assert first.summary.skipped >= 1 + (len(split) - 1)  # notes.txt, the later segments
+
+    ewf_row = containers[str(e01[0])]
+    assert ewf_row.kind == "ewf" and ewf_row.volume_system == "dos"
+    assert ewf_row.verification == "verified"
+    assert ewf_row.acquisition["case_number"] == "CASE-16"
+    assert ewf_row.acquisition["examiner_name"] == "Test Examiner"
+    assert ewf_row.stored_md5 == hashlib.md5(card.disk.read_bytes()).hexdigest()
+    assert ewf_row.sha256 == media.sha256(e01[0].read_bytes())
+    assert ewf_row.files_found == 6 and ewf_row.deleted_found == 2
+    split_row = containers[str(split[0])]
+    assert [s["name"] for s in split_row.segments] == [p.name for p in split]
+    assert [s["sha256"] for s in split_row.segments] == [media.sha256(p.read_bytes())
+                                                         for p in split]
+    assert split_row.verification == "verified"
+    assert containers[str(raw)].verification == "no_stored_hash"
+    assert containers[str(seized / "phone.zip")].kind == "zip"
+
+    second = api.ingest([seized], "card", database_url=sqlite_url, processes=1)
+    assert second.summary.new_files == 0
+    assert second.summary.already_in_case == first.summary.registered
+    files2, items2, jobs2, containers2, _ = _books(sqlite_url)
+    assert (len(files2), len(items2), len(jobs2), len(containers2)) == \
+        (len(files), len(items), len(jobs), len(containers))
+    assert snapshot(seized) == before  # bytes, mtime and ctime of every container
+
+    rows = json.loads(run_cli("report", "--case", "card", "--format", "json",
+                              env={"LENSPRINT_DATABASE_URL": sqlite_url}).stdout)
+    _, deleted = card.expected(e01[0])
+    deleted_digests = {media.sha256(d) for d in deleted.values()}
+    assert {r["sha256"] for r in rows if r["deleted"]} == deleted_digests
+
+
+def test_cli_no_verify_is_stated_in_the_report(tmp_path, sqlite_url):
+    card = media.sd_card(tmp_path / "build", seed=21)
+    e01 = media.ewf(card.disk, tmp_path / "card")
+    env = {"LENSPRINT_DATABASE_URL": sqlite_url}
+    assert run_cli("init", env=env).returncode == 0
+    result = run_cli("ingest", str(e01[0]), "--case", "nv", "--no-verify", "--processes", "1",
+                     env=env)
+    assert result.returncode == 0, result.stderr
+    assert "1 containers walked (2 deleted files registered)" in result.stdout
+    out = tmp_path / "report.html"
+    assert run_cli("report", "--case", "nv", "--format", "html", "--out", str(out),
+                   env=env).returncode == 0
+    text = out.read_text()
+    assert "verification SKIPPED at ingest (--no-verify)" in text
+    assert "CASE-16" in text and "Test Examiner" in text
