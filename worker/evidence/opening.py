@@ -8,7 +8,13 @@ from lensprint.worker.evidence import sniff
 from lensprint.worker.evidence.archives import TarArchive, ZipArchive
 from lensprint.worker.evidence.disk_image import DiskImage
 from lensprint.worker.evidence.members import Container, ContainerError
-from lensprint.worker.evidence.sources import ByteSource, EwfMedia, HostFiles, split_raw_segments
+from lensprint.worker.evidence.sources import (
+    ByteSource,
+    EwfIncompleteError,
+    EwfMedia,
+    HostFiles,
+    split_raw_segments,
+)
 
 
 def ewf_segments(path: str) -> list[str]:
@@ -35,6 +41,9 @@ def open_media(path: str, kind: str) -> tuple[ByteSource, list[str]]:
         segments = ewf_segments(path)
         try:
             return EwfMedia(segments), segments
+        except EwfIncompleteError as exc:
+            raise ContainerError(f"{', '.join(map(os.path.basename, segments))}: {exc}",
+                                 "ewf_incomplete") from None
         except OSError as exc:
             raise ContainerError(f"libewf cannot open {', '.join(map(os.path.basename, segments))}"
                                  f": {exc}", "ewf_open_failed") from None

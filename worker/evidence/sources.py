@@ -101,6 +101,10 @@ def split_raw_segments(path: str) -> list[str]:
     return segments or [path]
 
 
+class EwfIncompleteError(OSError):
+    """An EWF set whose media cannot be read to its end (a segment missing or cut)."""
+
+
 class EwfMedia:
     """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only."""
 
@@ -109,15 +113,37 @@ class EwfMedia:
 
         self.paths = list(segments)
         self.handle = pyewf.handle()
-        self.handle.open(self.paths, "r")
+        try:
+            self.handle.open(self.paths, "r")
+        except (OSError, RuntimeError) as exc:
+            raise OSError(str(exc)) from None
         self.size = self.handle.get_media_size()
+        # The media's last sector lies in the last segment: a missing or truncated
+        # segment shows here, not somewhere in the middle of a walk.
+        try:
+            self.read_at(max(0, self.size - 512), 512)
+        except OSError as exc:
+            self.handle.close()
+            raise EwfIncompleteError(f"the media cannot be read to its end (a segment missing or "
+                          f"truncated?): {_first_line(exc)}") from None
 
     def read_at(self, offset: int, length: int) -> bytes:
         length = max(0, min(length, self.size - offset))
-        return self.handle.read_buffer_at_offset(length, offset) if length else b""
+        if not length:
+            return b""
+        try:
+            return self.handle.read_buffer_at_offset(length, offset)
+        except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError
+            raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
 
     def close(self) -> None:
         self.handle.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    # libewf chains one line per call level; the first names the failed step.
+    text = str(exc).strip("'\" ")
+    return text.split(". ", 1)[0][:300]
 
 
 class Slice:
