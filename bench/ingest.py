@@ -140,5 +140,171 @@ def main() -> None:
         print(f"{key:38s} {value:.3f}" if isinstance(value, float) else f"{key:38s} {value}")
 
 
+
+# --- Container row (issue 16): files inside an E01 against the same files in a folder.
+
+def _tool_missing(*tools: str) -> str | None:
+    import shutil
+
+    missing = [t for t in tools if shutil.which(t) is None]
+    return f"needs {', '.join(missing)} (dosfstools, mtools, ewf-tools)" if missing else None
+
+
+def _fat32_image(folder: Path, image: Path) -> None:
+    import subprocess
+
+    payload = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+    with open(image, "wb") as handle:
+        handle.truncate((int(payload * 1.2) + (64 << 20)) // 512 * 512)  # whole sectors
+    subprocess.run(["mkfs.fat", "-F", "32", str(image)], check=True, capture_output=True)
+    subprocess.run(["mcopy", "-s", "-i", str(image), *map(str, sorted(folder.iterdir())), "::"],
+                   check=True, capture_output=True)
+
+
+def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """(peak RSS in MB, seconds) of one child process, from its own rusage (wait4)."""
+    import os
+    import subprocess
+
+    t0 = time.perf_counter()
+    child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(child.pid, 0)
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise RuntimeError(f"{command} exited {child.returncode}")
+    return usage.ru_maxrss / 1024, time.perf_counter() - t0
+
+
+def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
+    import subprocess
+
+    from lensprint.worker.evidence import integrity
+    from lensprint.worker.evidence.sources import EwfMedia
+
+    paths = sorted(p for p in folder.rglob("*") if p.is_file())
+    image = work / f"{label}.fat32"
+    _fat32_image(folder, image)
+    # Compressed as FTK Imager and EnCase write them by default, and uncompressed
+    # (ewfacquire's default): libewf's inflate is then the whole difference.
+    for suffix, compression in (("", "deflate:fast"), ("-none", "none")):
+        subprocess.run(["ewfacquire", "-u", "-q", "-c", compression, "-t",
+                        str(work / f"{label}{suffix}"), str(image)], check=True,
+                       capture_output=True)
+    e01 = work / f"{label}.E01"
+    t0 = time.perf_counter()
+    for path in paths:
+        cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
+    decode_s = time.perf_counter() - t0
+    timings = {}
+    for name, source in (("folder", folder), ("e01", e01),
+                         ("e01_uncompressed", work / f"{label}-none.E01"), ("raw", image)):
+        url = f"sqlite:///{work / f'{label}-{name}.db'}"
+        api.init_database(url)
+        engine = make_engine(url)
+        t0 = time.perf_counter()
+        summary = register_paths(session_factory(engine), [source], "bench",
+                                 verify_containers=False)
+        timings[name] = time.perf_counter() - t0
+        engine.dispose()
+        if summary.registered != len(paths):
+            raise RuntimeError(f"{label} {name}: {summary.registered} of {len(paths)} registered")
+    media = EwfMedia([str(e01)])
+    t0 = time.perf_counter()
+    _, stored = integrity.ewf_acquisition(media)
+    outcome = integrity.verify_ewf(media, stored)
+    verify_s = time.perf_counter() - t0
+    media.close()
+    return {
+        "photos": len(paths),
+        "megabytes": sum(p.stat().st_size for p in paths) / 1e6,
+        "bare_decode_files_per_s": rate(len(paths), decode_s),
+        "folder_registration_files_per_s": rate(len(paths), timings["folder"]),
+        "e01_registration_files_per_s": rate(len(paths), timings["e01"]),
+        "raw_registration_files_per_s": rate(len(paths), timings["raw"]),
+        "e01_uncompressed_registration_files_per_s": rate(len(paths),
+                                                          timings["e01_uncompressed"]),
+        "e01_vs_folder": timings["folder"] / timings["e01"],
+        "e01_uncompressed_vs_folder": timings["folder"] / timings["e01_uncompressed"],
+        "raw_vs_folder": timings["folder"] / timings["raw"],
+        "e01_registration_vs_bare_decode": decode_s / timings["e01"],
+        "e01_verification_mb_per_s": media.size / 1e6 / verify_s,
+        "e01_verification": outcome.status,
+    }
+
+
+def container_bench(argv: list[str]) -> None:
+    """Registration inside an E01 and a raw FAT32 image against a folder; memory vs N.
+
+    Run: ``python bench/ingest.py --containers [--n 2000] [--small-n 100] [--size 640x480]``
+    (writes ``bench/results/ingest_containers.json``). Real photos: every JPEG of
+    ``../shared/realdev`` (skipped with a message when absent).
+    """
+    import os
+    import shutil
+    import sys
+
+    parser = argparse.ArgumentParser(description=container_bench.__doc__.splitlines()[0])
+    parser.add_argument("--containers", action="store_true")
+    parser.add_argument("--n", type=int, default=2000)
+    parser.add_argument("--small-n", type=int, default=100)
+    parser.add_argument("--size", default="640x480")
+    args = parser.parse_args(argv)
+    if reason := _tool_missing("mkfs.fat", "mcopy", "ewfacquire"):
+        print(f"container bench skipped: {reason}")
+        return
+    width, height = (int(v) for v in args.size.split("x"))
+    realdev = Path(__file__).resolve().parents[1].parent / "shared" / "realdev"
+    result: dict[str, object] = {"image_size": [width, height],
+                                 "machine": {"cpu_count": os.cpu_count(),
+                                             "python": platform.python_version()}}
+    with tempfile.TemporaryDirectory(prefix="lensprint-bench-containers-") as tmp:
+        work = Path(tmp)
+        simulated = work / "simulated"
+        make_jpegs(simulated, args.n, width, height)
+        result["simulated"] = _throughput_row("simulated", simulated, work)
+        real_jpegs = sorted(p for p in realdev.rglob("*")
+                            if p.suffix.lower() in (".jpg", ".jpeg")) if realdev.is_dir() else []
+        if real_jpegs:
+            real = work / "real"
+            for index, path in enumerate(real_jpegs):
+                target = real / f"d{index // 100:02d}" / f"{index:04d}{path.suffix}"
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy(path, target)
+            result["real_realdev"] = _throughput_row("real", real, work)
+        else:
+            result["real_realdev"] = f"skipped: {realdev} not found"
+        # Flat memory: `lensprint ingest --no-wait` of a raw FAT32 image with small-n
+        # photos and with n photos (the n-photo image is the one built above).
+        small = work / "small"
+        make_jpegs(small, args.small_n, width, height, seed=1)
+        _fat32_image(small, work / "small.fat32")
+        env = dict(os.environ)
+        memory = {}
+        for label, image in (("small", work / "small.fat32"),
+                             ("large", work / "simulated.fat32")):
+            env["LENSPRINT_DATABASE_URL"] = f"sqlite:///{work / f'mem-{label}.db'}"
+            api.init_database(env["LENSPRINT_DATABASE_URL"])
+            memory[label] = _child_peak_rss_mb(
+                [sys.executable, "-m", "lensprint.plugin", "ingest", str(image), "--case",
+                 "m", "--no-wait"], env)
+        result["memory"] = {
+            "small_photos": args.small_n, "large_photos": args.n,
+            "small_image_mb": (work / "small.fat32").stat().st_size / 1e6,
+            "large_image_mb": (work / "simulated.fat32").stat().st_size / 1e6,
+            "small_peak_rss_mb": memory["small"][0], "large_peak_rss_mb": memory["large"][0],
+            "large_minus_small_rss_mb": memory["large"][0] - memory["small"][0],
+        }
+    out = RESULTS.with_name("ingest_containers.json")
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if "--containers" in sys.argv:
+        container_bench(sys.argv[1:])
+    else:
+        main()

@@ -200,10 +200,8 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                     _ingest_container(factory, case_id, hashed, summary, batch, problems,
                                       container_ids, flush, verify_containers, on_verify,
                                       container_limits)
-                elif _is_registrable(hashed):
-                    batch.append(hashed)
                 else:
-                    summary.skipped += 1
+                    _register_or_skip(hashed, batch, summary)
         if len(batch) + len(problems) >= _BATCH_FILES:
             flush()
     flush()
@@ -211,9 +209,13 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
     return summary
 
 
-def _is_registrable(hashed: _Hashed) -> bool:
-    return hashed.format is not None or \
-        Path(hashed.path.rsplit("/", 1)[-1]).suffix.lower() in IMAGE_SUFFIXES
+def _register_or_skip(hashed: _Hashed, batch: list[_Hashed], summary: IngestSummary) -> None:
+    """Queue an image (by content, or by a name that promises one); count the rest skipped."""
+    if hashed.format is not None or \
+            Path(hashed.path.rsplit("/", 1)[-1]).suffix.lower() in IMAGE_SUFFIXES:
+        batch.append(hashed)
+    else:
+        summary.skipped += 1
 
 
 def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashed,
@@ -243,11 +245,7 @@ def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashe
             counts = found[event.container]
             counts[0] += 1
             counts[1] += int(event.deleted)
-            hashed = _from_member(event)
-            if _is_registrable(hashed):
-                batch.append(hashed)
-            else:
-                summary.skipped += 1
+            _register_or_skip(_from_member(event), batch, summary)
         if len(batch) + len(problems) >= _BATCH_FILES:
             flush()
     flush()

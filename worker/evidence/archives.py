@@ -18,6 +18,8 @@ from lensprint.worker.evidence.members import ContainerError, Member, Problem
 from lensprint.worker.evidence.sources import ByteSource, Slice, SourceReader, StreamSource
 
 _ZIP_LOCAL_HEADER = 30  # PKWARE APPNOTE 4.3.7: fixed part of a local file header
+_TAR_END_BYTES = 1024  # POSIX: two zero blocks end the archive
+_TAR_TAIL_CHECKED = 1 << 20
 
 
 def _file_object(source: ByteSource) -> io.BufferedReader:
@@ -84,6 +86,15 @@ class TarArchive:
                     yield self._member(info)
         except (tarfile.TarError, OSError, EOFError) as exc:
             yield Problem("", "corrupt_archive", f"TAR ends in a broken header: {exc}")
+            return
+        # tarfile ends quietly at the first header it cannot read: what follows must
+        # be the end-of-archive zero blocks, else the rest of the archive is unread.
+        rest = self._source.size - self._tar.offset
+        tail = self._source.read_at(self._tar.offset, min(rest, _TAR_TAIL_CHECKED))
+        if rest < _TAR_END_BYTES or tail.count(0) != len(tail):
+            yield Problem("", "corrupt_archive",
+                          f"TAR stops at byte {self._tar.offset} of {self._source.size}: "
+                          "a broken or cut header, the rest is not walked")
 
     def candidates(self, inner_path: str) -> list[Member]:
         try:

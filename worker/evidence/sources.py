@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import os
 import re
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
@@ -101,6 +102,10 @@ def split_raw_segments(path: str) -> list[str]:
     return segments or [path]
 
 
+_BLOCK_BYTES = 256 << 10
+_CACHED_BLOCKS = 32  # 8 MiB per open EWF set
+
+
 class EwfIncompleteError(OSError):
     """An EWF set whose media cannot be read to its end (a segment missing or cut)."""
 
@@ -118,6 +123,7 @@ class EwfMedia:
         except (OSError, RuntimeError) as exc:
             raise OSError(str(exc)) from None
         self.size = self.handle.get_media_size()
+        self._blocks: OrderedDict[int, bytes] = OrderedDict()
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -131,6 +137,28 @@ class EwfMedia:
         length = max(0, min(length, self.size - offset))
         if not length:
             return b""
+        if length >= _BLOCK_BYTES:  # a long read (hashing, verification) goes straight
+            return self._read(offset, length)
+        first, last = offset // _BLOCK_BYTES, (offset + length - 1) // _BLOCK_BYTES
+        data = b"".join(self._block(index) for index in range(first, last + 1))
+        start = offset - first * _BLOCK_BYTES
+        return data[start:start + length]
+
+    def _block(self, index: int) -> bytes:
+        # TSK asks for one cluster or sector at a time; libewf inflates a whole
+        # 32 KiB chunk for each such read, so blocks of several chunks are kept.
+        block = self._blocks.get(index)
+        if block is None:
+            block = self._read(index * _BLOCK_BYTES,
+                               min(_BLOCK_BYTES, self.size - index * _BLOCK_BYTES))
+            self._blocks[index] = block
+            while len(self._blocks) > _CACHED_BLOCKS:
+                self._blocks.popitem(last=False)
+        else:
+            self._blocks.move_to_end(index)
+        return block
+
+    def _read(self, offset: int, length: int) -> bytes:
         try:
             return self.handle.read_buffer_at_offset(length, offset)
         except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError

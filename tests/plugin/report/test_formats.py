@@ -27,6 +27,8 @@ def _from_csv(record: dict[str, str]) -> dict:
             row[key] = [] if key in ("paths", "flags") else None
         elif key in _NUMBERS:
             row[key] = _NUMBERS[key](cell)
+        elif key == "deleted":
+            row[key] = {"True": True, "False": False}[cell]
         elif key in ("paths", "flags"):
             row[key] = [csv_text_value(v) for v in cell.split(";")]
         else:

@@ -1,0 +1,102 @@
+"""Walking containers: GPT and MBR volumes, split raw, archives inside partitions, TAR."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import tarfile
+
+import container_images as media
+
+from lensprint.worker.evidence.archives import TarArchive
+from lensprint.worker.evidence.disk_image import DiskImage
+from lensprint.worker.evidence.members import Member, Problem
+from lensprint.worker.evidence.reader import ContainerCache, open_nested, read_evidence_at
+from lensprint.worker.evidence.sources import HostFiles, split_raw_segments
+
+MAX = 1 << 30
+
+
+def _members(container) -> dict[str, Member]:
+    found = {}
+    for item in container.walk():
+        assert not isinstance(item, Problem), item
+        found[item.inner_path] = item
+    return found
+
+
+def _content(member: Member) -> bytes:
+    return member.open().read_at(0, member.size)
+
+
+def test_gpt_disk_with_two_partitions(tmp_path):
+    media.require("sfdisk")
+    one = media.fat16(tmp_path / "one.fat", media.photos(1, ["IMG_0001.JPG"]), [])
+    two = media.fat16(tmp_path / "two.fat", media.photos(2, ["IMG_0002.JPG"]), [])
+    disk = tmp_path / "gpt.img"
+    sectors = [-(-v.image.stat().st_size // 512) for v in (one, two)]
+    with open(disk, "wb") as handle:
+        handle.truncate((2048 + sum(sectors) + 4096 + 2048) * 512)
+    layout = "label: gpt\n" + "".join(
+        f"start={start}, size={size}, type=EBD0A0A2-B9E5-4433-87C0-68B6B72699C7\n"
+        for start, size in ((2048, sectors[0]), (2048 + sectors[0] + 2048, sectors[1])))
+    subprocess.run(["sfdisk", "-q", str(disk)], input=layout, text=True, check=True,
+                   capture_output=True)
+    with open(disk, "r+b") as handle:
+        for start, volume in ((2048, one), (2048 + sectors[0] + 2048, two)):
+            handle.seek(start * 512)
+            handle.write(volume.image.read_bytes())
+    image = DiskImage(HostFiles([disk]))
+    assert image.volume_system == "gpt"
+    found = _members(image)
+    assert _content(found["p1/DCIM/IMG_0001.JPG"]) == one.live["DCIM/IMG_0001.JPG"]
+    assert _content(found["p2/DCIM/IMG_0002.JPG"]) == two.live["DCIM/IMG_0002.JPG"]
+
+
+def test_split_raw_segments_read_as_one_disk(tmp_path):
+    card = media.sd_card(tmp_path / "build")
+    data = card.disk.read_bytes()
+    third = len(data) // 3 // 512 * 512
+    for index, chunk in enumerate((data[:third], data[third:2 * third], data[2 * third:])):
+        (tmp_path / f"card.{index + 1:03d}").write_bytes(chunk)
+    first = str(tmp_path / "card.001")
+    assert split_raw_segments(first) == [str(tmp_path / f"card.{i:03d}") for i in (1, 2, 3)]
+    live, deleted = card.expected(first)
+    cache = ContainerCache()
+    for path, content in {**live, **deleted}.items():
+        assert read_evidence_at(path, expected_sha256=media.sha256(content), max_bytes=MAX,
+                                cache=cache) == content
+
+
+def test_a_zip_inside_a_fat_partition_is_opened_in_place(tmp_path):
+    photos = media.photos(3, ["DCIM/a.jpg", "DCIM/b.jpg"])
+    archive = tmp_path / "BACKUP.ZIP"
+    media.zip_of(archive, photos)
+    volume = media.fat16(tmp_path / "card.fat", {"BACKUP.ZIP": archive.read_bytes()}, [])
+    found = _members(DiskImage(HostFiles([volume.image])))
+    nested = open_nested(found["DCIM/BACKUP.ZIP"])
+    inside = _members(nested)
+    assert {name: _content(m) for name, m in inside.items()} == photos
+    path = f"{volume.image}!/DCIM/BACKUP.ZIP!/DCIM/b.jpg"
+    assert read_evidence_at(path, expected_sha256=media.sha256(photos["DCIM/b.jpg"]),
+                            max_bytes=MAX, cache=ContainerCache()) == photos["DCIM/b.jpg"]
+
+
+def test_tar_members_and_a_truncated_tar(tmp_path):
+    photos = media.photos(4, ["sdcard/DCIM/a.jpg", "sdcard/DCIM/b.jpg"])
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w", format=tarfile.USTAR_FORMAT) as archive:
+        for name, data in photos.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            archive.addfile(info, io.BytesIO(data))
+    whole = tmp_path / "phone.tar"
+    whole.write_bytes(buffer.getvalue())
+    found = _members(TarArchive(HostFiles([whole])))
+    assert {name: _content(m) for name, m in found.items()} == photos
+    cut = tmp_path / "cut.tar"
+    first_size = 512 + -(-len(photos["sdcard/DCIM/a.jpg"]) // 512) * 512
+    cut.write_bytes(buffer.getvalue()[: first_size + 100])  # the second header cut short
+    items = list(TarArchive(HostFiles([cut])).walk())
+    assert [i.inner_path for i in items if isinstance(i, Member)] == ["sdcard/DCIM/a.jpg"]
+    assert any(isinstance(i, Problem) and i.code == "corrupt_archive" for i in items)
