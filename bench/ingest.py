@@ -150,12 +150,13 @@ def _tool_missing(*tools: str) -> str | None:
     return f"needs {', '.join(missing)} (dosfstools, mtools, ewf-tools)" if missing else None
 
 
-def _fat32_image(folder: Path, image: Path) -> None:
+def _fat32_image(folder: Path, image: Path, size_bytes: int | None = None) -> None:
     import subprocess
 
     payload = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
-    with open(image, "wb") as handle:
-        handle.truncate((int(payload * 1.2) + (64 << 20)) // 512 * 512)  # whole sectors
+    size_bytes = size_bytes or int(payload * 1.2) + (64 << 20)
+    with open(image, "wb") as handle:  # sparse: free space costs no disk
+        handle.truncate(size_bytes // 512 * 512)  # whole sectors
     subprocess.run(["mkfs.fat", "-F", "32", str(image)], check=True, capture_output=True)
     subprocess.run(["mcopy", "-s", "-i", str(image), *map(str, sorted(folder.iterdir())), "::"],
                    check=True, capture_output=True)
@@ -174,6 +175,9 @@ def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, 
     if child.returncode != 0:
         raise RuntimeError(f"{command} exited {child.returncode}")
     return usage.ru_maxrss / 1024, time.perf_counter() - t0
+
+
+_REPEATS = 2
 
 
 def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
@@ -196,19 +200,23 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     for path in paths:
         cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
     decode_s = time.perf_counter() - t0
-    timings = {}
-    for name, source in (("folder", folder), ("e01", e01),
-                         ("e01_uncompressed", work / f"{label}-none.E01"), ("raw", image)):
-        url = f"sqlite:///{work / f'{label}-{name}.db'}"
-        api.init_database(url)
-        engine = make_engine(url)
-        t0 = time.perf_counter()
-        summary = register_paths(session_factory(engine), [source], "bench",
-                                 verify_containers=False)
-        timings[name] = time.perf_counter() - t0
-        engine.dispose()
-        if summary.registered != len(paths):
-            raise RuntimeError(f"{label} {name}: {summary.registered} of {len(paths)} registered")
+    # Interleaved and repeated (best of REPEATS, fresh database each): the machine is
+    # shared, and a burst of load on one side would otherwise decide the ratio.
+    timings: dict[str, float] = {}
+    for repeat in range(_REPEATS):
+        for name, source in (("folder", folder), ("e01", e01),
+                             ("e01_uncompressed", work / f"{label}-none.E01"), ("raw", image)):
+            url = f"sqlite:///{work / f'{label}-{name}-{repeat}.db'}"
+            api.init_database(url)
+            engine = make_engine(url)
+            t0 = time.perf_counter()
+            summary = register_paths(session_factory(engine), [source], "bench",
+                                     verify_containers=False)
+            timings[name] = min(timings.get(name, float("inf")), time.perf_counter() - t0)
+            engine.dispose()
+            if summary.registered != len(paths):
+                raise RuntimeError(f"{label} {name}: {summary.registered} of {len(paths)} "
+                                   "registered")
     media = EwfMedia([str(e01)])
     t0 = time.perf_counter()
     _, stored = integrity.ewf_acquisition(media)
@@ -249,6 +257,8 @@ def container_bench(argv: list[str]) -> None:
     parser.add_argument("--n", type=int, default=2000)
     parser.add_argument("--small-n", type=int, default=100)
     parser.add_argument("--size", default="640x480")
+    parser.add_argument("--large-image-mb", type=int, default=4096,
+                        help="size of the raw image holding the n photos for the memory row")
     args = parser.parse_args(argv)
     if reason := _tool_missing("mkfs.fat", "mcopy", "ewfacquire"):
         print(f"container bench skipped: {reason}")
@@ -275,14 +285,15 @@ def container_bench(argv: list[str]) -> None:
         else:
             result["real_realdev"] = f"skipped: {realdev} not found"
         # Flat memory: `lensprint ingest --no-wait` of a raw FAT32 image with small-n
-        # photos and with n photos (the n-photo image is the one built above).
+        # photos and of a --large-image-mb one (sparse) with the n photos.
         small = work / "small"
         make_jpegs(small, args.small_n, width, height, seed=1)
         _fat32_image(small, work / "small.fat32")
+        _fat32_image(simulated, work / "large.fat32", args.large_image_mb << 20)
         env = dict(os.environ)
         memory = {}
         for label, image in (("small", work / "small.fat32"),
-                             ("large", work / "simulated.fat32")):
+                             ("large", work / "large.fat32")):
             env["LENSPRINT_DATABASE_URL"] = f"sqlite:///{work / f'mem-{label}.db'}"
             api.init_database(env["LENSPRINT_DATABASE_URL"])
             memory[label] = _child_peak_rss_mb(
@@ -291,9 +302,10 @@ def container_bench(argv: list[str]) -> None:
         result["memory"] = {
             "small_photos": args.small_n, "large_photos": args.n,
             "small_image_mb": (work / "small.fat32").stat().st_size / 1e6,
-            "large_image_mb": (work / "simulated.fat32").stat().st_size / 1e6,
+            "large_image_mb": (work / "large.fat32").stat().st_size / 1e6,
             "small_peak_rss_mb": memory["small"][0], "large_peak_rss_mb": memory["large"][0],
             "large_minus_small_rss_mb": memory["large"][0] - memory["small"][0],
+            "small_ingest_s": memory["small"][1], "large_ingest_s": memory["large"][1],
         }
     out = RESULTS.with_name("ingest_containers.json")
     out.parent.mkdir(exist_ok=True)

@@ -23,7 +23,7 @@ from lensprint.worker.evidence.paths import inside
 from lensprint.worker.evidence.reader import open_nested
 from lensprint.worker.evidence.sources import EwfMedia
 
-_CHUNK_BYTES = 1 << 20
+_CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 
 # Names that promise a disk image: such a file whose content TSK cannot read is
 # recorded with the reason (a corrupt image), other files with a stray 0x55AA at

@@ -27,7 +27,7 @@ def require(*tools: str) -> None:
     missing = [tool for tool in tools if shutil.which(tool) is None]
     if missing:
         pytest.skip(f"needs {', '.join(missing)} (Debian: dosfstools, mtools, e2fsprogs, "
-                    "fdisk, ewf-tools; .ci/run installs them)")
+                    "fdisk, ewf-tools, ntfs-3g; .ci/run installs them)")
 
 
 def _run(*command: str | Path) -> None:

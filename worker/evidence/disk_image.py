@@ -23,6 +23,8 @@ from lensprint.worker.evidence.sources import ByteSource
 # are found through their directory entries instead).
 _VIRTUAL_TYPES = (pytsk3.TSK_FS_META_TYPE_VIRT, pytsk3.TSK_FS_META_TYPE_VIRT_DIR)
 _MAX_DIRECTORY_DEPTH = 256
+# NTFS's MFT entries 0-15 are its metadata files ($MFT, $LogFile, $Bitmap, $Extend…).
+_NTFS_RESERVED_ENTRIES = 16
 # TSK lists a FAT volume label as a file named "<label> (Volume Label Entry)".
 _FAT_LABEL = "(Volume Label Entry)"
 
@@ -122,6 +124,7 @@ class DiskImage:
 
     def _walk_fs(self, prefix: str, fs: pytsk3.FS_Info) -> Iterator[Member | Problem]:
         root = fs.info.root_inum
+        ntfs = bool(int(fs.info.ftype) & int(pytsk3.TSK_FS_TYPE_NTFS_DETECT))
         seen = {root}
         stack: list[tuple[str, int, bool, int]] = [(prefix, root, False, 0)]
         while stack:
@@ -140,6 +143,8 @@ class DiskImage:
                         name.endswith(_FAT_LABEL):
                     continue
                 meta = entry.info.meta
+                if ntfs and meta.addr < _NTFS_RESERVED_ENTRIES:
+                    continue  # $MFT, $LogFile, $Extend…: the file system's own records
                 path = f"{folder}/{name}" if folder else name
                 deleted = folder_deleted or _is_deleted(entry)
                 if meta.type == pytsk3.TSK_FS_META_TYPE_DIR:

@@ -20,7 +20,7 @@ from lensprint.worker.evidence.opening import open_container, open_media
 from lensprint.worker.evidence.paths import SEPARATOR, split_host
 from lensprint.worker.evidence_io import open_read_only, read_evidence
 
-_CHUNK_BYTES = 1 << 20
+_CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 _CACHED_HOSTS = 4
 _CACHED_NESTED = 16
 

@@ -78,3 +78,19 @@ def test_container_kinds_by_content():
     assert sniff.container_kind(bytes(boot)) == "disk"
     assert sniff.disk_signature(bytes(boot)) == "boot_sector"  # weak: checked by opening
     assert sniff.container_kind(b"\xff\xd8\xff\xe0" + bytes(4000)) is None
+
+
+def test_a_changed_image_is_opened_again_and_its_changed_file_fails_hash_changed(tmp_path):
+    card = media.sd_card(tmp_path / "build")
+    live, _ = card.expected(card.disk)
+    path, data = next(iter(live.items()))
+    cache = ContainerCache()
+    assert read_evidence_at(path, expected_sha256=media.sha256(data), max_bytes=MAX,
+                            cache=cache) == data
+    image = card.disk.read_bytes()
+    at = image.index(data)
+    card.disk.write_bytes(image[:at + 100] + b"X" + image[at + 101:])  # one byte of it
+    with pytest.raises(AnalysisError) as changed:
+        read_evidence_at(path, expected_sha256=media.sha256(data), max_bytes=MAX, cache=cache)
+    assert changed.value.code == "hash_changed"
+    assert cache.opens == 2

@@ -100,3 +100,21 @@ def test_tar_members_and_a_truncated_tar(tmp_path):
     items = list(TarArchive(HostFiles([cut])).walk())
     assert [i.inner_path for i in items if isinstance(i, Member)] == ["sdcard/DCIM/a.jpg"]
     assert any(isinstance(i, Problem) and i.code == "corrupt_archive" for i in items)
+
+
+def test_ntfs_files_carry_their_mft_entry(tmp_path):
+    media.require("mkntfs", "ntfscp")
+    image = tmp_path / "ntfs.img"
+    with open(image, "wb") as handle:
+        handle.truncate(16 << 20)
+    subprocess.run(["mkntfs", "-F", "-f", "-q", str(image)], check=True, capture_output=True)
+    photos = media.photos(5, ["IMG_0001.JPG", "IMG_0002.JPG"])
+    for name, data in photos.items():
+        (tmp_path / name).write_bytes(data)
+        subprocess.run(["ntfscp", "-q", str(image), str(tmp_path / name), f"/{name}"],
+                       check=True, capture_output=True)
+    found = _members(DiskImage(HostFiles([image])))
+    for name, data in photos.items():
+        member = found[name]
+        assert _content(member) == data and not member.deleted
+        assert member.inode >= 64  # NTFS user files start after the reserved MFT entries
