@@ -238,10 +238,11 @@ def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashe
             summary.containers += 1
             found[event.path] = [0, 0]
             continue
-        summary.found += 1
         if isinstance(event, FoundPath):
+            summary.found += event.path != host.path  # the host was counted by the walk
             problems.append(event)
         else:
+            summary.found += 1
             counts = found[event.container]
             counts[0] += 1
             counts[1] += int(event.deleted)
