@@ -133,3 +133,21 @@ def test_cli_no_verify_is_stated_in_the_report(tmp_path, sqlite_url):
     text = out.read_text()
     assert "verification SKIPPED at ingest (--no-verify)" in text
     assert "CASE-16" in text and "Test Examiner" in text
+
+
+def test_ewf_verification_streams_with_progress(tmp_path, sqlite_url):
+    from lensprint.plugin.ingest import register_paths
+
+    card = media.sd_card(tmp_path / "build", seed=33)
+    e01 = media.ewf(card.disk, tmp_path / "card")[0]
+    api.init_database(sqlite_url)
+    calls = []
+    engine = make_engine(sqlite_url)
+    try:
+        register_paths(session_factory(engine), [e01], "progress",
+                       on_verify=lambda path, done, total: calls.append((path, done, total)))
+    finally:
+        engine.dispose()
+    size = card.disk.stat().st_size
+    assert len(calls) >= 2 and all(c[0] == str(e01) and c[2] == size for c in calls)
+    assert [c[1] for c in calls] == sorted(c[1] for c in calls) and calls[-1][1] == size
