@@ -128,12 +128,14 @@ def ingest(paths: Iterable[str | os.PathLike[str]], case: str, *,
            database_url: str | None = None, broker_url: str | None = None,
            wait: bool = True, processes: int | None = None, follow_symlinks: bool = False,
            evidence_ref: str | None = None, progress: IngestProgress | None = None,
-           poll_interval_s: float = 0.5, verify_containers: bool = True) -> IngestResult:
+           poll_interval_s: float = 0.5, verify_containers: bool = True,
+           carve: bool = False) -> IngestResult:
     """Register every image under ``paths`` in ``case`` and get it analysed.
 
     Disk images and archives among ``paths`` are walked in place; an EWF image's
     stored hashes are recomputed unless ``verify_containers`` is False (the
-    report then says that verification was skipped).
+    report then says that verification was skipped); ``carve`` also carves JPEGs
+    from the space no file claims in them.
 
     Embedded default (no broker): local worker processes analyse the queued files
     (unless ``wait`` is False: they stay queued for ``lensprint worker``).
@@ -145,7 +147,8 @@ def ingest(paths: Iterable[str | os.PathLike[str]], case: str, *,
         return _ingest(url, factory, paths, case, broker_url=broker_url, wait=wait,
                        processes=processes, follow_symlinks=follow_symlinks,
                        evidence_ref=evidence_ref, progress=progress,
-                       poll_interval_s=poll_interval_s, verify_containers=verify_containers)
+                       poll_interval_s=poll_interval_s, verify_containers=verify_containers,
+                       carve=carve)
 
 
 def _existing(paths: Iterable[str | os.PathLike[str]]) -> list[str]:
@@ -160,13 +163,13 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
             broker_url: str | None, wait: bool, processes: int | None, follow_symlinks: bool,
             evidence_ref: str | None, progress: IngestProgress | None,
             poll_interval_s: float, score: bool = True,
-            verify_containers: bool = True) -> IngestResult:
+            verify_containers: bool = True, carve: bool = False) -> IngestResult:
     broker_url = broker_url if broker_url is not None else broker_url_from_env()
     summary = register_paths(factory, paths, case, follow_symlinks=follow_symlinks,
                              evidence_ref=evidence_ref,
                              on_progress=progress.registered if progress else None,
                              verify_containers=verify_containers,
-                             on_verify=getattr(progress, "verifying", None))
+                             on_verify=getattr(progress, "verifying", None), carve=carve)
     requeue_stale(factory, summary.job_ids)  # running jobs of dead workers are queued again
     job_ids = summary.job_ids
     if broker_url:

@@ -77,15 +77,18 @@ def analyze(images: tuple[Path, ...], as_json: bool) -> None:
 @click.option("--evidence-ref", default=None, help="The host system's id for these items.")
 @click.option("--no-verify", is_flag=True,
               help="Do not recompute the hashes stored in EWF images (the report says so).")
+@click.option("--carve", is_flag=True,
+              help="Also carve JPEGs from the space no file claims in disk images.")
 def ingest(paths: tuple[Path, ...], case: str, no_wait: bool, processes: int | None,
-           follow_symlinks: bool, evidence_ref: str | None, no_verify: bool) -> None:
+           follow_symlinks: bool, evidence_ref: str | None, no_verify: bool,
+           carve: bool) -> None:
     """Register every image under PATHS in a case and analyse it."""
     from lensprint.plugin.progress import IngestProgressBars
 
     with IngestProgressBars() as bars:
         result = api.ingest(paths, case, wait=not no_wait, processes=processes,
                             follow_symlinks=follow_symlinks, evidence_ref=evidence_ref,
-                            progress=bars, verify_containers=not no_verify)
+                            progress=bars, verify_containers=not no_verify, carve=carve)
     s = result.status
     click.echo(f"{result.summary.line()}; case {s.case}: {s.files} files, {s.done} analysed, "
                f"{s.failed} failed, {s.queued + s.running} waiting")

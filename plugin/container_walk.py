@@ -82,6 +82,7 @@ class MemberHashed:
     container: str
     deleted: bool
     inode: int | None
+    carved: bool = False
 
 
 Event = ContainerRecord | MemberHashed | FoundPath
@@ -90,6 +91,7 @@ Event = ContainerRecord | MemberHashed | FoundPath
 @dataclass
 class _Budget:
     limits: ContainerLimits
+    carve: bool = False
     archive_bytes: int = 0
     files: int = 0
     exceeded: str | None = None
@@ -112,7 +114,8 @@ def _hash_member(member: Member) -> tuple[str, bytes]:
 
 def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
                    limits: ContainerLimits | None = None,
-                   on_verify: Callable[[int, int], None] | None = None) -> Iterator[Event]:
+                   on_verify: Callable[[int, int], None] | None = None,
+                   carve: bool = False) -> Iterator[Event]:
     """Yield the record of the host container at ``path``, then its files and problems.
 
     Parameters
@@ -125,6 +128,8 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         Of the file at ``path``, already hashed by the caller.
     verify : bool
         Recompute an EWF image's stored MD5/SHA-1 (streamed); False records ``skipped``.
+    carve : bool
+        Also carve JPEGs from the space no file claims in each file system.
     """
     limits = limits or ContainerLimits.from_env()
     try:
@@ -148,14 +153,14 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
                 record.verification = integrity.SKIPPED
                 record.verification_detail = "verification skipped (--no-verify)"
         try:
-            container = open_container(media, kind)
+            container = open_container(media, kind, carve=carve)
         except ContainerError as exc:
             yield record
             yield FoundPath(path, exc.code, str(exc))
             return
         record.volume_system = getattr(container, "volume_system", None)
         yield record
-        yield from _walk(container, path, 1, _Budget(limits))
+        yield from _walk(container, path, 1, _Budget(limits, carve))
     finally:
         media.close()
 
@@ -199,7 +204,7 @@ def _member_events(member: Member, prefix: str, depth: int,
                             f"container nested deeper than {budget.limits.max_depth}")
             return
         try:
-            nested = open_nested(member)
+            nested = open_nested(member, carve=budget.carve)
         except (ContainerError, OSError) as exc:
             weak = kind == sniff.DISK and sniff.disk_signature(head) == "boot_sector"
             if not weak:
@@ -214,4 +219,4 @@ def _member_events(member: Member, prefix: str, depth: int,
             yield from _walk(nested, path, depth + 1, budget)
             return
     yield MemberHashed(path, sha256, member.size, image_format, prefix, member.deleted,
-                       member.inode)
+                       member.inode, member.carved)

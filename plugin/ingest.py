@@ -54,6 +54,7 @@ class IngestSummary:
     skipped: int = 0
     containers: int = 0
     deleted: int = 0
+    carved: int = 0
     problems: list[tuple[str, str]] = field(default_factory=list)
     job_ids: list[int] = field(default_factory=list)
 
@@ -63,7 +64,8 @@ class IngestSummary:
                 f"({self.new_files} new contents, {self.already_in_case} already in the case), "
                 f"{self.skipped} skipped as not images, {len(self.problems)} unreadable"
                 + (f", {self.containers} containers walked ({self.deleted} deleted files "
-                   "registered)" if self.containers else ""))
+                   "registered)" if self.containers else "")
+                + (f", {self.carved} JPEGs carved" if self.carved else ""))
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,7 @@ class _Hashed:
     container: str | None = None
     deleted: bool = False
     inode: int | None = None
+    carved: bool = False
 
 
 def hash_and_sniff(path: str) -> _Hashed:
@@ -90,7 +93,8 @@ def hash_and_sniff(path: str) -> _Hashed:
 
 def _from_member(member: MemberHashed) -> _Hashed:
     return _Hashed(member.path, member.sha256, member.size_bytes, member.format,
-                   container=member.container, deleted=member.deleted, inode=member.inode)
+                   container=member.container, deleted=member.deleted, inode=member.inode,
+                   carved=member.carved)
 
 
 def _register_batch(session: Session, case_id: int, batch: list[_Hashed],
@@ -122,9 +126,10 @@ def _register_batch(session: Session, case_id: int, batch: list[_Hashed],
         else:
             session.add(CaseItem(case_id=case_id, file_id=file.id, source_path=hashed.path,
                                  evidence_ref=evidence_ref, deleted=hashed.deleted,
-                                 inode=hashed.inode,
+                                 inode=hashed.inode, carved=hashed.carved,
                                  container_id=container_ids.get(hashed.container or "")))
             summary.deleted += int(hashed.deleted)
+            summary.carved += int(hashed.carved)
             items.add((file.id, hashed.path))
         summary.registered += 1
         if file.id not in with_job:
@@ -152,7 +157,8 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                    on_progress: Callable[[IngestSummary], None] | None = None,
                    verify_containers: bool = True,
                    on_verify: Callable[[str, int, int], None] | None = None,
-                   container_limits: ContainerLimits | None = None) -> IngestSummary:
+                   container_limits: ContainerLimits | None = None,
+                   carve: bool = False) -> IngestSummary:
     """Register every image under ``paths`` in case ``case_name`` (committed in batches).
 
     A file is an image if its content says so; a file whose name promises an image
@@ -161,7 +167,8 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
     A disk image or archive (by content) is recorded as a container and every file
     in it is handled the same way, at its path ``<container>!/<partition>/<path>``;
     ``verify_containers`` recomputes an EWF image's stored hashes (``on_verify``
-    gets the path, bytes read and media size).
+    gets the path, bytes read and media size); ``carve`` also carves JPEGs from the
+    space no file claims in disk images (``<partition>/$carved/<byte offset>.jpg``).
     """
     summary = IngestSummary()
     container_ids: dict[str, int] = {}
@@ -199,7 +206,7 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                     flush()  # the container's row is committed before its files
                     _ingest_container(factory, case_id, hashed, summary, batch, problems,
                                       container_ids, flush, verify_containers, on_verify,
-                                      container_limits)
+                                      container_limits, carve)
                 else:
                     _register_or_skip(hashed, batch, summary)
         if len(batch) + len(problems) >= _BATCH_FILES:
@@ -222,14 +229,14 @@ def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashe
                       summary: IngestSummary, batch: list[_Hashed], problems: list[FoundPath],
                       container_ids: dict[str, int], flush: Callable[[], None],
                       verify: bool, on_verify: Callable[[str, int, int], None] | None,
-                      limits: ContainerLimits | None) -> None:
+                      limits: ContainerLimits | None, carve: bool) -> None:
     """Walk one host container: its records, its files (in batches), its problems."""
     with factory() as session:
         verify = verify and needs_verification(session, case_id, host.path, host.sha256)
     found: dict[str, list[int]] = {}  # container path -> [files, deleted files]
     events = walk_container(
         host.path, host.container_kind, host.sha256, host.size_bytes, verify=verify,
-        limits=limits,
+        limits=limits, carve=carve,
         on_verify=(lambda done, total: on_verify(host.path, done, total)) if on_verify else None)
     for event in events:
         if isinstance(event, ContainerRecord):

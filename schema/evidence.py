@@ -67,6 +67,8 @@ class CaseItem(Base):
         ForeignKey("lensprint_containers.id"), index=True)
     deleted: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     inode: Mapped[int | None] = mapped_column(BigInteger)
+    # Carved from space no file claims (its path: <partition>/$carved/<offset>.jpg).
+    carved: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     found_at: Mapped[CreatedAt]
 
     case: Mapped[Case] = relationship(back_populates="items")

@@ -5,7 +5,7 @@ Revises: 0002
 Create Date: 2026-12-17
 
 Containers (disk images, archives) as evidence; a case item's container, its
-deleted flag and inode.
+deleted and carved flags and inode.
 """
 from collections.abc import Sequence
 
@@ -52,6 +52,7 @@ def upgrade() -> None:
         batch_op.add_column(sa.Column('container_id', sa.BigInteger().with_variant(sa.Integer(), 'sqlite'), nullable=True))
         batch_op.add_column(sa.Column('deleted', sa.Boolean(), server_default=sa.false(), nullable=False))
         batch_op.add_column(sa.Column('inode', sa.BigInteger(), nullable=True))
+        batch_op.add_column(sa.Column('carved', sa.Boolean(), server_default=sa.false(), nullable=False))
         batch_op.create_index(batch_op.f('ix_lensprint_case_items_container_id'), ['container_id'], unique=False)
         batch_op.create_foreign_key(batch_op.f('fk_lensprint_case_items_container_id_lensprint_containers'), 'lensprint_containers', ['container_id'], ['id'])
 
@@ -61,6 +62,7 @@ def downgrade() -> None:
     with op.batch_alter_table('lensprint_case_items', schema=None) as batch_op:
         batch_op.drop_constraint(batch_op.f('fk_lensprint_case_items_container_id_lensprint_containers'), type_='foreignkey')
         batch_op.drop_index(batch_op.f('ix_lensprint_case_items_container_id'))
+        batch_op.drop_column('carved')
         batch_op.drop_column('inode')
         batch_op.drop_column('deleted')
         batch_op.drop_column('container_id')

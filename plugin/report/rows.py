@@ -33,7 +33,7 @@ REPORT_FIELDS += ("deleted",)
 # Added keys (SPEC allows additions): measurement quality, EXIF context, provenance.
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
-                "model_version", "algorithm_version")
+                "model_version", "algorithm_version", "carved")
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -108,17 +108,20 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
     """
     case = find_case(session, case_name)
     items = session.execute(
-        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256, CaseItem.deleted)
+        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256, CaseItem.deleted,
+               CaseItem.carved)
         .join(EvidenceFile, EvidenceFile.id == CaseItem.file_id)
         .where(CaseItem.case_id == case.id).order_by(CaseItem.id)).all()
     paths: dict[int, list[str]] = defaultdict(list)
     sha: dict[int, str] = {}
     deleted: dict[int, bool] = {}
-    for file_id, path, digest, item_deleted in items:
+    carved: dict[int, bool] = {}
+    for file_id, path, digest, item_deleted, item_carved in items:
         if path not in paths[file_id]:
             paths[file_id].append(path)
         sha[file_id] = digest
         deleted[file_id] = deleted.get(file_id, True) and bool(item_deleted)
+        carved[file_id] = carved.get(file_id, True) and bool(item_carved)
     ids = select(CaseItem.file_id).where(CaseItem.case_id == case.id).scalar_subquery()
     jobs = _by_file(session, AnalysisJob, _JOB_COLUMNS, ids, ANALYSIS_VERSION)
     exifs = _by_file(session, ExifRecordRow, _EXIF_COLUMNS, ids, EXIF_VERSION)
@@ -161,6 +164,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "exif_datetime_original": record.datetime_original if record else None,
             "model_version": match.version if match else None,
             "algorithm_version": job.algorithm_version if job else None,
+            "carved": carved[file_id],
         })
     return rows
 

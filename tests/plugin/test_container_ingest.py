@@ -151,3 +151,31 @@ def test_ewf_verification_streams_with_progress(tmp_path, sqlite_url):
     size = card.disk.stat().st_size
     assert len(calls) >= 2 and all(c[0] == str(e01) and c[2] == size for c in calls)
     assert [c[1] for c in calls] == sorted(c[1] for c in calls) and calls[-1][1] == size
+
+
+def test_carving_finds_a_jpeg_whose_directory_entry_is_gone(tmp_path, sqlite_url):
+    volume = media.fat16(tmp_path / "card.img", media.photos(41, ["IMG_0001.JPG",
+                                                                   "IMG_0002.JPG"]),
+                         ["IMG_0001.JPG"])
+    image = bytearray(volume.image.read_bytes())
+    entry = image.find(b"\xe5MG_0001JPG")  # the deleted 8.3 directory entry
+    assert entry > 0
+    image[entry:entry + 32] = bytes(32)  # the name is gone, the clusters are not
+    volume.image.write_bytes(bytes(image))
+    lost = volume.deleted["DCIM/_MG_0001.JPG"]
+    api.init_database(sqlite_url)
+
+    plain = api.ingest([volume.image], "plain", database_url=sqlite_url, processes=1)
+    carved = api.ingest([volume.image], "carved", database_url=sqlite_url, processes=1,
+                        carve=True)
+
+    assert plain.summary.carved == 0 and carved.summary.carved == 1
+    files, items, jobs, _, problems = _books(sqlite_url)
+    assert problems == []
+    hits = [i for path, i in items.items() if "$carved" in path]
+    assert len(hits) == 1  # the live JPEG's blocks are claimed: not carved twice
+    item = hits[0]
+    offset = image.find(lost)
+    assert item.source_path == f"{volume.image}!/$carved/{offset}.jpg"
+    assert item.carved and not item.deleted and files[item.file_id] == media.sha256(lost)
+    assert jobs[item.file_id].status == JobStatus.DONE  # the worker read it back

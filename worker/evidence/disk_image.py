@@ -15,8 +15,9 @@ from collections.abc import Iterator
 
 import pytsk3
 
+from lensprint.worker.evidence.carving import CARVED_FOLDER, carve_jpegs, jpeg_length
 from lensprint.worker.evidence.members import ContainerError, Member, Problem
-from lensprint.worker.evidence.sources import ByteSource
+from lensprint.worker.evidence.sources import ByteSource, Slice
 
 # TSK's virtual entries: files it makes up ($MBR, $FAT1) and the orphan folder,
 # whose listing scans every inode of the file system (deleted files with a name
@@ -78,16 +79,20 @@ class DiskImage:
 
     kind = "disk"
 
-    def __init__(self, source: ByteSource) -> None:
+    def __init__(self, source: ByteSource, *, carve: bool = False) -> None:
         self._image = _TskImage(source)
+        self._carve = carve
         self.volume_system: str | None = None
         # (partition prefix, file system or None, problem if None)
         self.filesystems: list[tuple[str, pytsk3.FS_Info | None, Problem | None]] = []
+        # partition prefix → its bytes (for carving and carved files)
+        self._volumes: dict[str, ByteSource] = {}
         try:
             volumes = pytsk3.Volume_Info(self._image)
         except OSError:
             volumes = None
         if volumes is None:
+            self._volumes[""] = source
             try:
                 self.filesystems.append(("", pytsk3.FS_Info(self._image, offset=0), None))
             except OSError as exc:
@@ -102,6 +107,8 @@ class DiskImage:
             number += 1
             prefix = f"p{number}"
             desc = part.desc.decode("utf-8", "replace")
+            self._volumes[prefix] = Slice(source, part.start * volumes.info.block_size,
+                                          part.len * volumes.info.block_size)
             try:
                 fs = pytsk3.FS_Info(self._image, offset=part.start * volumes.info.block_size)
             except OSError as exc:
@@ -123,6 +130,27 @@ class DiskImage:
                 yield from self._walk_fs(prefix, fs)
 
     def _walk_fs(self, prefix: str, fs: pytsk3.FS_Info) -> Iterator[Member | Problem]:
+        claimed = bytearray((int(fs.info.block_count) + 7) // 8) if self._carve else None
+        for item in self._walk_files(prefix, fs):
+            if claimed is not None and isinstance(item, Member):
+                _claim_blocks(fs, item.inode, claimed)
+            yield item
+        if claimed is not None:
+            yield from self._carved(prefix, fs, claimed)
+
+    def _carved(self, prefix: str, fs: pytsk3.FS_Info,
+                claimed: bytearray) -> Iterator[Member | Problem]:
+        def is_claimed(block: int) -> bool:
+            return block >= len(claimed) * 8 or bool(claimed[block >> 3] & (1 << (block & 7)))
+
+        volume = self._volumes[prefix]
+        try:
+            for offset, length in carve_jpegs(volume, int(fs.info.block_size), is_claimed):
+                yield _carved_member(volume, prefix, offset, length)
+        except OSError as exc:
+            yield Problem(prefix, "carving_failed", f"unallocated space unreadable: {exc}")
+
+    def _walk_files(self, prefix: str, fs: pytsk3.FS_Info) -> Iterator[Member | Problem]:
         root = fs.info.root_inum
         ntfs = bool(int(fs.info.ftype) & int(pytsk3.TSK_FS_TYPE_NTFS_DETECT))
         seen = {root}
@@ -172,6 +200,8 @@ class DiskImage:
         if fs is None:
             return []
         names = parts[1:] if self.volume_system is not None else parts
+        if len(names) == 2 and names[0] == CARVED_FOLDER:
+            return self._carved_at(prefix, names[1])
         # Each step keeps every directory of that name: deleted folders may share
         # a name with a live one.
         level: list[tuple[int, bool]] = [(fs.info.root_inum, False)]
@@ -193,6 +223,41 @@ class DiskImage:
                         next_level.append((meta.addr, deleted))
             level = next_level
         return sorted(found, key=lambda m: m.deleted)
+
+
+    def _carved_at(self, prefix: str, name: str) -> list[Member]:
+        stem = name.removesuffix(".jpg")
+        if not stem.isdigit():
+            return []
+        volume = self._volumes[prefix]
+        length = jpeg_length(volume, int(stem))
+        return [_carved_member(volume, prefix, int(stem), length)] if length else []
+
+
+def _carved_name(prefix: str, offset: int) -> str:
+    # The byte offset in its partition names a carved file (it has no name).
+    return f"{prefix}/{CARVED_FOLDER}/{offset}.jpg" if prefix else \
+        f"{CARVED_FOLDER}/{offset}.jpg"
+
+
+def _carved_member(volume: ByteSource, prefix: str, offset: int, length: int) -> Member:
+    return Member(_carved_name(prefix, offset), length,
+                  lambda: Slice(volume, offset, length), carved=True)
+
+
+def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
+    try:
+        attributes = list(fs.open_meta(inode=inode))
+    except (OSError, RuntimeError):
+        return
+    for attribute in attributes:
+        try:
+            runs = [(int(run.addr), int(run.len)) for run in attribute]
+        except (OSError, RuntimeError):
+            continue
+        for start, count in runs:
+            for block in range(start, min(start + count, len(claimed) * 8)):
+                claimed[block >> 3] |= 1 << (block & 7)
 
 
 def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool) -> Member:

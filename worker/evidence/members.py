@@ -34,6 +34,8 @@ class Member:
         The inode, MFT entry or FAT directory-entry address TSK gives (None in archives).
     open : callable
         Returns a :class:`ByteSource` of its content.
+    carved : bool
+        Carved from space no file claims (``<partition>/$carved/<byte offset>.jpg``).
     """
 
     inner_path: str
@@ -41,6 +43,7 @@ class Member:
     open: Callable[[], ByteSource]
     deleted: bool = False
     inode: int | None = None
+    carved: bool = False
 
 
 @dataclass(frozen=True)

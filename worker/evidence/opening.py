@@ -55,8 +55,10 @@ def open_media(path: str, kind: str) -> tuple[ByteSource, list[str]]:
                              "open_failed") from None
 
 
-def open_container(source: ByteSource, kind: str) -> Container:
+def open_container(source: ByteSource, kind: str, *, carve: bool = False) -> Container:
     """The container of ``kind`` in ``source`` (an EWF's media stream is a disk).
+
+    ``carve`` makes a disk image's walk carve JPEGs from space no file claims.
 
     Raises
     ------
@@ -69,7 +71,7 @@ def open_container(source: ByteSource, kind: str) -> Container:
         return TarArchive(source)
     if kind in (sniff.DISK, sniff.EWF):
         try:
-            return DiskImage(source)
+            return DiskImage(source, carve=carve)
         except OSError as exc:  # a read error of the media while TSK probes it
             raise ContainerError(f"cannot read the image: {exc}", "read_failed") from None
     raise ContainerError(f"not a container: {kind}", "not_a_container")

@@ -31,7 +31,7 @@ def host_identity(path: str) -> tuple[int, int, int, int]:
     return info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns
 
 
-def open_nested(member: Member) -> Container:
+def open_nested(member: Member, *, carve: bool = False) -> Container:
     """The container a member holds (a ZIP in a partition, an image in a ZIP).
 
     Raises
@@ -46,7 +46,7 @@ def open_nested(member: Member) -> Container:
     if kind == sniff.EWF:
         raise ContainerError("an EWF set inside a container is not opened (its segments "
                              "would have to be found inside the container)", "nested_ewf")
-    return open_container(source, kind)
+    return open_container(source, kind, carve=carve)
 
 
 @dataclass

@@ -27,7 +27,7 @@ def _from_csv(record: dict[str, str]) -> dict:
             row[key] = [] if key in ("paths", "flags") else None
         elif key in _NUMBERS:
             row[key] = _NUMBERS[key](cell)
-        elif key == "deleted":
+        elif key in ("deleted", "carved"):
             row[key] = {"True": True, "False": False}[cell]
         elif key in ("paths", "flags"):
             row[key] = [csv_text_value(v) for v in cell.split(";")]
