@@ -241,6 +241,47 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     }
 
 
+def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]:
+    """Photos whose folders were wiped (names gone, clusters intact) carved back."""
+    import hashlib
+
+    import pytsk3
+
+    from lensprint.worker.evidence.disk_image import DiskImage
+    from lensprint.worker.evidence.sources import HostFiles
+
+    wanted = {hashlib.sha256(p.read_bytes()).hexdigest()
+              for p in folder.rglob("*") if p.is_file()}
+    image = work / f"{label}-wiped.fat32"
+    _fat32_image(folder, image)
+    fs = pytsk3.FS_Info(pytsk3.Img_Info(str(image)))
+    block = fs.info.block_size
+    with open(image, "r+b") as handle:
+        for entry in fs.open_dir(path="/"):
+            meta = entry.info.meta
+            if meta is None or meta.type != pytsk3.TSK_FS_META_TYPE_DIR or \
+                    entry.info.name.name in (b".", b".."):
+                continue
+            for attribute in fs.open_meta(inode=meta.addr):
+                for run in attribute:  # the folder's own clusters: every name in it
+                    handle.seek(run.addr * block)
+                    handle.write(bytes(run.len * block))
+    source = HostFiles([image])
+    t0 = time.perf_counter()
+    carved = {}
+    for member in DiskImage(source, carve=True).walk():
+        if getattr(member, "carved", False):
+            data = member.open().read_at(0, member.size)
+            carved[member.inner_path] = hashlib.sha256(data).hexdigest()
+    carve_s = time.perf_counter() - t0
+    found = set(carved.values())
+    return {"photos": len(wanted), "carved": len(carved),
+            "recovered_exactly": len(found & wanted),
+            "carved_differing_from_every_original": len(found - wanted),
+            "image_mb": image.stat().st_size / 1e6,
+            "carving_mb_per_s": image.stat().st_size / 1e6 / carve_s}
+
+
 def container_bench(argv: list[str]) -> None:
     """Registration inside an E01 and a raw FAT32 image against a folder; memory vs N.
 
@@ -273,6 +314,7 @@ def container_bench(argv: list[str]) -> None:
         simulated = work / "simulated"
         make_jpegs(simulated, args.n, width, height)
         result["simulated"] = _throughput_row("simulated", simulated, work)
+        result["carving_simulated"] = _carving_row(simulated, work, "simulated")
         real_jpegs = sorted(p for p in realdev.rglob("*")
                             if p.suffix.lower() in (".jpg", ".jpeg")) if realdev.is_dir() else []
         if real_jpegs:
@@ -282,6 +324,7 @@ def container_bench(argv: list[str]) -> None:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy(path, target)
             result["real_realdev"] = _throughput_row("real", real, work)
+            result["carving_real_realdev"] = _carving_row(real, work, "real")
         else:
             result["real_realdev"] = f"skipped: {realdev} not found"
         # Flat memory: `lensprint ingest --no-wait` of a raw FAT32 image with small-n
