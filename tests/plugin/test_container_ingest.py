@@ -179,3 +179,28 @@ def test_carving_finds_a_jpeg_whose_directory_entry_is_gone(tmp_path, sqlite_url
     assert item.source_path == f"{volume.image}!/$carved/{offset}.jpg"
     assert item.carved and not item.deleted and files[item.file_id] == media.sha256(lost)
     assert jobs[item.file_id].status == JobStatus.DONE  # the worker read it back
+
+
+def test_container_rows_on_sqlite_and_postgresql(tmp_path, database_url):
+    from lensprint.plugin.ingest import register_paths
+
+    volume = media.fat16(tmp_path / "card.img", media.photos(51, ["IMG_0001.JPG",
+                                                                   "IMG_0002.JPG"]),
+                         ["IMG_0002.JPG"])
+    e01 = media.ewf(volume.image, tmp_path / "card")[0]
+    api.init_database(database_url)
+    engine = make_engine(database_url)
+    try:
+        summary = register_paths(session_factory(engine), [e01], "pg")
+        again = register_paths(session_factory(engine), [e01], "pg")
+        with session_factory(engine)() as session:
+            row = session.scalar(select(ContainerEvidence))
+            assert row.acquisition["case_number"] == "CASE-16"
+            assert row.segments[0]["sha256"] == media.sha256(e01.read_bytes())
+            assert row.verification == "verified" and row.volume_system is None
+            deleted = session.scalar(select(CaseItem).where(CaseItem.deleted))
+            assert deleted.source_path == f"{e01}!/DCIM/_MG_0002.JPG"
+    finally:
+        engine.dispose()
+    assert summary.registered == 2 and summary.deleted == 1
+    assert again.new_files == 0 and again.already_in_case == 2
