@@ -60,6 +60,7 @@ class IngestProgressBars:
             console=self._console, transient=False, expand=True)
         self._register = None
         self._analyse = None
+        self._verify = None
         self._total = 0
         self._started = time.monotonic()
         self._last_line = -math.inf  # the first line is always shown
@@ -89,6 +90,19 @@ class IngestProgressBars:
         else:
             self._registering = f"registering: {summary.found} found, {detail}"
             self._log(self._registering)
+
+    def verifying(self, path: str, done: int, total: int) -> None:
+        """Bytes of an EWF image's media read while its stored hashes are recomputed."""
+        name = path.rsplit("/", 1)[-1]
+        detail = f"{name}: {done >> 20} of {total >> 20} MiB"
+        if not self._interactive:
+            self._log(f"verifying {detail}", final=done >= total)
+            return
+        if self._verify is None:
+            self._verify = self._progress.add_task("verifying", total=total, detail="")
+        self._progress.update(self._verify, completed=done, total=total, detail=detail)
+        if done >= total:
+            self._verify = None
 
     def analysing(self, total: int) -> None:
         self._total = total

@@ -28,10 +28,12 @@ from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERS
 REPORT_FIELDS = ("sha256", "path", "paths", "exif_make", "exif_model", "focal_length_mm",
                  "predicted_camera", "probability", "zoom_interval", "k1", "k2",
                  "distortion_status", "flags", "error")
+# SPEC §2's "deleted": the file was found only through deleted directory entries.
+REPORT_FIELDS += ("deleted",)
 # Added keys (SPEC allows additions): measurement quality, EXIF context, provenance.
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
-                "model_version", "algorithm_version")
+                "model_version", "algorithm_version", "carved")
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -106,15 +108,20 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
     """
     case = find_case(session, case_name)
     items = session.execute(
-        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256)
+        select(CaseItem.file_id, CaseItem.source_path, EvidenceFile.sha256, CaseItem.deleted,
+               CaseItem.carved)
         .join(EvidenceFile, EvidenceFile.id == CaseItem.file_id)
         .where(CaseItem.case_id == case.id).order_by(CaseItem.id)).all()
     paths: dict[int, list[str]] = defaultdict(list)
     sha: dict[int, str] = {}
-    for file_id, path, digest in items:
+    deleted: dict[int, bool] = {}
+    carved: dict[int, bool] = {}
+    for file_id, path, digest, item_deleted, item_carved in items:
         if path not in paths[file_id]:
             paths[file_id].append(path)
         sha[file_id] = digest
+        deleted[file_id] = deleted.get(file_id, True) and bool(item_deleted)
+        carved[file_id] = carved.get(file_id, True) and bool(item_carved)
     ids = select(CaseItem.file_id).where(CaseItem.case_id == case.id).scalar_subquery()
     jobs = _by_file(session, AnalysisJob, _JOB_COLUMNS, ids, ANALYSIS_VERSION)
     exifs = _by_file(session, ExifRecordRow, _EXIF_COLUMNS, ids, EXIF_VERSION)
@@ -145,6 +152,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "distortion_status": estimate.status if estimate else None,
             "flags": row_flags,
             "error": _error(job),
+            "deleted": deleted[file_id],
             "status": _status(job),
             "error_code": job.error_code if job else None,
             "k1_std": estimate.k1_std if estimate else None,
@@ -156,6 +164,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "exif_datetime_original": record.datetime_original if record else None,
             "model_version": match.version if match else None,
             "algorithm_version": job.algorithm_version if job else None,
+            "carved": carved[file_id],
         })
     return rows
 
