@@ -23,7 +23,11 @@ from lensprint.plugin.registry.camera_model import CameraModel, ModelFormatError
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.plugin.registry.zoom import ZoomRange
-from lensprint.plugin.training import current_model, load_reference_set
+from lensprint.plugin.training import (
+    current_model,
+    load_reference_set,
+    stale_features_reason,
+)
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem
 from lensprint.schema.registry import Camera, CameraModelRow, Match, ZoomProfile
@@ -85,6 +89,9 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         row: CameraModelRow | None = current_model(session)
         if row is None:
             return ScoreSummary(None, 0, 0, 0, "no trained model: enroll at least two cameras")
+        stale = stale_features_reason(row)
+        if stale is not None:
+            raise LensprintError(stale)
         try:
             model = CameraModel.from_bytes(row.model_blob)
         except ModelFormatError as exc:

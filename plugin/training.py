@@ -22,7 +22,7 @@ from lensprint.plugin.registry.features import (
 from lensprint.plugin.registry.zoom import ZoomRange, distortion_stats_by_interval
 from lensprint.schema.database import transaction
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
-from lensprint.worker.analysis.versions import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, KHARRAZI_VERSION
 
 DEFAULT_FEATURE_SET = FeatureSet.ALL
 DEFAULT_ZOOM_INTERVALS = 5
@@ -141,6 +141,25 @@ def train_registry(factory: sessionmaker[Session], *,
             profile.model_id = row.id
             session.add(profile)
     return TrainingOutcome(row, None, dict(counts))
+
+
+def stale_features_reason(row: CameraModelRow) -> str | None:
+    """Why a stored model cannot score today's measurements, or None when it can.
+
+    A model learns the Kharrazi statistics of the version its reference images
+    were analysed with (the row's ``algorithm_version`` joins the parts'
+    versions); vectors of another version mean other numbers under the same
+    names, so mixing them would give confident nonsense.
+    """
+    if FeatureSet(row.feature_set) is FeatureSet.DISTORTION:
+        return None
+    trained = next((part for part in row.algorithm_version.split("+")
+                    if part.startswith("kharrazi-")), None)
+    if trained == KHARRAZI_VERSION:
+        return None
+    return (f"model {row.version} was trained on {trained or 'unversioned'} Kharrazi features "
+            f"and this analysis computes {KHARRAZI_VERSION}: re-enroll or retrain "
+            "(`lensprint enroll` the reference photos again)")
 
 
 def current_model(session: Session) -> CameraModelRow | None:

@@ -13,6 +13,7 @@ from sqlalchemy import func, select
 from lensprint.plugin.simulate import generate_dataset
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.registry import CameraModelRow, Match
+from lensprint.worker.analysis.versions import KHARRAZI_VERSION
 
 CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX")
 
@@ -98,6 +99,23 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     assert rescored.returncode == 0 and "registry-0003" in rescored.stdout
     assert _count(sqlite_url, CameraModelRow) == models_before + 1
     assert _count(sqlite_url, Match) == 2 * matches_before  # old scores are kept
+
+    # A model trained on other Kharrazi vectors (kharrazi-2, the full-frame
+    # definition) is refused with what to do, never mixed with today's.
+    engine = make_engine(sqlite_url)
+    try:
+        with session_factory(engine)() as session:
+            newest = session.scalars(select(CameraModelRow)
+                                     .order_by(CameraModelRow.id.desc())).first()
+            newest.algorithm_version = newest.algorithm_version.replace(KHARRAZI_VERSION,
+                                                                        "kharrazi-2")
+            session.commit()
+    finally:
+        engine.dispose()
+    refused = run_cli("score", "--case", "seized", env=env)
+    assert refused.returncode == 1
+    assert "kharrazi-2" in refused.stderr and "re-enroll or retrain" in refused.stderr
+    assert _count(sqlite_url, Match) == 2 * matches_before
 
 
 def test_evaluate_protocol_json(simulated, sqlite_url):

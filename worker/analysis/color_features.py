@@ -91,6 +91,16 @@ def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
     distribution; the channel's mean value is returned instead, the centre of
     mass of all its pixels.
     """
+    n_pairs, lower_sum = neighbour_pair_sums(plane)
+    if n_pairs == 0:
+        return float(cv2.mean(plane)[0])
+    return lower_sum / n_pairs + 0.5
+
+
+def neighbour_pair_sums(plane: np.ndarray) -> tuple[int, float]:
+    """The number of 4-connected neighbour pairs of one plane whose values differ
+    by exactly 1, and the sum of the lower value over those pairs (the two sums of
+    :func:`neighbour_distribution_centroid_level`, which add up over tiles)."""
     # Exact integer sums with SIMD element-wise passes; no histogram needed.
     n_pairs = 0
     lower_sum = 0.0
@@ -98,9 +108,7 @@ def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
         step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_EQ)
         n_pairs += cv2.countNonZero(step)
         lower_sum += cv2.sumElems(cv2.bitwise_and(cv2.min(first, second), step))[0]
-    if n_pairs == 0:
-        return float(cv2.mean(plane)[0])
-    return lower_sum / n_pairs + 0.5
+    return n_pairs, lower_sum
 
 
 def energy_ratios(planes: Sequence[np.ndarray]) -> list[float]:

@@ -14,8 +14,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import cv2
-
 from lensprint.worker.analysis import (
     container_layout,
     distortion,
@@ -163,9 +161,8 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000) -> ImageAnalysi
         notes.append(Note("warning", "greyscale", "greyscale image: colour features degenerate"))
     notes.extend(_exif_flags(record, decoded.width, decoded.height))
 
-    gray = cv2.cvtColor(decoded.rgb, cv2.COLOR_RGB2GRAY)
     try:
-        estimate = distortion.estimate_distortion(gray)
+        estimate = distortion.estimate_distortion(decoded.luminance)
     except AnalysisError as exc:  # too small to hold any line: honestly unmeasurable
         estimate = distortion.FailedEstimate(
             "insufficient_lines", str(exc), distortion.LineSupport(0, 0.0, 0.0))

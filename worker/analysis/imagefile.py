@@ -29,6 +29,7 @@ the distortion model is invariant to them, see ``heif_decode``.)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -80,6 +81,10 @@ class DecodedImage:
         channels are then identical copies).
     warnings : tuple of ImageWarning
         Oddities that did not prevent a faithful decode.
+
+    The one decode is shared by every measurement of the file: the Kharrazi
+    statistics read ``rgb``; distortion (and the sensor-noise residual) read
+    :attr:`luminance`, computed once on first use.
     """
 
     rgb: np.ndarray
@@ -88,6 +93,14 @@ class DecodedImage:
     format: str
     greyscale: bool
     warnings: tuple[ImageWarning, ...]
+
+    @cached_property
+    def luminance(self) -> np.ndarray:
+        """``(height, width)`` uint8 luma (ITU-R BT.601 weights, OpenCV's
+        ``COLOR_RGB2GRAY``), read-only; computed once and kept with the image."""
+        luma = cv2.cvtColor(self.rgb, cv2.COLOR_RGB2GRAY)
+        luma.flags.writeable = False
+        return luma
 
 
 def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> DecodedImage:
@@ -149,7 +162,8 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
             f"{header.width}x{header.height}",
             code="decode_failed",
         )
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    # In place: a second full-size colour array would be 36 MB more at 12 MP.
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB, dst=bgr)
     rgb.flags.writeable = False
 
     warnings: list[ImageWarning] = []

@@ -6,6 +6,12 @@ features (:mod:`lensprint.worker.analysis.color_features`) and 13 image quality
 measures between the image and a denoised copy
 (:mod:`lensprint.worker.analysis.iqm_features`).
 
+``kharrazi-3`` (:func:`compute_kharrazi`) takes the same 34 statistics over a
+fixed budget of full-resolution tiles
+(:mod:`lensprint.worker.analysis.kharrazi_tiles`), so that a 12-megapixel photo
+costs what a 1.5-megapixel one does; ``kharrazi-2``, the same statistics over
+the whole frame, stays available as :func:`compute_kharrazi_full_frame`.
+
 The order of :data:`FEATURE_NAMES` is part of :data:`KHARRAZI_VERSION`: the
 classifier is trained on vectors in that order, so a change of order, of a
 definition or of a constant means a new version string.
@@ -32,13 +38,17 @@ from lensprint.worker.analysis.color_features import (
     channel_pair_correlations,
     energy_ratios,
     haar_detail_mean_abs_level,
-    neighbour_distribution_centroid_level,
+    neighbour_pair_sums,
 )
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.iqm_features import (
     BLOCK_SIZE_PX,
     ImageQualityMeasures,
     compute_image_quality_measures,
+)
+from lensprint.worker.analysis.kharrazi_tiles import (
+    DEFAULT_TILE_BUDGET,
+    select_tiles,
 )
 from lensprint.worker.analysis.versions import KHARRAZI_VERSION as KHARRAZI_VERSION
 
@@ -146,8 +156,8 @@ class KharraziFeatures:
         return {name: float(getattr(self, name)) for name in FEATURE_NAMES}
 
 
-def _validated_planes(rgb: np.ndarray) -> tuple[list[np.ndarray], bool]:
-    """The image's uint8 channel planes (one when greyscale) and whether it is grey."""
+def _validated_image(rgb: np.ndarray) -> np.ndarray:
+    """The image as H x W (grey) or H x W x 3 uint8, checked for dtype, shape and size."""
     image = np.asarray(rgb)
     if image.dtype != np.uint8:
         raise AnalysisError(
@@ -167,15 +177,84 @@ def _validated_planes(rgb: np.ndarray) -> tuple[list[np.ndarray], bool]:
             "block the Kharrazi features need",
             code="image_too_small",
         )
+    return image
+
+
+def _is_grey(image: np.ndarray) -> bool:
+    """True for a 2-D image or one whose three channels are identical everywhere."""
     if image.ndim == 2:
-        return [np.ascontiguousarray(image)], True
-    planes = list(cv2.split(np.ascontiguousarray(image)))
-    grey = np.array_equal(planes[0], planes[1]) and np.array_equal(planes[0], planes[2])
-    return ([planes[0]] if grey else planes), grey
+        return True
+    # A sparse sample first: a colour photo differs there, and the whole-frame
+    # comparison (tens of ms at 12 MP) is only made for the rare grey one.
+    sample = image[::16, ::16]
+    if not (np.array_equal(sample[..., 0], sample[..., 1])
+            and np.array_equal(sample[..., 0], sample[..., 2])):
+        return False
+    return bool(np.array_equal(image[..., 0], image[..., 1])
+                and np.array_equal(image[..., 0], image[..., 2]))
 
 
-def compute_kharrazi(rgb: np.ndarray) -> KharraziFeatures:
-    """The 34 Kharrazi et al. (ICIP 2004) features of an image.
+def _tile_planes(tile: np.ndarray, greyscale: bool) -> list[np.ndarray]:
+    """The contiguous uint8 channel planes of one tile (one plane when grey)."""
+    if tile.ndim == 2:
+        return [np.ascontiguousarray(tile)]
+    if greyscale:
+        return [np.ascontiguousarray(tile[:, :, 0])]
+    return list(cv2.split(np.ascontiguousarray(tile)))
+
+
+def _features_of_tiles(tiles: list[list[np.ndarray]], greyscale: bool) -> KharraziFeatures:
+    """The 34 features over equally sized tiles, each given as its channel planes.
+
+    Colour statistics are those of the union of the tiles' pixels (pixel
+    statistics: means, correlations, energies over the pooled pixels; the
+    neighbour pairs and Haar blocks of each tile, none across a tile's border).
+    Each image quality measure is the mean over the tiles of its value with the
+    tile taken as the image (its own denoised copy, DFT, blocks and HVS band).
+    One tile holding the whole frame gives the full-frame definition.
+    """
+    n_planes = len(tiles[0])
+    if len(tiles) == 1:
+        union = tiles[0]
+    else:
+        union = [np.concatenate([t[k] for t in tiles], axis=0) for k in range(n_planes)]
+    rgb_union = union * 3 if greyscale else union
+    values: list[float] = []
+    values += channel_means_level(rgb_union)
+    values += channel_pair_correlations(rgb_union)
+    centroids = []
+    for k in range(n_planes):
+        sums = [neighbour_pair_sums(t[k]) for t in tiles]
+        n_pairs = sum(n for n, _ in sums)
+        centroids.append(sum(s for _, s in sums) / n_pairs + 0.5 if n_pairs
+                         else float(cv2.mean(union[k])[0]))
+    values += centroids * 3 if greyscale else centroids
+    values += energy_ratios(rgb_union)
+    # Equal tiles hold equally many Haar coefficients: the mean over tiles of
+    # each tile's mean |coefficient| is the mean over all of them.
+    wavelets = [np.mean([haar_detail_mean_abs_level(t[k]) for t in tiles], axis=0).tolist()
+                for k in range(n_planes)]
+    for channel_bands in (wavelets * 3 if greyscale else wavelets):
+        values += channel_bands
+    per_tile = [compute_image_quality_measures(t) for t in tiles]
+    values += [float(np.mean([getattr(iqms, f.name) for iqms in per_tile]))
+               for f in fields(ImageQualityMeasures)]
+    if not np.all(np.isfinite(values)):  # a bug, never bad input: fail loudly
+        bad = [n for n, v in zip(FEATURE_NAMES, values, strict=True) if not np.isfinite(v)]
+        raise AssertionError(f"non-finite Kharrazi features: {bad}")
+    return KharraziFeatures(*values, greyscale=greyscale)
+
+
+def compute_kharrazi(rgb: np.ndarray, *, budget: int = DEFAULT_TILE_BUDGET) -> KharraziFeatures:
+    """The 34 Kharrazi et al. (ICIP 2004) features of an image (``kharrazi-3``).
+
+    Measured on at most ``budget`` full-resolution tiles chosen by
+    :func:`~lensprint.worker.analysis.kharrazi_tiles.select_tiles` (never on a
+    downscaled copy: the statistics exist to catch pixel-scale processing), so
+    the cost does not grow with the megapixels.  An image no larger than one tile
+    (:data:`~lensprint.worker.analysis.kharrazi_tiles.TILE_SIDE_PX` square) is measured whole, as by
+    :func:`compute_kharrazi_full_frame`.  How the tiles' values combine is
+    described in :func:`_features_of_tiles`.
 
     Parameters
     ----------
@@ -183,6 +262,9 @@ def compute_kharrazi(rgb: np.ndarray) -> KharraziFeatures:
         H x W x 3 ``uint8`` image in **RGB** order (as decoded by Pillow; an
         OpenCV BGR image must be flipped first), or an H x W ``uint8`` grey
         image.  Both sides must be at least :data:`MIN_SIDE_PX`.
+    budget : int
+        Tiles measured; the default :data:`DEFAULT_TILE_BUDGET` is the one
+        ``kharrazi-3`` stands for (another budget gives other values).
 
     Returns
     -------
@@ -197,20 +279,20 @@ def compute_kharrazi(rgb: np.ndarray) -> KharraziFeatures:
         ``invalid_image`` for a wrong dtype or shape, ``image_too_small`` below
         the block size.
     """
-    planes, greyscale = _validated_planes(rgb)
-    rgb_planes = planes * 3 if greyscale else planes
-    values: list[float] = []
-    values += channel_means_level(rgb_planes)
-    values += channel_pair_correlations(rgb_planes)
-    centroids = [neighbour_distribution_centroid_level(p) for p in planes]
-    values += centroids * 3 if greyscale else centroids
-    values += energy_ratios(rgb_planes)
-    wavelets = [haar_detail_mean_abs_level(p) for p in planes]
-    for channel_bands in (wavelets * 3 if greyscale else wavelets):
-        values += channel_bands
-    iqms = compute_image_quality_measures(planes)
-    values += [float(getattr(iqms, field.name)) for field in fields(ImageQualityMeasures)]
-    if not np.all(np.isfinite(values)):  # a bug, never bad input: fail loudly
-        bad = [n for n, v in zip(FEATURE_NAMES, values, strict=True) if not np.isfinite(v)]
-        raise AssertionError(f"non-finite Kharrazi features: {bad}")
-    return KharraziFeatures(*values, greyscale=greyscale)
+    image = _validated_image(rgb)
+    greyscale = _is_grey(image)
+    choice = select_tiles(image, budget)
+    return _features_of_tiles([_tile_planes(t, greyscale) for t in choice.cut(image)],
+                              greyscale)
+
+
+def compute_kharrazi_full_frame(rgb: np.ndarray) -> KharraziFeatures:
+    """The 34 features over the whole frame: the ``kharrazi-2`` definition.
+
+    Kept for comparison (``bench/kharrazi_budget.py``, ``bench/features.py``);
+    the analysis stores :func:`compute_kharrazi`.  Parameters, returns and errors
+    as there.
+    """
+    image = _validated_image(rgb)
+    greyscale = _is_grey(image)
+    return _features_of_tiles([_tile_planes(image, greyscale)], greyscale)

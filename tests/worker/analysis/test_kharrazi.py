@@ -32,7 +32,7 @@ def _textured_rgb(rng: np.random.Generator, rows: int = 96, cols: int = 128) -> 
 
 
 def test_names_order_and_version_are_fixed():
-    assert KHARRAZI_VERSION == "kharrazi-2"
+    assert KHARRAZI_VERSION == "kharrazi-3"
     assert len(FEATURE_NAMES) == 34 and len(set(FEATURE_NAMES)) == 34
     fields = list(KharraziFeatures.__dataclass_fields__)
     assert fields[:34] == list(FEATURE_NAMES) and fields[34:] == ["greyscale"]

@@ -1,0 +1,207 @@
+"""Which full-resolution tiles of a photo the ``kharrazi-3`` statistics are taken on.
+
+The 34 statistics of Kharrazi, Sencar and Memon (ICIP 2004) describe the traces a
+camera's processing leaves at the pixel scale (demosaicing, sharpening, JPEG
+blocking): downscaling the photo would erase them, so ``kharrazi-3`` measures them
+on a fixed budget of tiles cut from the full-resolution raster instead
+(:func:`select_tiles`).  The cost is then bounded by the budget, not by the
+megapixels.
+
+The rule (fixed by :data:`~lensprint.worker.analysis.versions.KHARRAZI_VERSION`)
+------------------------------------------------------------------------------
+1. **Candidates.** Tiles of ``TILE_SIDE_PX`` square (a side shorter than that
+   makes the tile as long as the side) on a grid that covers the frame:
+   ``ceil(side / tile)`` tiles along each axis, spread evenly from edge to edge,
+   their corners rounded down to a multiple of :data:`TILE_ALIGN_PX` so that every
+   tile holds whole JPEG MCUs in the same phase (the 8x8 blocking is what several
+   statistics respond to).  An image no larger than one tile is one candidate:
+   itself.
+2. **Screening**, on every 4th row of the candidate (cheap, and enough for the
+   fractions and spreads below):
+
+   * *clipped*: more than :data:`MAX_CLIPPED_FRACTION` of the sampled pixels have a
+     channel at or above :data:`CLIP_HIGH_LEVEL` or all channels at or below
+     :data:`CLIP_LOW_LEVEL` (blown highlights and crushed shadows carry no sensor
+     or demosaicing signal);
+   * *flat*: the green channel's standard deviation is below
+     :data:`MIN_STD_LEVEL` (a featureless wall or sky: the statistics would
+     describe only the JPEG quantisation of a constant);
+   * *out of focus*: the tile's focus measure (mean absolute difference of
+     horizontally adjacent green pixels) is below :data:`MIN_FOCUS_RATIO` times
+     the median focus measure of the candidates that are neither clipped nor flat
+     (relative, so that a soft lens or a noisy sensor does not lose all its tiles).
+
+   Candidates that pass none of these tests are *eligible*.
+3. **Choice.** When more tiles are eligible than the budget, the eligible tiles in
+   raster order are cut into ``budget`` consecutive groups and one tile is drawn
+   from each group, so the tiles spread over the frame; the draw is seeded from
+   the pixels (:func:`content_seed`), so the same file always gives the same
+   tiles.  When fewer are eligible, all of them are taken and the budget is filled
+   with the other candidates in decreasing order of focus measure (a photo that is
+   mostly sky is still measured on as many pixels as the others); an image with
+   fewer candidates than the budget uses all of them.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+#: Side of a tile in pixels.
+TILE_SIDE_PX = 256
+
+#: Tile corners are multiples of this (a JPEG MCU: 16 px at 4:2:0 subsampling).
+TILE_ALIGN_PX = 16
+
+#: Tiles measured per image (``kharrazi-3``), chosen by ``bench/kharrazi_budget.py``.
+DEFAULT_TILE_BUDGET = 24
+
+#: A channel at or above this level counts as a blown highlight.
+CLIP_HIGH_LEVEL = 250
+
+#: All channels at or below this level count as crushed black.
+CLIP_LOW_LEVEL = 5
+
+#: A tile with more clipped pixels than this fraction is not eligible.
+MAX_CLIPPED_FRACTION = 0.02
+
+#: A tile whose green standard deviation is below this (levels) is flat.
+MIN_STD_LEVEL = 2.0
+
+#: A tile whose focus measure is below this fraction of the median is out of focus.
+MIN_FOCUS_RATIO = 0.25
+
+#: Rows of a candidate sampled by the screening (every this-many-th row).
+_SCREEN_ROW_STEP = 4
+
+
+@dataclass(frozen=True)
+class TileChoice:
+    """The tiles chosen for one image.
+
+    Attributes
+    ----------
+    corners : tuple of (int, int)
+        Top-left (row, column) of each tile, in raster order.
+    rows, cols : int
+        Size of every tile.
+    n_candidates, n_eligible : int
+        Candidates on the grid, and those that passed the screening.
+    """
+
+    corners: tuple[tuple[int, int], ...]
+    rows: int
+    cols: int
+    n_candidates: int
+    n_eligible: int
+
+    def cut(self, image: np.ndarray) -> list[np.ndarray]:
+        """The tiles of ``image`` (views), in the order of :attr:`corners`."""
+        return [image[r:r + self.rows, c:c + self.cols] for r, c in self.corners]
+
+
+def _axis_starts(length: int, tile: int) -> list[int]:
+    """Starts of ``ceil(length / tile)`` tiles spread evenly over ``length``,
+    rounded down to :data:`TILE_ALIGN_PX` (the first at 0, the last within
+    ``TILE_ALIGN_PX - 1`` px of the far edge)."""
+    count = math.ceil(length / tile)
+    if count == 1:
+        return [0]
+    span = length - tile
+    return sorted({(round(i * span / (count - 1)) // TILE_ALIGN_PX) * TILE_ALIGN_PX
+                   for i in range(count)})
+
+
+def content_seed(image: np.ndarray) -> int:
+    """A seed computed from the pixels (CRC-32 of a sparse sample of them).
+
+    Same pixels, same seed: re-analysing a file chooses the same tiles.
+    """
+    sample = np.ascontiguousarray(image[::61, ::59])
+    return zlib.crc32(sample.tobytes()) ^ (image.shape[0] << 16) ^ image.shape[1]
+
+
+class _Screening:
+    """Box sums over every :data:`_SCREEN_ROW_STEP`-th row of the image, from
+    which each candidate's screening statistics cost O(1) (summed-area tables:
+    one pass over a quarter of the pixels for all candidates, however many)."""
+
+    def __init__(self, image: np.ndarray) -> None:
+        sample = np.ascontiguousarray(image[::_SCREEN_ROW_STEP])
+        if sample.ndim == 3:
+            red, green, blue = cv2.split(sample)
+            brightest = cv2.max(cv2.max(red, green), blue)
+        else:
+            green = brightest = sample
+        clipped = cv2.bitwise_or(cv2.compare(brightest, CLIP_HIGH_LEVEL, cv2.CMP_GE),
+                                 cv2.compare(brightest, CLIP_LOW_LEVEL, cv2.CMP_LE))
+        self._clipped = cv2.integral(cv2.bitwise_and(clipped, 1), sdepth=cv2.CV_32S)
+        self._sum, self._square = cv2.integral2(green, sdepth=cv2.CV_32S,
+                                                sqdepth=cv2.CV_64F)
+        step = cv2.absdiff(green[:, 1:], green[:, :-1])
+        self._step = cv2.integral(step, sdepth=cv2.CV_32S)
+
+    @staticmethod
+    def _box(table: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> float:
+        return float(table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0])
+
+    def statistics(self, row: int, col: int, rows: int, cols: int) -> tuple[bool, bool, float]:
+        """(clipped, flat, focus measure) of the tile at (row, col) of that size."""
+        r0 = -(-row // _SCREEN_ROW_STEP)  # first sampled row in the tile
+        r1 = -(-(row + rows) // _SCREEN_ROW_STEP)
+        n = (r1 - r0) * cols
+        clipped = self._box(self._clipped, r0, r1, col, col + cols) / n
+        mean = self._box(self._sum, r0, r1, col, col + cols) / n
+        variance = max(self._box(self._square, r0, r1, col, col + cols) / n - mean * mean, 0.0)
+        n_steps = (r1 - r0) * (cols - 1)
+        focus = self._box(self._step, r0, r1, col, col + cols - 1) / n_steps if n_steps else 0.0
+        return clipped > MAX_CLIPPED_FRACTION, math.sqrt(variance) < MIN_STD_LEVEL, focus
+
+
+def select_tiles(image: np.ndarray, budget: int = DEFAULT_TILE_BUDGET,
+                 tile_side: int = TILE_SIDE_PX) -> TileChoice:
+    """Choose at most ``budget`` full-resolution tiles by the rule of this module.
+
+    Parameters
+    ----------
+    image : numpy.ndarray
+        H x W x 3 or H x W uint8 raster.
+    budget : int
+        Largest number of tiles (at least 1).
+    tile_side : int
+        Tile side in pixels.
+
+    Returns
+    -------
+    TileChoice
+        Deterministic for given pixels.
+    """
+    if budget < 1:
+        raise ValueError(f"budget must be at least 1, got {budget}")
+    rows, cols = image.shape[:2]
+    tile_rows, tile_cols = min(tile_side, rows), min(tile_side, cols)
+    corners = [(r, c) for r in _axis_starts(rows, tile_rows)
+               for c in _axis_starts(cols, tile_cols)]
+    if len(corners) == 1:
+        return TileChoice(tuple(corners), tile_rows, tile_cols, 1, 1)
+    screening = _Screening(image)
+    screened = [screening.statistics(r, c, tile_rows, tile_cols) for r, c in corners]
+    focus = np.array([s[2] for s in screened])
+    usable = [i for i, (clipped, flat, _) in enumerate(screened) if not (clipped or flat)]
+    median_focus = float(np.median(focus[usable])) if usable else 0.0
+    eligible = [i for i in usable if focus[i] >= MIN_FOCUS_RATIO * median_focus]
+    if len(eligible) > budget:
+        rng = np.random.default_rng(content_seed(image))
+        chosen = [int(group[rng.integers(group.size)])
+                  for group in np.array_split(np.array(eligible), budget)]
+    else:
+        taken = set(eligible)
+        others = sorted((i for i in range(len(corners)) if i not in taken),
+                        key=lambda i: (-focus[i], i))
+        chosen = sorted(eligible + others[:budget - len(eligible)])
+    return TileChoice(tuple(corners[i] for i in chosen), tile_rows, tile_cols,
+                      len(corners), len(eligible))
