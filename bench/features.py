@@ -1,217 +1,230 @@
-"""Benchmark: the 34 Kharrazi features of a 1600x1200 photo versus decoding it.
+"""Benchmark: the cost of the analysis at real resolution, against a bare decode.
 
-Target: compute_kharrazi on a 1600x1200 RGB image in at most 2x the time of a
-bare ``cv2.imdecode`` of the same JPEG, both on one thread (OpenCV, BLAS and FFT
-threads limited), measured in the same run.  The photo is a real camera JPEG
-from the development corpus (Canon PowerShot G2, 1600x1200), re-encoded at
-quality 92 here; the bench also times each feature group.
+Targets of issue 14, each a ratio against a bare ``cv2.imdecode`` (colour) of the
+same file measured in the same run, on one thread (OpenCV, BLAS and FFT threads
+limited), with this process's CPU time (the machine is shared; the best of the
+repeats, the run least disturbed):
 
-It also times a *floor*: the transforms that any exact implementation of the
-whole-image spectral measures must make whatever else it saves, one real 2-D
-DFT of each float channel (``cv2.dft``, the fastest transform at hand; the
-denoised copy's spectrum would come on top unless derived from it).  When the
-floor alone exceeds the target, the target cannot be met with the definitions
-of ``kharrazi`` (1 and 2) at full resolution.
+- the whole analysis (``image_analysis.analyze_bytes``: container walk, EXIF,
+  quantisation tables, decode, distortion, Kharrazi) at 4032x3024 and 1600x1200:
+  <= 5x; the distortion estimator's own share is reported beside it (issue 13 is
+  changing it);
+- the Kharrazi features alone (``kharrazi-3``) at 4032x3024: <= 1x; the
+  full-frame definition ``kharrazi-2`` is timed beside it;
+- a reduced decode for geometry (libjpeg's DCT scaling,
+  ``cv2.IMREAD_REDUCED_GRAYSCALE_2/4``) against a full decode and a resize, for
+  issue 13 to decide on (not wired into the estimator here);
+- peak resident memory of one process analysing one photo of 12 MP (<= 1 GB) and
+  of 50 MP (<= 2.5 GB), each in a fresh interpreter.
 
-Timed with this process's CPU time (the machine is shared; wall-clock figures
-are recorded beside them).  Run: ``python bench/features.py``; prints the figures and writes
-``bench/results/features.json``.
+Photos: real camera JPEGs, untouched: Pixel 5 (4032x3024) from
+``../shared/corpus/cartridgeocr``, Canon PowerShot G2 (1600x1200) from the digicam
+corpus, Xiaomi Redmi 4 (4160x2340) from ``../shared/realdev`` and a Samsung Galaxy
+S3 (3264x1836) natural photo from ``realdev/prnu``.  The 50 MP image is the Pixel 5
+photo enlarged (INTER_CUBIC) to 8660x5773 and re-encoded at quality 92: its
+statistics are not a real 50 MP camera's, its memory footprint is.
+
+The sensor-noise (PRNU) residual has its own budget in issue 14 but no code on
+this branch yet; it is not timed here.
+
+Run: ``nice -n 5 python bench/features.py [--repeats 5]``; prints the figures and
+writes ``bench/results/features.json``.  Without ``../shared`` it says so and
+stops.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
-from unittest import mock
 
 import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from lensprint.worker.analysis import (
-    color_features,
-    iqm_features,
-    iqm_spectral,
-    iqm_tiling,
-    scratch_buffers,
+from lensprint.worker.analysis import distortion, image_analysis, imagefile
+from lensprint.worker.analysis.kharrazi import (
+    KHARRAZI_VERSION,
+    compute_kharrazi,
+    compute_kharrazi_full_frame,
 )
-from lensprint.worker.analysis.kharrazi import KHARRAZI_VERSION, compute_kharrazi
+from lensprint.worker.analysis.kharrazi_tiles import DEFAULT_TILE_BUDGET
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
-CORPUS = ROOT.parent / "shared" / "corpus"
-PHOTO = CORPUS / "digicam_corpus" / "Canon" / "PowerShot G2" / "IMG_0306.JPG"
+SHARED = ROOT.parent / "shared"
+PHOTOS = {
+    "pixel5_4032x3024": SHARED / "corpus" / "cartridgeocr" / "deviceComparison" / "androidPixel5"
+    / "PXL_20210518_214224624.jpg",
+    "canon_g2_1600x1200": SHARED / "corpus" / "digicam_corpus" / "Canon" / "PowerShot G2"
+    / "IMG_0306.JPG",
+    "redmi4_4160x2340": SHARED / "realdev" / "cameras" / "Xiaomi_Redmi_4",
+    "galaxy_s3_3264x1836": SHARED / "realdev" / "prnu" / "Samsung_Galaxy_S3" / "natural",
+}
 RESULTS = ROOT / "bench" / "results" / "features.json"
-TARGET_RATIO = 2.0
-REPEATS = 15
+TARGETS = {"analysis_ratio": 5.0, "kharrazi_ratio_12mp": 1.0, "peak_rss_mb_12mp": 1024,
+           "peak_rss_mb_50mp": 2560}
+SIZE_50MP = (8660, 5773)
 
 
-def _best_pair_ms(first, second, repeats: int = REPEATS, clock=time.process_time):
-    """Fastest of ``repeats`` runs of each function, in ms, the two interleaved
-    so that both see the same machine load.  The machine is shared with other
-    jobs, so the default clock is this process's CPU time (one thread: CPU time
-    is compute time) and the minimum is the run least disturbed."""
-    best = [float("inf"), float("inf")]
+def _photo(path: Path) -> Path:
+    """The file itself, or the first JPEG of a folder (sorted by name)."""
+    return sorted(path.glob("*.jpg"))[0] if path.is_dir() else path
+
+
+def _best_ms(functions: dict, repeats: int) -> dict[str, float]:
+    """Best CPU time of each function over ``repeats`` rounds, interleaved so that
+    all of them see the same machine load."""
+    best = dict.fromkeys(functions, float("inf"))
     for _ in range(repeats):
-        for index, function in enumerate((first, second)):
-            start = clock()
+        for name, function in functions.items():
+            start = time.process_time()
             function()
-            best[index] = min(best[index], clock() - start)
-    return 1e3 * best[0], 1e3 * best[1]
+            best[name] = min(best[name], time.process_time() - start)
+    return {name: round(1e3 * seconds, 2) for name, seconds in best.items()}
 
 
-def _best_ms(function, repeats: int = REPEATS) -> float:
-    return _best_pair_ms(function, lambda: None, repeats)[0]
+def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
+    buffer = np.frombuffer(data, np.uint8)
+    decoded = imagefile.decode_image(data)
+    luminance = decoded.luminance
+    image_analysis.analyze_bytes(data)  # warm caches (DCT bases, scratch buffers)
+    functions = {
+        "imdecode": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR),
+        "whole_analysis": lambda: image_analysis.analyze_bytes(data),
+        "distortion": lambda: distortion.estimate_distortion(luminance),
+        "kharrazi_3": lambda: compute_kharrazi(decoded.rgb),
+        "decode_image": lambda: imagefile.decode_image(data),
+    }
+    if full_frame:
+        functions["kharrazi_2_full_frame"] = lambda: compute_kharrazi_full_frame(decoded.rgb)
+    ms = _best_ms(functions, repeats)
+    decode = ms["imdecode"]
+    return {"width": decoded.width, "height": decoded.height, "jpeg_bytes": len(data),
+            "ms": ms, "ratio_to_imdecode": {k: round(v / decode, 2) for k, v in ms.items()},
+            "whole_analysis_without_distortion_ratio":
+                round((ms["whole_analysis"] - ms["distortion"]) / decode, 2)}
 
 
-def _test_jpeg() -> bytes:
-    bgr = cv2.imread(str(PHOTO), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise SystemExit(f"cannot read {PHOTO}")
-    if bgr.shape[:2] != (1200, 1600):
-        bgr = cv2.resize(bgr, (1600, 1200), interpolation=cv2.INTER_AREA)
-    ok, encoded = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, 92])
+def _reduced_decode(data: bytes, repeats: int) -> dict:
+    """Grey decodes at 1/2 and 1/4 size by libjpeg's DCT scaling against a full
+    decode followed by an area resize (what the estimator would do otherwise)."""
+    buffer = np.frombuffer(data, np.uint8)
+
+    def resized(factor: int):
+        grey = cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE)
+        return cv2.resize(grey, (grey.shape[1] // factor, grey.shape[0] // factor),
+                          interpolation=cv2.INTER_AREA)
+
+    ms = _best_ms({
+        "imdecode_colour": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR),
+        "imdecode_grey": lambda: cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE),
+        "reduced_grey_2": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_2),
+        "reduced_grey_4": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_4),
+        "grey_then_resize_2": lambda: resized(2),
+        "grey_then_resize_4": lambda: resized(4),
+    }, repeats)
+    decode = ms["imdecode_colour"]
+    return {"ms": ms, "ratio_to_imdecode": {k: round(v / decode, 2) for k, v in ms.items()}}
+
+
+_MEMORY_CHILD = """
+import resource, sys
+from pathlib import Path
+from lensprint.worker.analysis import image_analysis
+import cv2
+cv2.setNumThreads(1)
+data = Path(sys.argv[1]).read_bytes()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+result = image_analysis.analyze_bytes(data)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(before / 1024, after / 1024, result.width, result.height, result.error)
+"""
+
+
+def _peak_rss(path: Path) -> dict:
+    """Peak RSS of a fresh interpreter that analyses one file (``ru_maxrss``)."""
+    out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(path)], check=True,
+                         capture_output=True, text=True,
+                         env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                              "PATH": "/usr/bin:/bin"}).stdout.split()
+    return {"width": int(out[2]), "height": int(out[3]), "error": None if out[4] == "None"
+            else " ".join(out[4:]), "peak_rss_mb_after_imports": round(float(out[0]), 1),
+            "peak_rss_mb": round(float(out[1]), 1)}
+
+
+def _enlarged_jpeg(source: Path, target: Path) -> Path:
+    bgr = cv2.imread(str(source), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    big = cv2.resize(bgr, SIZE_50MP, interpolation=cv2.INTER_CUBIC)
+    ok, encoded = cv2.imencode(".jpg", big, [cv2.IMWRITE_JPEG_QUALITY, 92])
     assert ok
-    return encoded.tobytes()
-
-
-def _group_timings(rgb: np.ndarray) -> dict[str, float]:
-    planes = list(cv2.split(rgb))
-    return {
-        "means_correlations_energy": _best_ms(lambda: (
-            color_features.channel_means_level(planes),
-            color_features.channel_pair_correlations(planes),
-            color_features.energy_ratios(planes))),
-        "neighbour_centroids": _best_ms(
-            lambda: [color_features.neighbour_distribution_centroid_level(p) for p in planes]),
-        "haar_wavelet": _best_ms(
-            lambda: [color_features.haar_detail_mean_abs_level(p) for p in planes]),
-        "image_quality_measures": _best_ms(
-            lambda: iqm_features.compute_image_quality_measures(planes)),
-    }
-
-
-def _iqm_breakdown(rgb: np.ndarray) -> dict[str, float]:
-    """Where the image-quality-measure time goes.
-
-    ``in_situ``: the cost of each part inside ``compute_image_quality_measures``,
-    as the difference between the full call and the call with that part
-    replaced by a constant (so cache effects are charged where they arise);
-    the rest is the per-pixel measures and the glue.  ``transforms_only``:
-    the unavoidable transforms alone on warm data (six whole-image
-    ``cv2.dft``; the block DFT products of both images of each channel).
-    """
-    planes = list(cv2.split(rgb))
-    size = iqm_features.BLOCK_SIZE_PX
-    rows, cols = planes[0].shape
-    n_blocks = (rows // size) * (cols // size)
-
-    def iqm_ms() -> float:
-        return _best_ms(lambda: iqm_features.compute_image_quality_measures(planes))
-
-    stubs = {
-        "hvs": ("_hvs_ratios", lambda *args: (0.5, 0.5)),
-        "whole_image_spectral": ("_whole_spectral_errors", lambda *args: (1.0, 1.0)),
-        "block_spectral": ("_block_spectral_errors",
-                           lambda *args: (np.ones(n_blocks), np.ones(n_blocks))),
-    }
-    full_ms = iqm_ms()
-    in_situ = {}
-    for name, (attribute, stub) in stubs.items():
-        with mock.patch.object(iqm_features, attribute, stub):
-            in_situ[name] = full_ms - iqm_ms()
-    in_situ["pixel_measures_and_rest"] = full_ms - sum(in_situ.values())
-
-    scratch = scratch_buffers._Scratch()
-    images = []
-    for plane in planes:
-        channel = plane.astype(np.float32) - np.float32(plane.mean())
-        images += [channel, iqm_features.denoise(channel)]
-    spectrum = np.empty_like(images[0])
-
-    def block_transforms():
-        step = iqm_tiling._STRIP_ROWS // size
-        for image in images:
-            for first in range(0, rows // size, step):
-                count = min(step, rows // size - first)
-                strip = image[first * size : (first + count) * size, : cols // size * size]
-                iqm_spectral._block_spectra(
-                    np.ascontiguousarray(strip).reshape(count, size, cols // size, size), scratch)
-
-    transforms = {
-        "whole_image_dfts": _best_ms(lambda: [cv2.dft(x, dst=spectrum) for x in images]),
-        "block_dfts": _best_ms(block_transforms),
-    }
-    return {"in_situ": {k: round(v, 2) for k, v in in_situ.items()},
-            "transforms_only": {k: round(v, 2) for k, v in transforms.items()}}
-
-
-def _floor_ms(rgb: np.ndarray) -> float:
-    """Three real 2-D DFTs of the float32 channels (see the module docstring)."""
-    channels = [p.astype(np.float32) for p in cv2.split(rgb)]
-    return _best_ms(lambda: [cv2.dft(c) for c in channels])
+    target.write_bytes(encoded.tobytes())
+    return target
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    missing = [str(p) for p in PHOTOS.values() if not p.exists()]
+    if missing:
+        print(f"skipped: the real photos are absent ({', '.join(missing)}); "
+              "this bench needs ../shared")
+        return
+    photos = {name: _photo(path) for name, path in PHOTOS.items()}
     cv2.setNumThreads(1)
+    timings = {}
     with threadpool_limits(limits=1):
-        jpeg = np.frombuffer(_test_jpeg(), np.uint8)
-        rgb = cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        # Warm-up: size-keyed caches (DCT basis, HVS weights) and the allocator,
-        # which, once large blocks have been freed, serves the next ones without
-        # fresh page faults; a worker analysing many images runs in this state.
-        compute_kharrazi(rgb)
-        def decode():
-            return cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
-
-        def features():
-            return compute_kharrazi(rgb)
-
-        decode_ms, features_ms = _best_pair_ms(decode, features)
-        decode_wall_ms, features_wall_ms = _best_pair_ms(decode, features, clock=time.perf_counter)
-        groups = _group_timings(rgb)
-        iqm_parts = _iqm_breakdown(rgb)
-        floor_ms = _floor_ms(rgb)
-    ratio = features_ms / decode_ms
+        for name, path in photos.items():
+            # The full-frame definition costs seconds at 12 MP: timed on two photos.
+            full_frame = name in ("pixel5_4032x3024", "canon_g2_1600x1200")
+            timings[name] = {"file": str(path.relative_to(SHARED)),
+                             **_time_photo(path.read_bytes(), args.repeats, full_frame)}
+            ratios = timings[name]["ratio_to_imdecode"]
+            print(f"{name:22s} imdecode {timings[name]['ms']['imdecode']:7.1f} ms | "
+                  f"analysis {ratios['whole_analysis']:5.2f}x (distortion "
+                  f"{ratios['distortion']:5.2f}x) | kharrazi-3 {ratios['kharrazi_3']:5.2f}x"
+                  + (f" | kharrazi-2 {ratios['kharrazi_2_full_frame']:5.2f}x"
+                     if full_frame else ""), flush=True)
+        reduced = _reduced_decode(photos["pixel5_4032x3024"].read_bytes(), args.repeats)
+    print("reduced decode (4032x3024):", reduced["ratio_to_imdecode"], flush=True)
+    with tempfile.TemporaryDirectory(prefix="lensprint-bench-") as tmp:
+        memory = {"12mp_pixel5": _peak_rss(photos["pixel5_4032x3024"]),
+                  "50mp_enlarged_pixel5": _peak_rss(
+                      _enlarged_jpeg(photos["pixel5_4032x3024"], Path(tmp) / "50mp.jpg"))}
+    for name, figures in memory.items():
+        print(f"peak RSS {name:22s} {figures['peak_rss_mb']:8.1f} MB "
+              f"({figures['width']}x{figures['height']}, error {figures['error']})")
+    pixel5 = timings["pixel5_4032x3024"]["ratio_to_imdecode"]
+    g2 = timings["canon_g2_1600x1200"]["ratio_to_imdecode"]
     results = {
-        "algorithm_version": KHARRAZI_VERSION,
-        "image": {"source": str(PHOTO.relative_to(ROOT.parent)), "width": 1600, "height": 1200,
-                  "jpeg_quality": 92, "jpeg_bytes": int(jpeg.size)},
-        "threads": 1,
-        "repeats": REPEATS,
-        "clock": "process CPU time, best of repeats",
-        "imdecode_ms": round(decode_ms, 2),
-        "kharrazi_ms": round(features_ms, 2),
-        "ratio_to_imdecode": round(ratio, 2),
-        "wall_clock": {"imdecode_ms": round(decode_wall_ms, 2),
-                       "kharrazi_ms": round(features_wall_ms, 2),
-                       "ratio_to_imdecode": round(features_wall_ms / decode_wall_ms, 2)},
-        "target_ratio": TARGET_RATIO,
-        "meets_target": bool(ratio <= TARGET_RATIO),
-        "group_ms": {name: round(ms, 2) for name, ms in groups.items()},
-        "image_quality_measures_ms": iqm_parts,
-        "floor": {"what": "one cv2.dft per float32 channel, 3 in all",
-                  "ms": round(floor_ms, 2),
-                  "ratio_to_imdecode": round(floor_ms / decode_ms, 2)},
-        "python": platform.python_version(),
-        "opencv": cv2.__version__,
+        "analysis_version": ANALYSIS_VERSION, "kharrazi_version": KHARRAZI_VERSION,
+        "tile_budget": DEFAULT_TILE_BUDGET, "threads": 1, "repeats": args.repeats,
+        "clock": "process CPU time, best of repeats, interleaved",
+        "photos": timings, "reduced_decode_4032x3024": reduced, "memory": memory,
+        "targets": TARGETS,
+        "meets": {
+            "analysis_4032x3024": pixel5["whole_analysis"] <= TARGETS["analysis_ratio"],
+            "analysis_1600x1200": g2["whole_analysis"] <= TARGETS["analysis_ratio"],
+            "kharrazi_4032x3024": pixel5["kharrazi_3"] <= TARGETS["kharrazi_ratio_12mp"],
+            "memory_12mp": memory["12mp_pixel5"]["peak_rss_mb"]
+            <= TARGETS["peak_rss_mb_12mp"],
+            "memory_50mp": memory["50mp_enlarged_pixel5"]["peak_rss_mb"]
+            <= TARGETS["peak_rss_mb_50mp"],
+        },
+        "python": platform.python_version(), "opencv": cv2.__version__,
         "numpy": np.__version__,
+        "max_rss_mb_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"imdecode 1600x1200 JPEG : {decode_ms:8.2f} ms (CPU time, best of {REPEATS}, 1 thread)")
-    print(f"compute_kharrazi        : {features_ms:8.2f} ms")
-    print(f"ratio                   : {ratio:8.2f}  (target <= {TARGET_RATIO}: "
-          f"{'met' if ratio <= TARGET_RATIO else 'NOT met'})")
-    print(f"wall clock              : {decode_wall_ms:.2f} ms vs {features_wall_ms:.2f} ms, "
-          f"ratio {features_wall_ms / decode_wall_ms:.2f}")
-    for name, ms in groups.items():
-        print(f"  {name:26s}: {ms:8.2f} ms")
-    for kind, parts in iqm_parts.items():
-        for name, ms in parts.items():
-            print(f"    iqm {kind} {name:24s}: {ms:8.2f} ms")
-    print(f"floor: 3 channel DFTs    : {floor_ms:8.2f} ms = {floor_ms / decode_ms:.2f}x imdecode")
+    print("meets:", results["meets"])
     print(f"wrote {RESULTS.relative_to(ROOT)}")
 
 

@@ -153,17 +153,15 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
         raise AnalysisError(f"{fmt} header states no image size", code="decode_failed")
     check_pixel_budget(header.width, header.height, max_pixels)
 
-    bgr = _cv2_decode(data)
-    if bgr is None:
+    rgb = _cv2_decode(data)
+    if rgb is None:
         raise AnalysisError(f"OpenCV could not decode this {fmt} file", code="decode_failed")
-    if bgr.shape[:2] != (header.height, header.width):
+    if rgb.shape[:2] != (header.height, header.width):
         raise AnalysisError(
-            f"decoded raster {bgr.shape[1]}x{bgr.shape[0]} differs from the header's "
+            f"decoded raster {rgb.shape[1]}x{rgb.shape[0]} differs from the header's "
             f"{header.width}x{header.height}",
             code="decode_failed",
         )
-    # In place: a second full-size colour array would be 36 MB more at 12 MP.
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB, dst=bgr)
     rgb.flags.writeable = False
 
     warnings: list[ImageWarning] = []
@@ -227,8 +225,13 @@ def _heif_decode():
 
 
 def _cv2_decode(data: bytes) -> np.ndarray | None:
-    """OpenCV decode to 8-bit BGR, sensor orientation, first frame/page only."""
-    flags = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+    """OpenCV decode to 8-bit RGB, sensor orientation, first frame/page only.
+
+    RGB straight from the codec (``IMREAD_COLOR_RGB``, as fast as BGR): a
+    BGR decode and a channel swap cost a quarter to a half of the decode again
+    at 12 MP, or a second full-size array.
+    """
+    flags = cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION
     try:
         return cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
     except cv2.error:

@@ -16,7 +16,7 @@ The rule (fixed by :data:`~lensprint.worker.analysis.versions.KHARRAZI_VERSION`)
    tile holds whole JPEG MCUs in the same phase (the 8x8 blocking is what several
    statistics respond to).  An image no larger than one tile is one candidate:
    itself.
-2. **Screening**, on every 4th row of the candidate (cheap, and enough for the
+2. **Screening**, on every 16th row of the candidate (cheap, and enough for the
    fractions and spreads below):
 
    * *clipped*: more than :data:`MAX_CLIPPED_FRACTION` of the sampled pixels have a
@@ -76,7 +76,7 @@ MIN_STD_LEVEL = 2.0
 MIN_FOCUS_RATIO = 0.25
 
 #: Rows of a candidate sampled by the screening (every this-many-th row).
-_SCREEN_ROW_STEP = 4
+_SCREEN_ROW_STEP = 16
 
 
 @dataclass(frozen=True)
@@ -128,22 +128,22 @@ def content_seed(image: np.ndarray) -> int:
 class _Screening:
     """Box sums over every :data:`_SCREEN_ROW_STEP`-th row of the image, from
     which each candidate's screening statistics cost O(1) (summed-area tables:
-    one pass over a quarter of the pixels for all candidates, however many)."""
+    one pass over a sixteenth of the rows for all candidates, however many)."""
 
     def __init__(self, image: np.ndarray) -> None:
-        sample = np.ascontiguousarray(image[::_SCREEN_ROW_STEP])
-        if sample.ndim == 3:
-            red, green, blue = cv2.split(sample)
-            brightest = cv2.max(cv2.max(red, green), blue)
-        else:
-            green = brightest = sample
-        clipped = cv2.bitwise_or(cv2.compare(brightest, CLIP_HIGH_LEVEL, cv2.CMP_GE),
-                                 cv2.compare(brightest, CLIP_LOW_LEVEL, cv2.CMP_LE))
-        self._clipped = cv2.integral(cv2.bitwise_and(clipped, 1), sdepth=cv2.CV_32S)
+        # A strided view, not a copy: OpenCV takes any row step.
+        sample = image[::_SCREEN_ROW_STEP]
+        channels = sample.shape[2] if sample.ndim == 3 else 1
+        high = cv2.bitwise_not(cv2.inRange(sample, (0,) * channels,
+                                           (CLIP_HIGH_LEVEL - 1,) * channels))
+        low = cv2.inRange(sample, (0,) * channels, (CLIP_LOW_LEVEL,) * channels)
+        clipped = cv2.bitwise_and(cv2.bitwise_or(high, low), 1)
+        green = cv2.extractChannel(sample, 1) if channels == 3 else np.ascontiguousarray(sample)
+        self._clipped = cv2.integral(clipped, sdepth=cv2.CV_32S)
         self._sum, self._square = cv2.integral2(green, sdepth=cv2.CV_32S,
                                                 sqdepth=cv2.CV_64F)
-        step = cv2.absdiff(green[:, 1:], green[:, :-1])
-        self._step = cv2.integral(step, sdepth=cv2.CV_32S)
+        self._step = cv2.integral(cv2.absdiff(green[:, 1:], green[:, :-1]),
+                                  sdepth=cv2.CV_32S)
 
     @staticmethod
     def _box(table: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> float:
