@@ -54,7 +54,7 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi,
     compute_kharrazi_full_frame,
 )
-from lensprint.worker.analysis.kharrazi_tiles import DEFAULT_TILE_BUDGET
+from lensprint.worker.analysis.kharrazi.tiles import DEFAULT_TILE_BUDGET
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,27 +135,36 @@ def _reduced_decode(data: bytes, repeats: int) -> dict:
 
 
 _MEMORY_CHILD = """
-import resource, sys
+import sys
 from pathlib import Path
 from lensprint.worker.analysis import image_analysis
 import cv2
 cv2.setNumThreads(1)
+
+def peak_mb():
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+
 data = Path(sys.argv[1]).read_bytes()
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak_mb()
 result = image_analysis.analyze_bytes(data)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(before / 1024, after / 1024, result.width, result.height, result.error)
+print(before, peak_mb(), result.width, result.height, result.error)
 """
 
 
 def _peak_rss(path: Path) -> dict:
-    """Peak RSS of a fresh interpreter that analyses one file (``ru_maxrss``)."""
+    """Peak RSS of a fresh interpreter that analyses one file.
+
+    VmHWM of the child's own address space: ``ru_maxrss`` would not do, Linux
+    carries the parent's resident size over the fork and exec into it.
+    """
     out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(path)], check=True,
                          capture_output=True, text=True,
                          env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                               "PATH": "/usr/bin:/bin"}).stdout.split()
     return {"width": int(out[2]), "height": int(out[3]), "error": None if out[4] == "None"
-            else " ".join(out[4:]), "peak_rss_mb_after_imports": round(float(out[0]), 1),
+            else " ".join(out[4:]), "peak_rss_mb_after_imports_and_read": round(float(out[0]), 1),
             "peak_rss_mb": round(float(out[1]), 1)}
 
 

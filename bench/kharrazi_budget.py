@@ -1,7 +1,7 @@
 """Benchmark: Kharrazi-only identification accuracy and cost against the tile budget.
 
 ``kharrazi-3`` measures the 34 statistics on a fixed budget of full-resolution
-tiles (``worker/analysis/kharrazi_tiles.py``); ``kharrazi-2`` measured them on
+tiles (``worker/analysis/kharrazi/tiles.py``); ``kharrazi-2`` measured them on
 the whole frame.  This bench computes both, the former at several budgets, for
 every image of
 
@@ -47,7 +47,7 @@ from lensprint.plugin.registry.protocol import evaluate_protocol
 from lensprint.worker.analysis import imagefile
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.kharrazi import compute_kharrazi, compute_kharrazi_full_frame
-from lensprint.worker.analysis.kharrazi_tiles import DEFAULT_TILE_BUDGET
+from lensprint.worker.analysis.kharrazi.tiles import DEFAULT_TILE_BUDGET
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import identify  # noqa: E402  (the simulated sets exactly as the identify bench builds them)

@@ -153,7 +153,8 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         return JobStatus.FAILED
     try:
         with _alarm(limits.time_limit_s if alarm else None):
-            result = analyze_bytes(data, max_pixels=limits.max_pixels)
+            # read_evidence has just checked these bytes against ``sha256``.
+            result = analyze_bytes(data, max_pixels=limits.max_pixels, sha256=sha256)
     except Exception as exc:  # a bug or a limit hit on one file must not stop the batch
         code = _failure_code(exc)
         log.exception("job %s: analysis raised %s", job_id, code)

@@ -127,7 +127,8 @@ def _lensfun_note(record: exif.ExifRecord | None, estimate, width: int,
                 f"{agreement.describe()}")
 
 
-def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000) -> ImageAnalysis:
+def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000,
+                  sha256: str | None = None) -> ImageAnalysis:
     """Measure one image given as its file's bytes.
 
     Parameters
@@ -136,6 +137,10 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000) -> ImageAnalysi
         The whole file, as read (read-only) from the evidence.
     max_pixels : int
         Images whose header claims more pixels are rejected before decoding.
+    sha256 : str, optional
+        The SHA-256 of exactly these bytes when the caller has just computed it
+        (the worker checks the read bytes against the ingest digest); otherwise it
+        is computed here.
 
     Returns
     -------
@@ -143,7 +148,8 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000) -> ImageAnalysi
         With ``error`` set (and no measurements) when the raster cannot be decoded.
     """
     notes: list[Note] = []
-    sha256 = hashlib.sha256(data).hexdigest()
+    if sha256 is None:
+        sha256 = hashlib.sha256(data).hexdigest()
     fmt = container_layout.sniff_format(data[:64])
     record = _exif_part(data, notes) if fmt is not None else None
     tables = container_layout.jpeg_quantization_tables(data) if fmt == "jpeg" else None

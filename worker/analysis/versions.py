@@ -23,7 +23,7 @@ DISTORTION_VERSION = "distortion-1"
 # identical planes); kharrazi-1 truncated an inexact integer sum and returned 0
 # for some sizes (e.g. 120x90).  Other values agree within float32 rounding.
 # kharrazi-3: the same 34 statistics over a fixed budget of full-resolution tiles
-# (kharrazi_tiles), not the whole frame; images no larger than one tile are
+# (kharrazi.tiles), not the whole frame; images no larger than one tile are
 # unchanged.  Models trained on kharrazi-2 vectors are refused at scoring.
 KHARRAZI_VERSION = "kharrazi-3"
 """The 34 Kharrazi features (``kharrazi``), including their order."""

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lensprint.worker.analysis import iqm_features, iqm_hvs, iqm_spectral, scratch_buffers
+from lensprint.worker.analysis.kharrazi import iqm_features, iqm_hvs, iqm_spectral, scratch_buffers
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -15,7 +15,7 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi,
 )
 
-CORPUS = Path(__file__).parents[3] / ".." / "shared" / "corpus"
+CORPUS = Path(__file__).parents[4] / ".." / "shared" / "corpus"
 CORPUS_PHOTO = CORPUS / "exif-py" / "jpg" / "Canon_40D.jpg"
 
 
@@ -195,7 +195,7 @@ def test_smallest_accepted_image_works():
 
 def test_correlation_is_exact_for_tiny_variance_on_large_images():
     """640k pixels, five of them one level up: float sums would cancel badly."""
-    from lensprint.worker.analysis.color_features import pearson_correlation
+    from lensprint.worker.analysis.kharrazi.color_features import pearson_correlation
 
     red = np.full((800, 800), 150, np.uint8)
     red[np.random.default_rng(9).integers(0, 800, 5), np.arange(5) * 100] = 151

@@ -1,6 +1,6 @@
 """Per-thread pools of reusable work arrays for the image quality measures.
 
-The IQM passes (:mod:`lensprint.worker.analysis.iqm_features` and the
+The IQM passes (:mod:`lensprint.worker.analysis.kharrazi.iqm_features` and the
 modules it calls) need several multi-megabyte temporaries per channel and
 strip.  :class:`_Scratch` hands them out by name and keeps them, and
 :func:`_thread_scratch` keeps one pool per thread from call to call, so a

@@ -2,13 +2,13 @@
 
 M. Kharrazi, H. T. Sencar, N. Memon, "Blind source camera identification",
 Proc. ICIP 2004, pp. 709-712, doi:10.1109/ICIP.2004.1418853, Table 1: 21 colour
-features (:mod:`lensprint.worker.analysis.color_features`) and 13 image quality
+features (:mod:`lensprint.worker.analysis.kharrazi.color_features`) and 13 image quality
 measures between the image and a denoised copy
-(:mod:`lensprint.worker.analysis.iqm_features`).
+(:mod:`lensprint.worker.analysis.kharrazi.iqm_features`).
 
 ``kharrazi-3`` (:func:`compute_kharrazi`) takes the same 34 statistics over a
 fixed budget of full-resolution tiles
-(:mod:`lensprint.worker.analysis.kharrazi_tiles`), so that a 12-megapixel photo
+(:mod:`lensprint.worker.analysis.kharrazi.tiles`), so that a 12-megapixel photo
 costs what a 1.5-megapixel one does; ``kharrazi-2``, the same statistics over
 the whole frame, stays available as :func:`compute_kharrazi_full_frame`.
 
@@ -33,20 +33,20 @@ from dataclasses import dataclass, fields
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.color_features import (
+from lensprint.worker.analysis.errors import AnalysisError
+from lensprint.worker.analysis.kharrazi.color_features import (
     channel_means_level,
     channel_pair_correlations,
     energy_ratios,
     haar_detail_mean_abs_level,
     neighbour_pair_sums,
 )
-from lensprint.worker.analysis.errors import AnalysisError
-from lensprint.worker.analysis.iqm_features import (
+from lensprint.worker.analysis.kharrazi.iqm_features import (
     BLOCK_SIZE_PX,
     ImageQualityMeasures,
     compute_image_quality_measures,
 )
-from lensprint.worker.analysis.kharrazi_tiles import (
+from lensprint.worker.analysis.kharrazi.tiles import (
     DEFAULT_TILE_BUDGET,
     select_tiles,
 )
@@ -249,10 +249,10 @@ def compute_kharrazi(rgb: np.ndarray, *, budget: int = DEFAULT_TILE_BUDGET) -> K
     """The 34 Kharrazi et al. (ICIP 2004) features of an image (``kharrazi-3``).
 
     Measured on at most ``budget`` full-resolution tiles chosen by
-    :func:`~lensprint.worker.analysis.kharrazi_tiles.select_tiles` (never on a
+    :func:`~lensprint.worker.analysis.kharrazi.tiles.select_tiles` (never on a
     downscaled copy: the statistics exist to catch pixel-scale processing), so
     the cost does not grow with the megapixels.  An image no larger than one tile
-    (:data:`~lensprint.worker.analysis.kharrazi_tiles.TILE_SIDE_PX` square) is measured whole, as by
+    (:data:`~lensprint.worker.analysis.kharrazi.tiles.TILE_SIDE_PX` square) is measured whole, as by
     :func:`compute_kharrazi_full_frame`.  How the tiles' values combine is
     described in :func:`_features_of_tiles`.
 

@@ -7,8 +7,8 @@ with H Nill's band-pass contrast sensitivity (N. B. Nill, IEEE Trans. Commun.
 33(6), 1985; :func:`hvs_band_pass`), and compare U{C} with U{Ĉ}
 (:func:`_hvs_ratios`).  The transforms are products with the orthonormal
 DCT-II matrix, limited to the first HVS_BAND_LIMIT coefficients; DCT(Ĉ) is
-DCT(C) times the denoiser's gain (:mod:`lensprint.worker.analysis.iqm_denoise`).
-Notation as in :mod:`lensprint.worker.analysis.iqm_features`.
+DCT(C) times the denoiser's gain (:mod:`lensprint.worker.analysis.kharrazi.iqm_denoise`).
+Notation as in :mod:`lensprint.worker.analysis.kharrazi.iqm_features`.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.iqm_denoise import _denoise_dct_gain
-from lensprint.worker.analysis.iqm_tiling import _STRIP_ROWS
-from lensprint.worker.analysis.scratch_buffers import _Scratch
+from lensprint.worker.analysis.kharrazi.iqm_denoise import _denoise_dct_gain
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: The HVS measures keep the DCT coefficients with both indices below this.
 #: Beyond it H(rho) is below 1e-4 of its peak and H (1 - denoiser gain) below
@@ -91,7 +91,7 @@ def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     """(sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2) of a channel.
 
     DCT(Ĉ) = gain * DCT(C) exactly
-    (:func:`~lensprint.worker.analysis.iqm_denoise._denoise_dct_gain`), so the
+    (:func:`~lensprint.worker.analysis.kharrazi.iqm_denoise._denoise_dct_gain`), so the
     difference image needs no transform of its own; the L2 ratio follows from
     Parseval, the L1 ratio from the two band-limited inverse transforms.
 

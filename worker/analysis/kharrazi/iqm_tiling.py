@@ -1,7 +1,7 @@
 """How the IQM passes cut a channel into blocks and strips.
 
 The block-spectral measures of Avcibas et al. (see
-:mod:`lensprint.worker.analysis.iqm_features`) work on square blocks of
+:mod:`lensprint.worker.analysis.kharrazi.iqm_features`) work on square blocks of
 BLOCK_SIZE_PX; the strip-wise passes work _STRIP_ROWS rows at a time, a whole
 number of block rows, so that their temporaries stay in the processor cache.
 :func:`_block_means` gives the block means that both

@@ -14,11 +14,11 @@ docstrings; the constants fix them.
 This module holds the public API (the constants of every pass are
 re-exported here), the per-pixel measures and the orchestration of the
 passes, which live in their own modules: the denoiser
-(:mod:`~lensprint.worker.analysis.iqm_denoise`), the spectral measures
-(:mod:`~lensprint.worker.analysis.iqm_spectral`), the HVS measures
-(:mod:`~lensprint.worker.analysis.iqm_hvs`), the block and strip layout
-(:mod:`~lensprint.worker.analysis.iqm_tiling`) and the per-thread work
-arrays (:mod:`~lensprint.worker.analysis.scratch_buffers`).
+(:mod:`~lensprint.worker.analysis.kharrazi.iqm_denoise`), the spectral measures
+(:mod:`~lensprint.worker.analysis.kharrazi.iqm_spectral`), the HVS measures
+(:mod:`~lensprint.worker.analysis.kharrazi.iqm_hvs`), the block and strip layout
+(:mod:`~lensprint.worker.analysis.kharrazi.iqm_tiling`) and the per-thread work
+arrays (:mod:`~lensprint.worker.analysis.kharrazi.scratch_buffers`).
 
 Notation: C is a channel as float32 8-bit levels, Ĉ its denoised copy, N the
 number of pixels, Γ the unitary 2-D DFT (``norm="ortho"``), M = |Γ| and φ its
@@ -33,20 +33,20 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.iqm_denoise import (
+from lensprint.worker.analysis.kharrazi.iqm_denoise import (
     DENOISE_BORDER,
     DENOISE_KERNEL_PX,
     DENOISE_SIGMA_PX,
     denoise,
 )
-from lensprint.worker.analysis.iqm_hvs import HVS_BAND_LIMIT, _hvs_ratios, hvs_band_pass
-from lensprint.worker.analysis.iqm_spectral import (
+from lensprint.worker.analysis.kharrazi.iqm_hvs import HVS_BAND_LIMIT, _hvs_ratios, hvs_band_pass
+from lensprint.worker.analysis.kharrazi.iqm_spectral import (
     PHASE_MAGNITUDE_TOLERANCE,
     _block_spectral_errors,
     _whole_spectral_errors,
 )
-from lensprint.worker.analysis.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
-from lensprint.worker.analysis.scratch_buffers import _SCRATCH_KEEP_BYTES, _thread_scratch
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _SCRATCH_KEEP_BYTES, _thread_scratch
 
 __all__ = [
     "BLOCK_SIZE_PX",

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from lensprint.worker.analysis.color_features import haar_detail_mean_abs_level
-from lensprint.worker.analysis.iqm_features import (
+from lensprint.worker.analysis.kharrazi.color_features import haar_detail_mean_abs_level
+from lensprint.worker.analysis.kharrazi.iqm_features import (
     ImageQualityMeasures,
     compute_image_quality_measures,
 )
@@ -17,7 +17,7 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi,
     compute_kharrazi_full_frame,
 )
-from lensprint.worker.analysis.kharrazi_tiles import (
+from lensprint.worker.analysis.kharrazi.tiles import (
     DEFAULT_TILE_BUDGET,
     TILE_ALIGN_PX,
     TILE_SIDE_PX,
@@ -25,7 +25,7 @@ from lensprint.worker.analysis.kharrazi_tiles import (
     select_tiles,
 )
 
-REALDEV = Path(__file__).parents[3] / ".." / "shared" / "realdev" / "cameras"
+REALDEV = Path(__file__).parents[4] / ".." / "shared" / "realdev" / "cameras"
 
 
 def _photo_like(rng: np.random.Generator, rows: int, cols: int) -> np.ndarray:

@@ -5,7 +5,7 @@ low-pass of Avcibas, Memon and Sankur's steganalysis ("Steganalysis using
 image quality metrics", IEEE TIP 12(2), 2003, doi:10.1109/TIP.2002.807363).
 With half-sample symmetric borders the filter is diagonal in the DCT-II
 (Martucci's symmetric convolution, IEEE TSP 42(5), 1994), so the HVS measures
-(:mod:`lensprint.worker.analysis.iqm_hvs`) get DCT(Ĉ) from DCT(C) by a gain
+(:mod:`lensprint.worker.analysis.kharrazi.iqm_hvs`) get DCT(Ĉ) from DCT(C) by a gain
 (:func:`_denoise_dct_gain`) instead of a transform of their own.
 """
 

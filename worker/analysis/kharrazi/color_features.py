@@ -5,7 +5,7 @@ Proc. ICIP 2004, pp. 709-712, doi:10.1109/ICIP.2004.1418853.
 
 Each function takes a list of 2-D ``uint8`` channel planes in R, G, B order (one
 plane when the image is greyscale) and returns plain floats; nothing here knows
-about the feature vector's order, which :mod:`lensprint.worker.analysis.kharrazi`
+about the feature vector's order, which :mod:`lensprint.worker.analysis.kharrazi.features`
 owns.  The camera's colour processing (white balance, demosaicing, gamma) is what
 these statistics are meant to pick up.
 """

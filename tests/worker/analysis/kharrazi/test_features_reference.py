@@ -11,7 +11,7 @@ import pytest
 import pywt
 import scipy.fft
 
-from lensprint.worker.analysis.iqm_features import hvs_band_pass
+from lensprint.worker.analysis.kharrazi.iqm_features import hvs_band_pass
 from lensprint.worker.analysis.kharrazi import FEATURE_NAMES, compute_kharrazi
 
 SIGMA = 0.5

@@ -8,7 +8,7 @@ the DFT of a channel and of its denoised copy bin by bin: the mean of
 BLOCK_SIZE_PX block's own DFT (:func:`_block_spectral_errors`, from batched
 matrix products, :func:`_block_spectra`).  Both share the per-bin conventions
 of :func:`_bin_errors`.  Notation as in
-:mod:`lensprint.worker.analysis.iqm_features`, which averages the channels,
+:mod:`lensprint.worker.analysis.kharrazi.iqm_features`, which averages the channels,
 takes the median over blocks and forms the phase-magnitude combination.
 """
 
@@ -19,8 +19,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
-from lensprint.worker.analysis.scratch_buffers import _Scratch
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: A DFT bin whose magnitude, in C or in Ĉ, is at most this fraction of C's
 #: AC RMS has no meaningful phase: float32 rounding puts about 1e-6 of the RMS
