@@ -11,6 +11,8 @@ repeats, the run least disturbed):
   changing it);
 - the Kharrazi features alone (``kharrazi-3``) at 4032x3024: <= 1x; the
   full-frame definition ``kharrazi-2`` is timed beside it;
+- ``kharrazi-3`` at tile budgets 4, 8, 16 and 24 on the 4032x3024 photo (the
+  cost side of ``bench/kharrazi_budget.py``'s curve);
 - a reduced decode for geometry (libjpeg's DCT scaling,
   ``cv2.IMREAD_REDUCED_GRAYSCALE_2/4``) against a full decode and a resize, for
   issue 13 to decide on (not wired into the estimator here);
@@ -71,6 +73,7 @@ RESULTS = ROOT / "bench" / "results" / "features.json"
 TARGETS = {"analysis_ratio": 5.0, "kharrazi_ratio_12mp": 1.0, "peak_rss_mb_12mp": 1024,
            "peak_rss_mb_50mp": 2560}
 SIZE_50MP = (8660, 5773)
+CURVE_BUDGETS = (4, 8, 16, 24)
 
 
 def _photo(path: Path) -> Path:
@@ -110,6 +113,18 @@ def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
             "ms": ms, "ratio_to_imdecode": {k: round(v / decode, 2) for k, v in ms.items()},
             "whole_analysis_without_distortion_ratio":
                 round((ms["whole_analysis"] - ms["distortion"]) / decode, 2)}
+
+
+def _budget_curve(data: bytes, repeats: int) -> dict:
+    """kharrazi-3's cost at several tile budgets, against the decode of the same file."""
+    buffer = np.frombuffer(data, np.uint8)
+    rgb = imagefile.decode_image(data).rgb
+    functions = {"imdecode": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR)}
+    for budget in CURVE_BUDGETS:
+        functions[f"kharrazi_3_budget_{budget}"] = lambda b=budget: compute_kharrazi(rgb, budget=b)
+    ms = _best_ms(functions, repeats)
+    return {"ms": ms, "ratio_to_imdecode": {k: round(v / ms["imdecode"], 2)
+                                            for k, v in ms.items()}}
 
 
 def _reduced_decode(data: bytes, repeats: int) -> dict:
@@ -202,7 +217,9 @@ def main() -> None:
                   + (f" | kharrazi-2 {ratios['kharrazi_2_full_frame']:5.2f}x"
                      if full_frame else ""), flush=True)
         reduced = _reduced_decode(photos["pixel5_4032x3024"].read_bytes(), args.repeats)
+        curve = _budget_curve(photos["pixel5_4032x3024"].read_bytes(), args.repeats)
     print("reduced decode (4032x3024):", reduced["ratio_to_imdecode"], flush=True)
+    print("kharrazi-3 by budget (4032x3024):", curve["ratio_to_imdecode"], flush=True)
     with tempfile.TemporaryDirectory(prefix="lensprint-bench-") as tmp:
         memory = {"12mp_pixel5": _peak_rss(photos["pixel5_4032x3024"]),
                   "50mp_enlarged_pixel5": _peak_rss(
@@ -216,7 +233,8 @@ def main() -> None:
         "analysis_version": ANALYSIS_VERSION, "kharrazi_version": KHARRAZI_VERSION,
         "tile_budget": DEFAULT_TILE_BUDGET, "threads": 1, "repeats": args.repeats,
         "clock": "process CPU time, best of repeats, interleaved",
-        "photos": timings, "reduced_decode_4032x3024": reduced, "memory": memory,
+        "photos": timings, "reduced_decode_4032x3024": reduced,
+        "kharrazi_3_budget_curve_4032x3024": curve, "memory": memory,
         "targets": TARGETS,
         "meets": {
             "analysis_4032x3024": pixel5["whole_analysis"] <= TARGETS["analysis_ratio"],

@@ -18,7 +18,7 @@ its spread over the splits, and the CPU time of the features per image; the
 difference to ``kharrazi-2`` in percentage points is what the issue's target
 (within 1 pp, or better) is about.
 
-Run: ``nice -n 5 python bench/kharrazi_budget.py [--budgets 4,8,16,24,32]
+Run: ``nice -n 5 python bench/kharrazi_budget.py [--budgets 4,8,16,24]
 [--n-wide 40] [--n-zoom 50] [--train 16] [--repeats 10] [--processes 2]``; writes
 ``bench/results/kharrazi_budget.json``.  Features are cached by sha256 under
 ``--workdir``, so a re-run only trains and scores.  Without ``../shared`` the real
@@ -47,7 +47,6 @@ from lensprint.plugin.registry.protocol import evaluate_protocol
 from lensprint.worker.analysis import imagefile
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.kharrazi import compute_kharrazi, compute_kharrazi_full_frame
-from lensprint.worker.analysis.kharrazi.tiles import DEFAULT_TILE_BUDGET
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import identify  # noqa: E402  (the simulated sets exactly as the identify bench builds them)
@@ -131,7 +130,7 @@ def _evaluate_set(name: str, folder: Path, budgets: tuple[int, ...], train: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budgets", default="4,8,16,24,32")
+    parser.add_argument("--budgets", default="4,8,16,24")
     parser.add_argument("--n-wide", type=int, default=40)
     parser.add_argument("--n-zoom", type=int, default=50)
     parser.add_argument("--train", type=int, default=16)
@@ -150,27 +149,33 @@ def main() -> None:
     identify._simulate_all(work, plan, args.seed)
     identify._datasets(work)
     cache = work / "features.json"
-    sets = {}
-    for name in ("wide3", "wide5", "zoom"):
-        sets[name] = _evaluate_set(name, work / name, budgets, args.train, args.repeats,
-                                   args.seed, cache, args.processes)
-    if REALDEV.is_dir():
-        sets["realdev"] = _evaluate_set("realdev", REALDEV, budgets, args.train_real,
-                                        args.repeats, args.seed, cache, args.processes)
-    else:
-        print(f"  realdev skipped: {REALDEV} is absent", flush=True)
+    sets: dict[str, dict] = {}
     results = {
         "what": "Kharrazi-only evaluate accuracy, kharrazi-3 tiles vs kharrazi-2 full frame",
-        "budgets": list(budgets), "default_budget": DEFAULT_TILE_BUDGET,
+        "budgets": list(budgets),
         "simulated_size": list(plan.size), "n_wide_per_camera": args.n_wide,
         "n_zoom_per_camera": args.n_zoom, "seed": args.seed,
         "clock": "process CPU time per image, one thread", "sets": sets,
         "python": platform.python_version(), "opencv": cv2.__version__,
         "cpu_count": os.cpu_count(),
     }
+    # The real set first: it is the one that decides; each set is written as it ends.
+    if REALDEV.is_dir():
+        sets["realdev"] = _evaluate_set("realdev", REALDEV, budgets, args.train_real,
+                                        args.repeats, args.seed, cache, args.processes)
+        _write(results)
+    else:
+        print(f"  realdev skipped: {REALDEV} is absent", flush=True)
+    for name in ("wide3", "wide5", "zoom"):
+        sets[name] = _evaluate_set(name, work / name, budgets, args.train, args.repeats,
+                                   args.seed, cache, args.processes)
+        _write(results)
+    print(f"wrote {RESULTS.relative_to(ROOT)}")
+
+
+def _write(results: dict) -> None:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"wrote {RESULTS.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

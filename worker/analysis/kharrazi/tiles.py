@@ -57,8 +57,12 @@ TILE_SIDE_PX = 256
 #: Tile corners are multiples of this (a JPEG MCU: 16 px at 4:2:0 subsampling).
 TILE_ALIGN_PX = 16
 
-#: Tiles measured per image (``kharrazi-3``), chosen by ``bench/kharrazi_budget.py``.
-DEFAULT_TILE_BUDGET = 24
+#: Tiles measured per image (``kharrazi-3``), chosen by ``bench/kharrazi_budget.py``:
+#: Kharrazi-only accuracy against the full frame (kharrazi-2) was -1.1 / -0.3 / -2.6
+#: pp at 4 / 8 / 16 tiles on the real set (realdev, 6 cameras, 5 training photos
+#: each, 6 splits) and -0.9 / +1.6 / +0.9 pp on the simulated wide3 set: 8 is the
+#: smallest budget within 1 pp on both, and costs about one decode at 12 MP.
+DEFAULT_TILE_BUDGET = 8
 
 #: A channel at or above this level counts as a blown highlight.
 CLIP_HIGH_LEVEL = 250
