@@ -78,23 +78,31 @@ def _features_of_file(path: str, budgets: tuple[int, ...]) -> dict:
     return out
 
 
+def _sha256(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def _all_features(paths: list[str], budgets: tuple[int, ...], cache: Path,
                   processes: int) -> dict[str, dict]:
-    """Features per path, from the cache where it has every variant."""
+    """Features per path, from the cache (keyed by the file's sha256, so the hard
+    links that several sets share are computed once) where it has every variant."""
     known = json.loads(cache.read_text()) if cache.exists() else {}
+    known = {entry.get("sha256", key): entry for key, entry in known.items()}
     wanted = {FULL_FRAME, *map(str, budgets)}
-    todo = [p for p in paths if p not in known or "error" not in known[p]
-            and not wanted <= set(known[p]["features"])]
+    digests = {p: _sha256(p) for p in paths}
+    todo = [p for p in paths if digests[p] not in known or "error" not in known[digests[p]]
+            and not wanted <= set(known[digests[p]]["features"])]
     if todo:
         print(f"  computing features of {len(todo)} images ...", flush=True)
         start = time.time()
         with ProcessPoolExecutor(max_workers=processes) as pool:
-            for result in pool.map(_features_of_file, todo, [budgets] * len(todo),
-                                   chunksize=4):
-                known[result["path"]] = result
+            for path, result in zip(todo, pool.map(_features_of_file, todo,
+                                                   [budgets] * len(todo), chunksize=4),
+                                    strict=True):
+                known[digests[path]] = result
         cache.write_text(json.dumps(known))
         print(f"  ... {time.time() - start:.0f} s", flush=True)
-    return {p: known[p] for p in paths}
+    return {p: known[digests[p]] for p in paths}
 
 
 def _evaluate_set(name: str, folder: Path, budgets: tuple[int, ...], train: int,
@@ -139,6 +147,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--workdir", type=Path, default=Path("/tmp/lensprint-bench"))
+    parser.add_argument("--sets", default="realdev,wide3,wide5,zoom",
+                        help="sets to (re)evaluate; the others' figures are kept from "
+                             "the results file")
     args = parser.parse_args()
     budgets = tuple(int(b) for b in args.budgets.split(","))
     plan = identify.Plan(size=(1600, 1200), n_wide=args.n_wide, n_zoom=args.n_zoom,
@@ -149,7 +160,9 @@ def main() -> None:
     identify._simulate_all(work, plan, args.seed)
     identify._datasets(work)
     cache = work / "features.json"
-    sets: dict[str, dict] = {}
+    chosen = set(args.sets.split(","))
+    previous = json.loads(RESULTS.read_text()).get("sets", {}) if RESULTS.exists() else {}
+    sets: dict[str, dict] = {k: v for k, v in previous.items() if k not in chosen}
     results = {
         "what": "Kharrazi-only evaluate accuracy, kharrazi-3 tiles vs kharrazi-2 full frame",
         "budgets": list(budgets),
@@ -160,13 +173,17 @@ def main() -> None:
         "cpu_count": os.cpu_count(),
     }
     # The real set first: it is the one that decides; each set is written as it ends.
-    if REALDEV.is_dir():
+    if "realdev" not in chosen:
+        pass
+    elif REALDEV.is_dir():
         sets["realdev"] = _evaluate_set("realdev", REALDEV, budgets, args.train_real,
                                         args.repeats, args.seed, cache, args.processes)
         _write(results)
     else:
         print(f"  realdev skipped: {REALDEV} is absent", flush=True)
     for name in ("wide3", "wide5", "zoom"):
+        if name not in chosen:
+            continue
         sets[name] = _evaluate_set(name, work / name, budgets, args.train, args.repeats,
                                    args.seed, cache, args.processes)
         _write(results)
