@@ -1,7 +1,7 @@
 """Benchmark: the cost of the analysis at real resolution, against a bare decode.
 
-Targets of issue 14, each a ratio against a bare ``cv2.imdecode`` (colour) of the
-same file measured in the same run, on one thread (OpenCV, BLAS and FFT threads
+Targets of issue 14, each a ratio against a bare ``cv2.imdecode`` (colour, EXIF
+orientation not applied) of the same file measured in the same run, on one thread (OpenCV, BLAS and FFT threads
 limited), with this process's CPU time (the machine is shared; the best of the
 repeats, the run least disturbed):
 
@@ -74,6 +74,11 @@ TARGETS = {"analysis_ratio": 5.0, "kharrazi_ratio_12mp": 1.0, "peak_rss_mb_12mp"
            "peak_rss_mb_50mp": 2560}
 SIZE_50MP = (8660, 5773)
 CURVE_BUDGETS = (4, 8, 16, 24)
+#: Every decode keeps the sensor raster (EXIF orientation not applied), as the
+#: analysis does: applying it would add a rotation to the baseline of the Pixel 5
+#: photo (orientation 6) and flatter every ratio.
+KEEP = cv2.IMREAD_IGNORE_ORIENTATION
+BARE = cv2.IMREAD_COLOR | KEEP
 
 
 def _photo(path: Path) -> Path:
@@ -99,7 +104,7 @@ def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
     luminance = decoded.luminance
     image_analysis.analyze_bytes(data)  # warm caches (DCT bases, scratch buffers)
     functions = {
-        "imdecode": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR),
+        "imdecode": lambda: cv2.imdecode(buffer, BARE),
         "whole_analysis": lambda: image_analysis.analyze_bytes(data),
         "distortion": lambda: distortion.estimate_distortion(luminance),
         "kharrazi_3": lambda: compute_kharrazi(decoded.rgb),
@@ -119,7 +124,7 @@ def _budget_curve(data: bytes, repeats: int) -> dict:
     """kharrazi-3's cost at several tile budgets, against the decode of the same file."""
     buffer = np.frombuffer(data, np.uint8)
     rgb = imagefile.decode_image(data).rgb
-    functions = {"imdecode": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR)}
+    functions = {"imdecode": lambda: cv2.imdecode(buffer, BARE)}
     for budget in CURVE_BUDGETS:
         functions[f"kharrazi_3_budget_{budget}"] = lambda b=budget: compute_kharrazi(rgb, budget=b)
     ms = _best_ms(functions, repeats)
@@ -133,15 +138,15 @@ def _reduced_decode(data: bytes, repeats: int) -> dict:
     buffer = np.frombuffer(data, np.uint8)
 
     def resized(factor: int):
-        grey = cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE)
+        grey = cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE | KEEP)
         return cv2.resize(grey, (grey.shape[1] // factor, grey.shape[0] // factor),
                           interpolation=cv2.INTER_AREA)
 
     ms = _best_ms({
-        "imdecode_colour": lambda: cv2.imdecode(buffer, cv2.IMREAD_COLOR),
-        "imdecode_grey": lambda: cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE),
-        "reduced_grey_2": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_2),
-        "reduced_grey_4": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_4),
+        "imdecode_colour": lambda: cv2.imdecode(buffer, BARE),
+        "imdecode_grey": lambda: cv2.imdecode(buffer, cv2.IMREAD_GRAYSCALE | KEEP),
+        "reduced_grey_2": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_2 | KEEP),
+        "reduced_grey_4": lambda: cv2.imdecode(buffer, cv2.IMREAD_REDUCED_GRAYSCALE_4 | KEEP),
         "grey_then_resize_2": lambda: resized(2),
         "grey_then_resize_4": lambda: resized(4),
     }, repeats)
