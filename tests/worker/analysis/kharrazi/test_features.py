@@ -17,7 +17,7 @@ from lensprint.worker.analysis.kharrazi import (
 )
 
 # A real camera original (Sony Mavica FD7, 640x480, CC0; tests/data/LICENSES.md).
-REAL_PHOTO = Path(__file__).resolve().parents[2] / "data" / "digicam_corpus_Sony_FD7_MVC-004F.JPG"
+REAL_PHOTO = Path(__file__).resolve().parents[3] / "data" / "digicam_corpus_Sony_FD7_MVC-004F.JPG"
 
 
 def _textured_rgb(rng: np.random.Generator, rows: int = 96, cols: int = 128) -> np.ndarray:
@@ -33,7 +33,7 @@ def _textured_rgb(rng: np.random.Generator, rows: int = 96, cols: int = 128) -> 
 
 
 def test_names_order_and_version_are_fixed():
-    assert KHARRAZI_VERSION == "kharrazi-2"
+    assert KHARRAZI_VERSION == "kharrazi-3"
     assert len(FEATURE_NAMES) == 34 and len(set(FEATURE_NAMES)) == 34
     fields = list(KharraziFeatures.__dataclass_fields__)
     assert fields[:34] == list(FEATURE_NAMES) and fields[34:] == ["greyscale"]
@@ -196,7 +196,7 @@ def test_smallest_accepted_image_works():
 
 def test_correlation_is_exact_for_tiny_variance_on_large_images():
     """640k pixels, five of them one level up: float sums would cancel badly."""
-    from lensprint.worker.analysis.color_features import pearson_correlation
+    from lensprint.worker.analysis.kharrazi.color_features import pearson_correlation
 
     red = np.full((800, 800), 150, np.uint8)
     red[np.random.default_rng(9).integers(0, 800, 5), np.arange(5) * 100] = 151
