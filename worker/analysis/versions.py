@@ -30,6 +30,11 @@ CHECKS_VERSION = "checks-1"
 ``lensfun_check``'s tolerance): they are stored as the job's notes, so a change of
 rule or constant there must change the job's version too."""
 
+PRNU_VERSION = "prnu-1"
+"""PRNU residuals, fingerprints and PCE (``prnu``): denoiser, crop, post-processing
+and test statistic. Not part of a job's version: residuals are computed at scoring
+time, and stored fingerprints and unit scores carry this version themselves."""
+
 # One job = one run of all parts; each stored row also carries its own part's version.
 ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION,
                              CHECKS_VERSION))
