@@ -41,6 +41,8 @@ from lensprint.worker.config import WorkerLimits, broker_url_from_env
 from lensprint.worker.evidence_io import read_evidence
 
 if TYPE_CHECKING:
+    from lensprint.plugin.fingerprints.building import FingerprintOutcome
+    from lensprint.plugin.fingerprints.unit_scoring import UnitScoreSummary
     from lensprint.plugin.scoring import ScoreSummary
     from lensprint.plugin.training import TrainingOutcome
 
@@ -70,6 +72,8 @@ class EnrollResult:
     ingest: IngestResult
     reference_images: int
     training: TrainingOutcome
+    # The unit's sensor fingerprint (issue #15), None when enrolled without --unit.
+    fingerprint: FingerprintOutcome | None = None
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,7 @@ class IngestResult:
     status: CaseStatus
     waited: bool
     scored: ScoreSummary | None = None
+    units: UnitScoreSummary | None = None
 
 
 def _unreachable(url: str, exc: OperationalError) -> LensprintError:
@@ -183,6 +188,8 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
         from lensprint.plugin.scoring import score_case
 
         scored = score_case(factory, case)
+        units = _score_units(factory, case)
+        return IngestResult(summary, status, wait, scored, units)
     return IngestResult(summary, status, wait, scored)
 
 
@@ -223,7 +230,12 @@ def enroll(paths: Iterable[str | os.PathLike[str]], camera: str, *, unit: str | 
                            score=False)
         n_reference = link_reference_images(factory, name)
         outcome = train_registry(factory)
-    return EnrollResult(name.display, name.unit, ingested, n_reference, outcome)
+        fingerprint = None
+        if name.unit:
+            from lensprint.plugin.fingerprints.building import build_unit_fingerprint
+
+            fingerprint = build_unit_fingerprint(factory, name)
+    return EnrollResult(name.display, name.unit, ingested, n_reference, outcome, fingerprint)
 
 
 def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
@@ -232,6 +244,18 @@ def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
 
     with _opened(database_url) as (_url, factory):
         return score_case(factory, case)
+
+
+def _score_units(factory: sessionmaker[Session], case: str) -> UnitScoreSummary:
+    from lensprint.plugin.fingerprints.unit_scoring import score_case_units
+
+    return score_case_units(factory, case)
+
+
+def score_units(case: str, *, database_url: str | None = None) -> UnitScoreSummary:
+    """(Re)score every analysed file of ``case`` against the enrolled units' fingerprints."""
+    with _opened(database_url) as (_url, factory):
+        return _score_units(factory, case)
 
 
 def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:

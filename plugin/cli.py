@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import sys
 from pathlib import Path
 
@@ -90,6 +91,8 @@ def ingest(paths: tuple[Path, ...], case: str, no_wait: bool, processes: int | N
     if result.scored is not None and result.scored.model_version is not None:
         click.echo(f"scored with {result.scored.model_version}: {result.scored.unknown} "
                    f"unknown camera, {result.scored.flagged} flagged")
+    if result.units is not None and result.units.units:
+        _echo_units(result.units)
 
 
 @main.command()
@@ -108,6 +111,8 @@ def enroll(paths: tuple[Path, ...], camera: str, unit: str | None,
     click.echo(f"{result.camera}{f' [{result.unit}]' if result.unit else ''}: "
                f"{result.reference_images} reference images ({s.done} analysed, "
                f"{s.failed} failed)")
+    if result.fingerprint is not None:
+        _echo_fingerprint(result.fingerprint)
     training = result.training
     if training.model is None:
         click.echo(f"registry not trained: {training.reason}")
@@ -130,6 +135,8 @@ def profiles(as_json: bool) -> None:
     for camera in found:
         click.echo(f"{camera['camera']}: {camera['reference_images']} reference images"
                    + (f" (model {camera['model_version']})" if camera["model_version"] else ""))
+        if camera.get("fingerprint"):
+            _echo_profile_fingerprint(camera["fingerprint"])
         for interval in camera["intervals"]:
             focal = (f"{interval['focal_min_mm']:.2f}–{interval['focal_max_mm']:.2f} mm"
                      if interval["focal_min_mm"] is not None else "no focal length")
@@ -144,10 +151,49 @@ def profiles(as_json: bool) -> None:
 def score(case: str) -> None:
     """(Re)score a case against the current registry."""
     result = api.score(case)
-    if result.model_version is None:
+    units = api.score_units(case)
+    if result.model_version is None and not units.units:
         raise LensprintError(result.reason or "no trained model")
-    click.echo(f"case {case}: {result.scored} files scored with {result.model_version}; "
-               f"{result.unknown} unknown camera, {result.flagged} flagged")
+    if result.model_version is not None:
+        click.echo(f"case {case}: {result.scored} files scored with {result.model_version}; "
+                   f"{result.unknown} unknown camera, {result.flagged} flagged")
+    else:
+        click.echo(f"case {case}: not scored by camera model ({result.reason})")
+    if units.units:
+        _echo_units(units)
+
+
+def _echo_profile_fingerprint(fingerprint: dict) -> None:
+    median, low = (fingerprint["leave_one_out_pce_median"], fingerprint["leave_one_out_pce_min"])
+    quality = (f", leave-one-out PCE median {median:.0f} (min {low:.0f})"
+               if median is not None else "")
+    click.echo(f"  sensor fingerprint {fingerprint['sensor']} (crop {fingerprint['crop']}): "
+               f"{fingerprint['references']} references, {fingerprint['flat_references']} "
+               f"flat, {fingerprint['natural_references']} natural, "
+               f"{fingerprint['refused_references']} refused{quality}")
+    for warning in fingerprint["warnings"]:
+        if warning.startswith("weak fingerprint"):
+            click.echo(f"  warning: {warning}")
+
+
+def _echo_units(units) -> None:
+    click.echo(f"sensor fingerprints of {units.units} units: {units.compared} files compared, "
+               f"{units.matched} matched a unit, {units.not_comparable} of no enrolled "
+               f"sensor size, {units.failed} unreadable")
+
+
+def _echo_fingerprint(fingerprint) -> None:
+    if fingerprint.fingerprint_id is None:
+        click.echo("no sensor fingerprint built")
+    else:
+        pces = fingerprint.leave_one_out_pce
+        quality = (f"; leave-one-out PCE median {statistics.median(pces):.0f}, "
+                   f"min {min(pces):.0f}" if pces else "")
+        click.echo(f"sensor fingerprint {fingerprint.sensor}: {fingerprint.n_references} "
+                   f"references ({fingerprint.n_flat} flat), {fingerprint.n_refused} "
+                   f"refused{quality}")
+    for warning in fingerprint.warnings:
+        click.echo(f"warning: {warning}")
 
 
 @main.command()

@@ -8,6 +8,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from lensprint.plugin.fingerprints.views import fingerprint_profiles
 from lensprint.plugin.training import camera_label, current_model
 from lensprint.schema.registry import Camera, ReferenceImage, ZoomProfile
 
@@ -25,8 +26,9 @@ def list_profiles(session: Session) -> list[dict[str, Any]]:
                 "interval": p.interval, "focal_min_mm": p.focal_min_mm,
                 "focal_max_mm": p.focal_max_mm, "n_images": p.n_images,
                 "n_measured": p.n_measured, "mean_k1": p.mean_k1, "mean_k2": p.mean_k2})
+    fingerprints = fingerprint_profiles(session)  # units' sensor fingerprints (issue #15)
     return [{"camera": camera_label(c), "make": c.make, "model": c.model,
              "unit": c.unit or None, "reference_images": counts.get(c.id, 0),
              "model_version": model.version if model else None,
-             "intervals": intervals.get(c.id, [])}
+             "intervals": intervals.get(c.id, []), "fingerprint": fingerprints.get(c.id)}
             for c in session.scalars(select(Camera).order_by(Camera.display, Camera.unit))]

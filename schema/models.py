@@ -2,6 +2,7 @@
 
 from lensprint.schema.base import Base
 from lensprint.schema.evidence import Case, CaseItem, EvidenceFile, IngestProblem
+from lensprint.schema.fingerprints import PrnuFingerprint, PrnuReference, UnitMatch
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import (
     DistortionEstimateRow,
@@ -27,6 +28,9 @@ __all__ = [
     "JobStatus",
     "KharraziFeatureRow",
     "Match",
+    "PrnuFingerprint",
+    "PrnuReference",
     "ReferenceImage",
+    "UnitMatch",
     "ZoomProfile",
 ]

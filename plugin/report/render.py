@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from lensprint.plugin.fingerprints.views import unit_cell
 from lensprint.plugin.report.rows import ALL_FIELDS, flagged_first
 
 # A spreadsheet runs a cell that starts with one of these as a formula; EXIF text
@@ -31,7 +32,7 @@ def _csv_cell(value: Any) -> str:
     if value is None:
         return ""
     if isinstance(value, list):
-        value = ";".join(str(v) for v in value)
+        value = ";".join(json.dumps(v) if isinstance(v, dict) else str(v) for v in value)
     text = str(value)
     if isinstance(value, str) and text.startswith((*_FORMULA_PREFIXES, _QUOTE)):
         return _QUOTE + text
@@ -75,6 +76,8 @@ PLAIN_TABLE_ROWS = 500
 _TABLE_COLUMNS = ("path", "sha256", "EXIF make/model", "predicted", "p", "zoom", "k1", "k2",
                   "flags")
 _PLAIN_WIDTHS = (48, 12, 28, 24, 4, 4, 7, 7, 0)
+# Shown before "flags" only when a file of the report was compared with enrolled units.
+_UNIT_COLUMN, _UNIT_WIDTH = "unit (PCE)", 16
 _CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), *range(0x7F, 0xA0))}
 
 
@@ -93,12 +96,24 @@ def _exif_name(make: str | None, model: str | None) -> str:
     return " ".join(x for x in (make, model) if x) or "—"
 
 
-def _table_cells(row: dict[str, Any]) -> tuple[str, ...]:
+def _with_units(rows: Sequence[dict[str, Any]]) -> bool:
+    return any(row.get("unit_status") for row in rows)
+
+
+def _columns(with_units: bool) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    if not with_units:
+        return _TABLE_COLUMNS, _PLAIN_WIDTHS
+    return ((*_TABLE_COLUMNS[:-1], _UNIT_COLUMN, _TABLE_COLUMNS[-1]),
+            (*_PLAIN_WIDTHS[:-1], _UNIT_WIDTH, _PLAIN_WIDTHS[-1]))
+
+
+def _table_cells(row: dict[str, Any], with_units: bool = False) -> tuple[str, ...]:
     flags = " ".join(filter(None, (", ".join(row["flags"]),
                                    f"[error: {row['error']}]" if row["error"] else "")))
     cells = (row["path"], row["sha256"][:12], _exif_name(row["exif_make"], row["exif_model"]),
              _fmt(row["predicted_camera"]), _fmt(row["probability"], 2),
-             _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]), flags or "—")
+             _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]),
+             *((unit_cell(row),) if with_units else ()), flags or "—")
     return tuple(printable(cell) for cell in cells)
 
 
@@ -113,10 +128,11 @@ def _fit(cell: str, width: int) -> str:
 def _plain_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str]) -> str:
     lines = [printable(line) for line in header]
     lines.append(title)
-    lines.append("  ".join(_fit(n, w) for n, w in zip(_TABLE_COLUMNS, _PLAIN_WIDTHS,
-                                                        strict=True)).rstrip())
+    with_units = _with_units(rows)
+    columns, widths = _columns(with_units)
+    lines.append("  ".join(_fit(n, w) for n, w in zip(columns, widths, strict=True)).rstrip())
     for row in flagged_first(list(rows)):
-        lines.append("  ".join(_fit(c, w) for c, w in zip(_table_cells(row), _PLAIN_WIDTHS,
+        lines.append("  ".join(_fit(c, w) for c, w in zip(_table_cells(row, with_units), widths,
                                                             strict=True)).rstrip())
     return "\n".join(lines) + "\n"
 
@@ -126,11 +142,12 @@ def to_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str] =
     if len(rows) > PLAIN_TABLE_ROWS:
         return _plain_table(rows, title, header)
     table = Table(title=title, show_lines=False)
-    for name in _TABLE_COLUMNS:
+    with_units = _with_units(rows)
+    for name in _columns(with_units)[0]:
         table.add_column(name, overflow="fold")
     for row in flagged_first(list(rows)):
         # Text, not markup: file names and EXIF strings may contain "[...]".
-        table.add_row(*(Text(cell) for cell in _table_cells(row)))
+        table.add_row(*(Text(cell) for cell in _table_cells(row, with_units)))
     console = Console(file=io.StringIO(), width=160, force_terminal=False, color_system=None)
     for line in header:
         console.print(Text(printable(line)))

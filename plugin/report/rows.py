@@ -18,6 +18,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from lensprint.plugin.cases import find_case
+from lensprint.plugin.fingerprints.views import UNIT_FIELDS, empty_unit_columns, unit_columns
 from lensprint.schema.evidence import CaseItem, EvidenceFile
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
@@ -27,11 +28,11 @@ from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERS
 # SPEC §2's keys, in this order (CSV columns too); never renamed.
 REPORT_FIELDS = ("sha256", "path", "paths", "exif_make", "exif_model", "focal_length_mm",
                  "predicted_camera", "probability", "zoom_interval", "k1", "k2",
-                 "distortion_status", "flags", "error")
+                 "distortion_status", "flags", "error", "predicted_unit", "unit_pce")
 # Added keys (SPEC allows additions): measurement quality, EXIF context, provenance.
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
-                "model_version", "algorithm_version")
+                "model_version", "algorithm_version", *UNIT_FIELDS)
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -122,6 +123,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
                          DISTORTION_VERSION)
     flags = _analysis_flags(session, ids)
     matches = _newest_matches(session, case.id)
+    units = unit_columns(session, case.id)  # sensor fingerprints (issue #15)
     rows = []
     for file_id, file_paths in paths.items():
         job, record, estimate = jobs.get(file_id), exifs.get(file_id), estimates.get(file_id)
@@ -130,6 +132,8 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
         for code in (match.flags or []) if match else []:
             if code not in row_flags:  # a flag raised by analysis and by scoring is one flag
                 row_flags.append(code)
+        unit = units.get(file_id) or empty_unit_columns()
+        row_flags.extend(code for code in unit.pop("unit_flags") if code not in row_flags)
         rows.append({
             "sha256": sha[file_id],
             "path": file_paths[0],
@@ -145,6 +149,8 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "distortion_status": estimate.status if estimate else None,
             "flags": row_flags,
             "error": _error(job),
+            "predicted_unit": unit["predicted_unit"],
+            "unit_pce": unit["unit_pce"],
             "status": _status(job),
             "error_code": job.error_code if job else None,
             "k1_std": estimate.k1_std if estimate else None,
@@ -156,6 +162,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "exif_datetime_original": record.datetime_original if record else None,
             "model_version": match.version if match else None,
             "algorithm_version": job.algorithm_version if job else None,
+            **{name: unit[name] for name in UNIT_FIELDS},
         })
     return rows
 

@@ -17,14 +17,17 @@ from lensprint.plugin.report.rows import ALL_FIELDS
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 _NUMBERS = {"focal_length_mm": float, "probability": float, "zoom_interval": int, "k1": float,
-            "k2": float, "k1_std": float, "k2_std": float, "n_lines": int, "residual_px": float}
+            "k2": float, "k1_std": float, "k2_std": float, "n_lines": int, "residual_px": float,
+            "unit_pce": float}
 
 
 def _from_csv(record: dict[str, str]) -> dict:
     row = {}
     for key, cell in record.items():
         if cell == "":
-            row[key] = [] if key in ("paths", "flags") else None
+            row[key] = [] if key in ("paths", "flags", "unit_pces") else None
+        elif key == "unit_pces":  # sensor fingerprints' PCE per unit (issue #15)
+            row[key] = [json.loads(v) for v in cell.split(";")]
         elif key in _NUMBERS:
             row[key] = _NUMBERS[key](cell)
         elif key in ("paths", "flags"):
