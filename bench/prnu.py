@@ -13,7 +13,12 @@ Figures (issue #15's targets in brackets):
   against a bare ``cv2.imdecode`` of it, one thread [<= 10x], and the full-frame
   residual for comparison;
 - scoring one photo against 100 enrolled units of its sensor size [<= 1 s];
-- simulated units (``--simulated``, see ``simulated_units``).
+- simulated units (``simulated_units``): units of two real camera models through
+  ``lensprint simulate``'s camera pipeline with their own PRNU (σ 0.5–1 %, before
+  demosaicing) and their model's shared column/row gains, 20 flat-field references
+  per unit (``simulate.flat_fields``), natural photos of two units of one model and
+  of one unit of the other, every photo against every unit [true match >= 98 %,
+  0 false matches in >= 1,000 non-matching pairs].
 
 Times are this process's CPU time with OpenCV, BLAS and FFT on one thread (the
 machine is shared), best of a few runs. Run: ``nice -n 5 python bench/prnu.py``;
@@ -24,8 +29,10 @@ are absent (no ``../shared``) are skipped with a message.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import platform
+import tempfile
 import time
 from pathlib import Path
 
@@ -33,6 +40,8 @@ import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from lensprint.plugin.simulate import generate_dataset
+from lensprint.plugin.simulate.flat_fields import generate_flat_fields
 from lensprint.worker.analysis.prnu.fingerprint import OrientedResidual, estimate_fingerprint
 from lensprint.worker.analysis.prnu.geometry import CROP_SIZE, SensorCrop
 from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
@@ -164,11 +173,86 @@ def speed(repeats: int) -> dict:
             "targets": {"residual_over_decode": 10.0, "score_against_100_units_ms": 1000.0}}
 
 
+SIM_MODELS = ("Canon PowerShot A80", "Casio EX-Z4")
+SIM_SIZE = (1024, 768)
+
+
+def _residual_of(path: Path, crop: SensorCrop):
+    return crop_residual(decode(path), crop)
+
+
+def simulated_units(units_per_model: tuple[int, int], flats: int, naturals: int,
+                    seed: int) -> dict:
+    """Fingerprints of simulated units from flats; natural photos scored against all."""
+    width, height = SIM_SIZE
+    crop = SensorCrop.central(height, width)
+    units = [(model, seed + 100 * m + u) for m, (model, count) in
+             enumerate(zip(SIM_MODELS, units_per_model, strict=True)) for u in range(count)]
+    fingerprints = {}
+    tested = [units[0], units[1], units[units_per_model[0]]]  # A1, A2 (one model), B1
+    photos = []
+    with tempfile.TemporaryDirectory(prefix="lensprint-prnu-bench-") as tmp:
+        for model, unit_seed in units:
+            paths = generate_flat_fields(Path(tmp) / f"flat-{unit_seed}", model, n=flats,
+                                         seed=unit_seed, size=SIM_SIZE)
+            references = [OrientedResidual.turned(_residual_of(p, crop), 0) for p in paths]
+            fingerprints[(model, unit_seed)] = FingerprintSpectrum.of(
+                estimate_fingerprint(references), crop)
+            for path in paths:
+                path.unlink()
+        for model, unit_seed in tested:
+            folder = Path(tmp) / f"natural-{unit_seed}"
+            count = naturals if model == SIM_MODELS[0] else max(1, naturals // 3)
+            manifest = generate_dataset(folder, model, n=count, seed=unit_seed, size=SIM_SIZE)
+            with manifest.open(newline="") as handle:
+                for row in csv.DictReader(handle):
+                    statistic = TestStatistic.of(_residual_of(folder / row["file"], crop), crop)
+                    scores = {unit: compare(statistic, fp).pce
+                              for unit, fp in fingerprints.items()}
+                    photos.append({"unit": (model, unit_seed), "scene": row["scene"],
+                                   "scores": scores})
+    own, same_model, wrong_model, by_scene = [], [], [], {}
+    matched = 0
+    for photo in photos:
+        unit = photo["unit"]
+        best = max(photo["scores"], key=photo["scores"].get)
+        hit = best == unit and photo["scores"][unit] >= THRESHOLD
+        matched += hit
+        scene = by_scene.setdefault(photo["scene"], [0, 0])
+        scene[0] += hit
+        scene[1] += 1
+        own.append(photo["scores"][unit])
+        for other, value in photo["scores"].items():
+            if other == unit:
+                continue
+            (same_model if other[0] == unit[0] else wrong_model).append(value)
+    non_matching = same_model + wrong_model
+    return {"models": list(SIM_MODELS), "units_per_model": list(units_per_model),
+            "size": f"{width}x{height}", "crop": f"{crop.crop_cols}x{crop.crop_rows}",
+            "flat_references_per_unit": flats, "seed": seed,
+            "test_units": [f"{m} seed {s}" for m, s in tested],
+            "natural_photos": len(photos), "true_matches": matched,
+            "true_match_rate": round(matched / len(photos), 4),
+            "true_match_by_scene": {k: f"{v[0]}/{v[1]}" for k, v in sorted(by_scene.items())},
+            "own_pce": summary(own) | {"min": round(float(min(own)), 1)},
+            "non_matching_pairs": len(non_matching),
+            "false_matches": int(sum(v >= THRESHOLD for v in non_matching)),
+            "same_model_non_matching_pce": summary(same_model),
+            "wrong_model_pce": summary(wrong_model)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--crop-sizes", default="512,1024,1536",
                         help="crop sizes tried on the real phones (default 512,1024,1536)")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--sim-units", default="12,6",
+                        help="simulated units of each of the two models (default 12,6)")
+    parser.add_argument("--sim-flats", type=int, default=20)
+    parser.add_argument("--sim-naturals", type=int, default=30,
+                        help="natural photos of each tested unit of the first model "
+                             "(a third as many of the second model's)")
+    parser.add_argument("--seed", type=int, default=1500)
     parser.add_argument("--parts", default="real,speed,simulated",
                         help="comma-separated parts to run (default: all)")
     args = parser.parse_args()
@@ -198,6 +282,11 @@ def main() -> None:
             print("speed:", json.dumps(results["speed"]))
         else:
             print(f"skipped speed: {SPEED_PHOTO} is absent")
+        if "simulated" in parts:
+            counts = tuple(int(v) for v in args.sim_units.split(","))
+            results["simulated"] = simulated_units(counts, args.sim_flats, args.sim_naturals,
+                                                   args.seed)
+            print("simulated:", json.dumps(results["simulated"]))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     print(f"wrote {RESULTS}")

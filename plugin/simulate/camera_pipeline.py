@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lensprint.plugin.simulate.sensor_prnu import apply_prnu
+
 # OpenCV names Bayer codes after the second row's layout: an RGGB sensor (R at the
 # top-left pixel) is COLOR_BayerBG2RGB. Checked by a test on a flat colour patch.
 _OPENCV_BAYER = {"RGGB": "BayerBG", "BGGR": "BayerRG", "GRBG": "BayerGB", "GBRG": "BayerGR"}
@@ -345,7 +347,11 @@ def _tone_curve_lut(profile: CameraProfile, size: int = 4096) -> np.ndarray:
 
 
 def develop(
-    scene_rgb: np.ndarray, profile: CameraProfile, shot: ShotConditions, rng: np.random.Generator
+    scene_rgb: np.ndarray,
+    profile: CameraProfile,
+    shot: ShotConditions,
+    rng: np.random.Generator,
+    prnu: np.ndarray | None = None,
 ) -> np.ndarray:
     """Turn an ideal display-referred RGB image into what this camera would output.
 
@@ -359,6 +365,9 @@ def develop(
         Exposure, ISO and white-balance variation of this shot.
     rng : np.random.Generator
         Source of sensor noise.
+    prnu : np.ndarray, optional
+        The unit's multiplicative pixel non-uniformity K, (rows, cols), applied to
+        the raw signal before noise and demosaicing (see ``sensor_prnu``).
 
     Returns
     -------
@@ -368,6 +377,8 @@ def develop(
     linear = cv2.LUT(scene_rgb, _DISPLAY_TO_LINEAR) * np.float32(0.9 * shot.exposure_gain)
     sensitivity = np.asarray(profile.sensor_sensitivity_rgb, np.float32)
     raw = _mosaic(linear * sensitivity, profile.cfa_pattern)
+    if prnu is not None:
+        raw = apply_prnu(raw, prnu)
     # Poisson-Gaussian sensor noise (Foi et al. 2008): variance a*x + b, both growing with ISO.
     variance = raw * np.float32(profile.photon_gain_fraction * shot.iso_gain)
     variance += np.float32((profile.read_noise_fraction * shot.iso_gain) ** 2)

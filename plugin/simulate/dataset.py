@@ -29,6 +29,7 @@ from lensprint.plugin.simulate.camera_pipeline import (
 from lensprint.plugin.simulate.jpeg_exif import ShotMetadata, exif_make, write_jpeg
 from lensprint.plugin.simulate.lens import LensGeometry, apply_distortion, undistorted_lookup
 from lensprint.plugin.simulate.scenes import SCENE_KINDS, render_scene
+from lensprint.plugin.simulate.sensor_prnu import unit_prnu
 from lensprint.worker.analysis.lensfun_model import (
     LensfunCamera,
     close_camera_names,
@@ -135,6 +136,11 @@ def _unit_seed(camera: SimulatedCamera, seed: int) -> int:
     return int.from_bytes(digest[:8], "little")
 
 
+def unit_sensor_prnu(camera: SimulatedCamera, seed: int, width: int, height: int) -> np.ndarray:
+    """The simulated unit's sensor non-uniformity K, fixed per unit (see ``sensor_prnu``)."""
+    return unit_prnu(camera.name, _unit_seed(camera, seed), height, width)
+
+
 def unit_centre_offset_px(camera: SimulatedCamera, seed: int, width: int) -> tuple[float, float]:
     """The simulated unit's optical-centre offset (dx, dy) in pixels, fixed per unit."""
     rng = np.random.default_rng([_unit_seed(camera, seed), 0])
@@ -223,8 +229,10 @@ def render_shot(
     width: int,
     height: int,
     rng: np.random.Generator,
+    prnu: np.ndarray | None = None,
 ) -> np.ndarray:
-    """One developed (pre-JPEG) uint8 RGB image of ``scene`` through ``lens``."""
+    """One developed (pre-JPEG) uint8 RGB image of ``scene`` through ``lens`` (and the
+    unit's sensor non-uniformity ``prnu``, see ``sensor_prnu``)."""
     lookup = undistorted_lookup(width, height, lens)
     min_col, min_row, max_col, max_row = lookup.bounds_px()
     origin_col, origin_row = math.floor(min_col) - 2, math.floor(min_row) - 2
@@ -232,7 +240,7 @@ def render_shot(
     canvas_h = math.ceil((max_row - origin_row + 3) * SUPERSAMPLING)
     ideal = render_scene(scene, rng, canvas_h, canvas_w)
     distorted = apply_distortion(ideal, lookup, origin_col, origin_row, SUPERSAMPLING)
-    return develop(distorted, camera.profile, random_shot_conditions(rng), rng)
+    return develop(distorted, camera.profile, random_shot_conditions(rng), rng, prnu)
 
 
 def generate_dataset(
@@ -292,6 +300,7 @@ def generate_dataset(
     scenes = scene_plan(n, DEFAULT_SCENE_MIX if scene_mix is None else scene_mix, plan_rng)
     focals = focal_plan(simulated.lensfun, n, plan_rng, focal_mm, zoom_intervals)
     centre_dx, centre_dy = unit_centre_offset_px(simulated, seed, width)
+    prnu = unit_sensor_prnu(simulated, seed, width, height)
     base_time = dt.datetime(2004, 1, 1) + dt.timedelta(
         minutes=int(plan_rng.integers(0, 4 * 365 * 24 * 60))
     )
@@ -323,7 +332,7 @@ def generate_dataset(
         )
         k1, k2 = round(lensfun_k1 * focus, 8), round(lensfun_k2 * focus, 8)
         lens = LensGeometry(k1=k1, k2=k2, centre_dx_px=centre_dx, centre_dy_px=centre_dy)
-        image = render_shot(simulated, lens, scene, width, height, shot_rng)
+        image = render_shot(simulated, lens, scene, width, height, shot_rng, prnu)
         taken = base_time + dt.timedelta(minutes=3 * index, seconds=int(shot_rng.integers(0, 170)))
         metadata = ShotMetadata(
             make=simulated.exif_make,
