@@ -269,8 +269,11 @@ def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:
 def evaluate(dataset: str | os.PathLike[str], *, features: str = "all",
              train_per_camera: int = 40, repeats: int = 10, zoom_profiles: bool = False,
              seed: int = 0, database_url: str | None = None, processes: int | None = None,
-             progress: IngestProgress | None = None) -> dict[str, Any]:
+             progress: IngestProgress | None = None, level: str = "camera") -> dict[str, Any]:
     """Choi et al.'s protocol on a labelled dataset (SPEC §2 ``evaluate --json``).
+
+    ``level="unit"``: the labels are units, identified by their sensor fingerprints
+    alone (`lensprint.plugin.fingerprints.unit_evaluation`).
 
     Every image is analysed once and cached by sha256 in the database (the case
     ``evaluate: <folder>``), so repeats and re-runs cost no re-analysis.
@@ -278,6 +281,11 @@ def evaluate(dataset: str | os.PathLike[str], *, features: str = "all",
     from lensprint.plugin.evaluation import evaluate_labelled
 
     labelled = read_dataset(dataset)
+    if level == "unit":  # sensor fingerprints alone: no registration, no other analysis
+        from lensprint.plugin.fingerprints.unit_evaluation import evaluate_units
+
+        return evaluate_units(labelled, train_per_unit=train_per_camera, repeats=repeats,
+                              seed=seed)
     with _opened(database_url) as (url, factory):
         case = f"evaluate: {os.path.abspath(dataset)}"
         _ingest(url, factory, labelled.paths, case, broker_url=None, wait=True,

@@ -6,6 +6,7 @@ stderr, no traceback), 2 usage error (click's own).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
@@ -206,25 +207,43 @@ def _echo_fingerprint(fingerprint) -> None:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--processes", type=click.IntRange(1, 256), default=None)
 @click.option("--json", "as_json", is_flag=True)
+@click.option("--level", type=click.Choice(["camera", "unit"]), default="camera",
+              show_default=True,
+              help="unit: the labels are units, told apart by sensor fingerprints (PRNU).")
 def evaluate(dataset: Path, features: str, train_per_camera: int, repeats: int,
-             zoom_profiles: bool, seed: int, processes: int | None, as_json: bool) -> None:
+             zoom_profiles: bool, seed: int, processes: int | None, as_json: bool,
+             level: str) -> None:
     """The paper's protocol: R random splits, N train images per camera, rest tested."""
     from lensprint.plugin.progress import IngestProgressBars
 
-    with IngestProgressBars() as bars:
+    # The unit level registers nothing: no ingest progress to draw.
+    with (IngestProgressBars() if level == "camera" else contextlib.nullcontext()) as bars:
         result = api.evaluate(dataset, features=features, train_per_camera=train_per_camera,
                               repeats=repeats, zoom_profiles=zoom_profiles, seed=seed,
-                              processes=processes, progress=bars)
+                              processes=processes, progress=bars, level=level)
     if as_json:
         click.echo(json.dumps(result))
         return
     labels = result["labels"]
+    if not labels:
+        raise LensprintError("no label has enough usable images for the protocol")
     width = max(len(label) for label in labels)
-    click.echo(f"confusion matrix (%), rows actual, columns predicted; features={features}, "
-               f"N={train_per_camera}, R={repeats}")
-    click.echo(" " * width + "".join(f"{i + 1:>8d}" for i in range(len(labels))))
+    click.echo(f"confusion matrix (%), rows actual, columns predicted; "
+               f"features={result['features']}, N={train_per_camera}, R={repeats}")
+    extra = result.get("columns", labels)[len(labels):]  # "no match" at the unit level
+    click.echo(" " * width + "".join(f"{i + 1:>8d}" for i in range(len(labels)))
+               + "".join(f"{name:>10s}" for name in extra))
     for i, (label, row) in enumerate(zip(labels, result["confusion_percent"], strict=True)):
-        click.echo(f"{label:>{width}s}" + "".join(f"{v:8.1f}" for v in row) + f"   ({i + 1})")
+        click.echo(f"{label:>{width}s}" + "".join(f"{v:8.1f}" for v in row[:len(labels)])
+                   + "".join(f"{v:10.1f}" for v in row[len(labels):]) + f"   ({i + 1})")
+    if level == "unit":
+        highest = result["highest_non_matching_pce"]
+        click.echo(f"true-match rate at PCE >= {result['threshold']:.0f}: "
+                   f"{100 * result['true_match_rate']:.1f}% over {result['n_images']} images; "
+                   f"highest non-matching PCE "
+                   f"{'—' if highest is None else f'{highest:.1f}'}; "
+                   f"{len(result['skipped'])} skipped")
+        return
     click.echo(f"average accuracy: {100 * result['accuracy']:.1f}% over {result['n_images']} "
                f"images; {len(result['skipped'])} skipped")
 

@@ -2,7 +2,8 @@
 
 The arrays (residuals, intensities, fingerprints) are compressed blobs in tables of
 their own, which no report query touches: a report reads ``lensprint_unit_matches``
-only, one small row per scored file.
+only, one small row per scored file. The blob columns are deferred: a query of the
+other columns (``profiles``) does not load them.
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ class PrnuReference(Base):
     crop_rows: Mapped[int | None] = mapped_column(Integer)
     crop_cols: Mapped[int | None] = mapped_column(Integer)
     # float16 residual W and uint8 intensity I (zlib), in the fingerprint's orientation.
-    residual_blob: Mapped[bytes | None] = mapped_column(LargeBinary)
-    intensity_blob: Mapped[bytes | None] = mapped_column(LargeBinary)
+    residual_blob: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    intensity_blob: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
     saturated_fraction: Mapped[float | None] = mapped_column(Float)
     created_at: Mapped[CreatedAt]
 
@@ -62,7 +63,7 @@ class PrnuFingerprint(Base):
     n_references: Mapped[int] = mapped_column(Integer)
     n_flat: Mapped[int] = mapped_column(Integer)
     # float16 K (zlib) on the central crop.
-    fingerprint_blob: Mapped[bytes] = mapped_column(LargeBinary)
+    fingerprint_blob: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     # Leave-one-out PCE of each reference (median, min), the warnings given.
     quality: Mapped[dict[str, Any]]
     created_at: Mapped[CreatedAt]

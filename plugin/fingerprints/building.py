@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from sqlalchemy import select
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session, sessionmaker, undefer
 
 from lensprint.plugin.enrollment import camera_name_key
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD, WEAK_REFERENCE_COUNT
@@ -84,7 +84,9 @@ def _used_references(session: Session, camera_id: int) -> tuple[SensorCrop | Non
                                                                  list[_UsedReference]]:
     rows = session.scalars(select(PrnuReference).where(
         PrnuReference.camera_id == camera_id, PrnuReference.algorithm_version == PRNU_VERSION,
-        PrnuReference.status == "used").order_by(PrnuReference.id)).all()
+        PrnuReference.status == "used").order_by(PrnuReference.id)
+        .options(undefer(PrnuReference.residual_blob), undefer(PrnuReference.intensity_blob))
+    ).all()
     if not rows:
         return None, []
     first = rows[0]

@@ -31,14 +31,16 @@ class FileResidual:
     reason: str | None
 
 
-def file_residual(path: str, sha256: str, crop: SensorCrop | None,
+def file_residual(path: str, sha256: str | None, crop: SensorCrop | None,
                   limits: WorkerLimits | None = None) -> FileResidual:
     """Read ``path`` read-only, check its sha256, decode it and take its crop residual.
 
     Parameters
     ----------
-    path, sha256 : str
-        Where the file was found, and its digest recorded at ingest.
+    path : str
+        Where the file was found.
+    sha256 : str or None
+        Its digest recorded at ingest (checked), None for a file that is no evidence.
     crop : SensorCrop or None
         The sensor crop to cover; ``None`` takes the file's own central crop.
     limits : WorkerLimits, optional

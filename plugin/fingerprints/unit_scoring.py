@@ -22,11 +22,12 @@ from lensprint.plugin.cases import find_case
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD
 from lensprint.plugin.fingerprints.arrays import unpack
 from lensprint.plugin.fingerprints.references import file_residual
+from lensprint.plugin.fingerprints.stored import newest_fingerprints
 from lensprint.plugin.measurements import load_analysed
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem
-from lensprint.schema.fingerprints import PrnuFingerprint, UnitMatch
+from lensprint.schema.fingerprints import UnitMatch
 from lensprint.schema.registry import Camera
 from lensprint.worker.analysis.prnu.geometry import SensorCrop
 from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
@@ -76,11 +77,7 @@ class EnrolledUnit:
 
 def current_units(session: Session) -> list[EnrolledUnit]:
     """Every enrolled unit's newest fingerprint of the current PRNU version."""
-    newest: dict[int, PrnuFingerprint] = {}
-    for row in session.scalars(select(PrnuFingerprint)
-                               .where(PrnuFingerprint.algorithm_version == PRNU_VERSION)
-                               .order_by(PrnuFingerprint.id)):
-        newest[row.camera_id] = row
+    newest = newest_fingerprints(session, with_arrays=True)
     cameras = {c.id: c for c in session.scalars(select(Camera).where(Camera.id.in_(newest)))}
     return [EnrolledUnit(camera_id, CameraName(cameras[camera_id].make, cameras[camera_id].model,
                                                cameras[camera_id].display,

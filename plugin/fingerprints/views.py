@@ -7,7 +7,8 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from lensprint.schema.fingerprints import PrnuFingerprint, PrnuReference, UnitMatch
+from lensprint.plugin.fingerprints.stored import newest_fingerprints
+from lensprint.schema.fingerprints import PrnuReference, UnitMatch
 from lensprint.schema.registry import Camera
 from lensprint.worker.analysis.versions import PRNU_VERSION
 
@@ -45,11 +46,7 @@ def empty_unit_columns() -> dict[str, Any]:
 
 def fingerprint_profiles(session: Session) -> dict[int, dict[str, Any]]:
     """camera id → its newest fingerprint: references (flat/natural), quality, size."""
-    newest: dict[int, PrnuFingerprint] = {}
-    for row in session.scalars(select(PrnuFingerprint)
-                               .where(PrnuFingerprint.algorithm_version == PRNU_VERSION)
-                               .order_by(PrnuFingerprint.id)):
-        newest[row.camera_id] = row
+    newest = newest_fingerprints(session)
     refused = dict(session.execute(
         select(PrnuReference.camera_id, func.count())
         .where(PrnuReference.status == "refused",

@@ -14,6 +14,7 @@ import struct
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+from lensprint.plugin.fingerprints.html_bars import unit_section
 from lensprint.plugin.report import plots
 from lensprint.plugin.report.case_summary import CaseSummary
 from lensprint.plugin.report.provenance import Provenance
@@ -210,4 +211,5 @@ def to_html(rows: Sequence[dict[str, Any]], provenance: Provenance, summary: Cas
             f"<style>{STYLE}</style></head><body>"
             f"<h1>Camera-match report — case {_e(provenance.case)}</h1>"
             + _provenance(provenance) + _summary(summary) + _plots(view, summary, rows)
-            + _images(rows, provenance.rows_total) + "</body></html>\n")
+            + _images(rows, provenance.rows_total) + unit_section(rows)
+            + "</body></html>\n")

@@ -99,6 +99,8 @@ def test_enroll_units_then_attribute_case_photos(units, sqlite_url):
     assert resized["unit_reason"] == "no comparable fingerprint (size 600x450)"
     table = run_cli("report", "--case", "units", env=env).stdout
     assert "no comparable size" in table and "unit (PCE)" in table
+    page = run_cli("report", "--case", "units", "--format", "html", env=env).stdout
+    assert '<section id="units">' in page and page.count("#2c7a2c") == 5
 
     # Extending a unit adds only the new references' residuals and keeps older builds.
     again = run_cli("enroll", str(units / "case" / "natural-C.jpg"), "--camera",
