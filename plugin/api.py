@@ -41,6 +41,8 @@ from lensprint.worker.config import WorkerLimits, broker_url_from_env
 from lensprint.worker.evidence_io import read_evidence
 
 if TYPE_CHECKING:
+    from lensprint.plugin.fingerprints.building import FingerprintOutcome
+    from lensprint.plugin.fingerprints.unit_scoring import UnitScoreSummary
     from lensprint.plugin.scoring import ScoreSummary
     from lensprint.plugin.training import TrainingOutcome
 
@@ -70,6 +72,8 @@ class EnrollResult:
     ingest: IngestResult
     reference_images: int
     training: TrainingOutcome
+    # The unit's sensor fingerprint (issue #15), None when enrolled without --unit.
+    fingerprint: FingerprintOutcome | None = None
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,7 @@ class IngestResult:
     status: CaseStatus
     waited: bool
     scored: ScoreSummary | None = None
+    units: UnitScoreSummary | None = None
 
 
 def _unreachable(url: str, exc: OperationalError) -> LensprintError:
@@ -202,6 +207,8 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
         from lensprint.plugin.scoring import score_case
 
         scored = score_case(factory, case)
+        units = _score_units(factory, case)
+        return IngestResult(summary, status, wait, scored, units)
     return IngestResult(summary, status, wait, scored)
 
 
@@ -242,7 +249,12 @@ def enroll(paths: Iterable[str | os.PathLike[str]], camera: str, *, unit: str | 
                            score=False)
         n_reference = link_reference_images(factory, name)
         outcome = train_registry(factory)
-    return EnrollResult(name.display, name.unit, ingested, n_reference, outcome)
+        fingerprint = None
+        if name.unit:
+            from lensprint.plugin.fingerprints.building import build_unit_fingerprint
+
+            fingerprint = build_unit_fingerprint(factory, name)
+    return EnrollResult(name.display, name.unit, ingested, n_reference, outcome, fingerprint)
 
 
 def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
@@ -251,6 +263,18 @@ def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
 
     with _opened(database_url) as (_url, factory):
         return score_case(factory, case)
+
+
+def _score_units(factory: sessionmaker[Session], case: str) -> UnitScoreSummary:
+    from lensprint.plugin.fingerprints.unit_scoring import score_case_units
+
+    return score_case_units(factory, case)
+
+
+def score_units(case: str, *, database_url: str | None = None) -> UnitScoreSummary:
+    """(Re)score every analysed file of ``case`` against the enrolled units' fingerprints."""
+    with _opened(database_url) as (_url, factory):
+        return _score_units(factory, case)
 
 
 def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:
@@ -264,8 +288,11 @@ def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:
 def evaluate(dataset: str | os.PathLike[str], *, features: str = "all",
              train_per_camera: int = 40, repeats: int = 10, zoom_profiles: bool = False,
              seed: int = 0, database_url: str | None = None, processes: int | None = None,
-             progress: IngestProgress | None = None) -> dict[str, Any]:
+             progress: IngestProgress | None = None, level: str = "camera") -> dict[str, Any]:
     """Choi et al.'s protocol on a labelled dataset (SPEC §2 ``evaluate --json``).
+
+    ``level="unit"``: the labels are units, identified by their sensor fingerprints
+    alone (`lensprint.plugin.fingerprints.unit_evaluation`).
 
     Every image is analysed once and cached by sha256 in the database (the case
     ``evaluate: <folder>``), so repeats and re-runs cost no re-analysis.
@@ -273,6 +300,11 @@ def evaluate(dataset: str | os.PathLike[str], *, features: str = "all",
     from lensprint.plugin.evaluation import evaluate_labelled
 
     labelled = read_dataset(dataset)
+    if level == "unit":  # sensor fingerprints alone: no registration, no other analysis
+        from lensprint.plugin.fingerprints.unit_evaluation import evaluate_units
+
+        return evaluate_units(labelled, train_per_unit=train_per_camera, repeats=repeats,
+                              seed=seed)
     with _opened(database_url) as (url, factory):
         case = f"evaluate: {os.path.abspath(dataset)}"
         _ingest(url, factory, labelled.paths, case, broker_url=None, wait=True,

@@ -6,8 +6,10 @@ stderr, no traceback), 2 usage error (click's own).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import statistics
 import sys
 from pathlib import Path
 
@@ -95,6 +97,8 @@ def ingest(paths: tuple[Path, ...], case: str, no_wait: bool, processes: int | N
     if result.scored is not None and result.scored.model_version is not None:
         click.echo(f"scored with {result.scored.model_version}: {result.scored.unknown} "
                    f"unknown camera, {result.scored.flagged} flagged")
+    if result.units is not None and result.units.units:
+        _echo_units(result.units)
 
 
 @main.command()
@@ -113,6 +117,8 @@ def enroll(paths: tuple[Path, ...], camera: str, unit: str | None,
     click.echo(f"{result.camera}{f' [{result.unit}]' if result.unit else ''}: "
                f"{result.reference_images} reference images ({s.done} analysed, "
                f"{s.failed} failed)")
+    if result.fingerprint is not None:
+        _echo_fingerprint(result.fingerprint)
     training = result.training
     if training.model is None:
         click.echo(f"registry not trained: {training.reason}")
@@ -135,6 +141,8 @@ def profiles(as_json: bool) -> None:
     for camera in found:
         click.echo(f"{camera['camera']}: {camera['reference_images']} reference images"
                    + (f" (model {camera['model_version']})" if camera["model_version"] else ""))
+        if camera.get("fingerprint"):
+            _echo_profile_fingerprint(camera["fingerprint"])
         for interval in camera["intervals"]:
             focal = (f"{interval['focal_min_mm']:.2f}–{interval['focal_max_mm']:.2f} mm"
                      if interval["focal_min_mm"] is not None else "no focal length")
@@ -149,10 +157,49 @@ def profiles(as_json: bool) -> None:
 def score(case: str) -> None:
     """(Re)score a case against the current registry."""
     result = api.score(case)
-    if result.model_version is None:
+    units = api.score_units(case)
+    if result.model_version is None and not units.units:
         raise LensprintError(result.reason or "no trained model")
-    click.echo(f"case {case}: {result.scored} files scored with {result.model_version}; "
-               f"{result.unknown} unknown camera, {result.flagged} flagged")
+    if result.model_version is not None:
+        click.echo(f"case {case}: {result.scored} files scored with {result.model_version}; "
+                   f"{result.unknown} unknown camera, {result.flagged} flagged")
+    else:
+        click.echo(f"case {case}: not scored by camera model ({result.reason})")
+    if units.units:
+        _echo_units(units)
+
+
+def _echo_profile_fingerprint(fingerprint: dict) -> None:
+    median, low = (fingerprint["leave_one_out_pce_median"], fingerprint["leave_one_out_pce_min"])
+    quality = (f", leave-one-out PCE median {median:.0f} (min {low:.0f})"
+               if median is not None else "")
+    click.echo(f"  sensor fingerprint {fingerprint['sensor']} (crop {fingerprint['crop']}): "
+               f"{fingerprint['references']} references, {fingerprint['flat_references']} "
+               f"flat, {fingerprint['natural_references']} natural, "
+               f"{fingerprint['refused_references']} refused{quality}")
+    for warning in fingerprint["warnings"]:
+        if warning.startswith("weak fingerprint"):
+            click.echo(f"  warning: {warning}")
+
+
+def _echo_units(units) -> None:
+    click.echo(f"sensor fingerprints of {units.units} units: {units.compared} files compared, "
+               f"{units.matched} matched a unit, {units.not_comparable} of no enrolled "
+               f"sensor size, {units.failed} unreadable")
+
+
+def _echo_fingerprint(fingerprint) -> None:
+    if fingerprint.fingerprint_id is None:
+        click.echo("no sensor fingerprint built")
+    else:
+        pces = fingerprint.leave_one_out_pce
+        quality = (f"; leave-one-out PCE median {statistics.median(pces):.0f}, "
+                   f"min {min(pces):.0f}" if pces else "")
+        click.echo(f"sensor fingerprint {fingerprint.sensor}: {fingerprint.n_references} "
+                   f"references ({fingerprint.n_flat} flat), {fingerprint.n_refused} "
+                   f"refused{quality}")
+    for warning in fingerprint.warnings:
+        click.echo(f"warning: {warning}")
 
 
 @main.command()
@@ -165,25 +212,43 @@ def score(case: str) -> None:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--processes", type=click.IntRange(1, 256), default=None)
 @click.option("--json", "as_json", is_flag=True)
+@click.option("--level", type=click.Choice(["camera", "unit"]), default="camera",
+              show_default=True,
+              help="unit: the labels are units, told apart by sensor fingerprints (PRNU).")
 def evaluate(dataset: Path, features: str, train_per_camera: int, repeats: int,
-             zoom_profiles: bool, seed: int, processes: int | None, as_json: bool) -> None:
+             zoom_profiles: bool, seed: int, processes: int | None, as_json: bool,
+             level: str) -> None:
     """The paper's protocol: R random splits, N train images per camera, rest tested."""
     from lensprint.plugin.progress import IngestProgressBars
 
-    with IngestProgressBars() as bars:
+    # The unit level registers nothing: no ingest progress to draw.
+    with (IngestProgressBars() if level == "camera" else contextlib.nullcontext()) as bars:
         result = api.evaluate(dataset, features=features, train_per_camera=train_per_camera,
                               repeats=repeats, zoom_profiles=zoom_profiles, seed=seed,
-                              processes=processes, progress=bars)
+                              processes=processes, progress=bars, level=level)
     if as_json:
         click.echo(json.dumps(result))
         return
     labels = result["labels"]
+    if not labels:
+        raise LensprintError("no label has enough usable images for the protocol")
     width = max(len(label) for label in labels)
-    click.echo(f"confusion matrix (%), rows actual, columns predicted; features={features}, "
-               f"N={train_per_camera}, R={repeats}")
-    click.echo(" " * width + "".join(f"{i + 1:>8d}" for i in range(len(labels))))
+    click.echo(f"confusion matrix (%), rows actual, columns predicted; "
+               f"features={result['features']}, N={train_per_camera}, R={repeats}")
+    extra = result.get("columns", labels)[len(labels):]  # "no match" at the unit level
+    click.echo(" " * width + "".join(f"{i + 1:>8d}" for i in range(len(labels)))
+               + "".join(f"{name:>10s}" for name in extra))
     for i, (label, row) in enumerate(zip(labels, result["confusion_percent"], strict=True)):
-        click.echo(f"{label:>{width}s}" + "".join(f"{v:8.1f}" for v in row) + f"   ({i + 1})")
+        click.echo(f"{label:>{width}s}" + "".join(f"{v:8.1f}" for v in row[:len(labels)])
+                   + "".join(f"{v:10.1f}" for v in row[len(labels):]) + f"   ({i + 1})")
+    if level == "unit":
+        highest = result["highest_non_matching_pce"]
+        click.echo(f"true-match rate at PCE >= {result['threshold']:.0f}: "
+                   f"{100 * result['true_match_rate']:.1f}% over {result['n_images']} images; "
+                   f"highest non-matching PCE "
+                   f"{'—' if highest is None else f'{highest:.1f}'}; "
+                   f"{len(result['skipped'])} skipped")
+        return
     click.echo(f"average accuracy: {100 * result['accuracy']:.1f}% over {result['n_images']} "
                f"images; {len(result['skipped'])} skipped")
 

@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from lensprint.plugin.fingerprints.views import unit_cell
 from lensprint.plugin.report.flag_text import claimed_camera
 from lensprint.plugin.report.rows import ALL_FIELDS, flagged_first
 
@@ -34,7 +35,7 @@ def _csv_cell(value: Any) -> str:
     if value is None:
         return ""
     if isinstance(value, list):
-        value = ";".join(str(v) for v in value)
+        value = ";".join(json.dumps(v) if isinstance(v, dict) else str(v) for v in value)
     text = str(value)
     if isinstance(value, str) and text.startswith((*_FORMULA_PREFIXES, _QUOTE)):
         return _QUOTE + text
@@ -92,6 +93,9 @@ _OPTIONAL_COLUMNS = (("sha256",), ("zoom",), ("k1", "k2"))
 _MIN_FLAGS_WIDTH = 22  # the longest flag name and its comma
 _SHRINK_TO = {"file": 18, "EXIF make/model": 12, "predicted": 12}
 _COLUMN_GAP = 2  # a space of the box and one of padding
+# Shown before "flags" only when a file of the report was compared with enrolled units.
+_UNIT_COLUMN = "unit (PCE)"
+_UNIT_PLAIN_WIDTH = 16
 _CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), *range(0x7F, 0xA0))}
 
 
@@ -119,13 +123,25 @@ def short_path(path: str, chars: int = _FILE_CELL_CHARS) -> str:
     return cell
 
 
-def _table_cells(row: dict[str, Any]) -> tuple[str, ...]:
+def _with_units(rows: Sequence[dict[str, Any]]) -> bool:
+    return any(row.get("unit_status") for row in rows)
+
+
+def _columns(with_units: bool) -> tuple[str, ...]:
+    """The table's columns: the unit column, before the flags, only when units were compared."""
+    if not with_units:
+        return _TABLE_COLUMNS
+    return (*_TABLE_COLUMNS[:-1], _UNIT_COLUMN, _TABLE_COLUMNS[-1])
+
+
+def _table_cells(row: dict[str, Any], with_units: bool = False) -> tuple[str, ...]:
     flags = " ".join(filter(None, (", ".join(row["flags"]),
                                    f"[error: {row['error']}]" if row["error"] else "")))
     cells = (short_path(row["path"]), row["sha256"][:12],
              claimed_camera(row) or "—",
              _fmt(row["predicted_camera"]), _fmt(row["probability"], 2),
-             _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]), flags or "—")
+             _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]),
+             *((unit_cell(row),) if with_units else ()), flags or "—")
     return tuple(printable(cell) for cell in cells)
 
 
@@ -140,10 +156,14 @@ def _fit(cell: str, width: int) -> str:
 def _plain_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str]) -> str:
     lines = [printable(line) for line in header]
     lines.append(title)
-    lines.append("  ".join(_fit(n, w) for n, w in zip(_TABLE_COLUMNS, _PLAIN_WIDTHS,
-                                                        strict=True)).rstrip())
+    with_units = _with_units(rows)
+    columns = _columns(with_units)
+    plain = {**dict(zip(_TABLE_COLUMNS, _PLAIN_WIDTHS, strict=True)),
+             _UNIT_COLUMN: _UNIT_PLAIN_WIDTH}
+    widths = [plain[name] for name in columns]
+    lines.append("  ".join(_fit(n, w) for n, w in zip(columns, widths, strict=True)).rstrip())
     for row in flagged_first(list(rows)):
-        lines.append("  ".join(_fit(c, w) for c, w in zip(_table_cells(row), _PLAIN_WIDTHS,
+        lines.append("  ".join(_fit(c, w) for c, w in zip(_table_cells(row, with_units), widths,
                                                             strict=True)).rstrip())
     return "\n".join(lines) + "\n"
 
@@ -154,7 +174,8 @@ def table_width() -> int:
     return min(max(columns, _WIDTH_RANGE[0]), _WIDTH_RANGE[1])
 
 
-def _column_widths(cells: list[tuple[str, ...]], width: int) -> dict[int, int]:
+def _column_widths(columns: Sequence[str], cells: list[tuple[str, ...]],
+                   width: int) -> dict[int, int]:
     """Width of each column shown at ``width`` (column index → characters).
 
     Columns take their natural width when it fits. Otherwise the optional columns
@@ -163,31 +184,31 @@ def _column_widths(cells: list[tuple[str, ...]], width: int) -> dict[int, int]:
     The flags take what remains, never less than their minimum: no flag is hidden.
     """
     natural = {i: max([len(name), *(len(row[i]) for row in cells)])
-               for i, name in enumerate(_TABLE_COLUMNS)}
-    flags = _TABLE_COLUMNS.index("flags")
+               for i, name in enumerate(columns)}
+    flags = columns.index("flags")
     least = {i: min(natural[i], _SHRINK_TO.get(name, natural[i]))
-             for i, name in enumerate(_TABLE_COLUMNS)}
+             for i, name in enumerate(columns)}
     shown = [i for i in natural if i != flags]
     flags_min = min(natural[flags], _MIN_FLAGS_WIDTH)
 
-    def room(columns: list[int]) -> int:
-        # What the columns and the flags get: each has its padding and, but the
-        # last, a separator (rich's widths leave both out).
-        return width - _COLUMN_GAP * (len(columns) + 1) + 1
+    def room(kept: list[int]) -> int:
+        # What the kept columns and the flags get: each has its padding and, but
+        # the last, a separator (rich's widths leave both out).
+        return width - _COLUMN_GAP * (len(kept) + 1) + 1
 
     for names in _OPTIONAL_COLUMNS:
         if sum(natural[i] for i in shown) + flags_min <= room(shown):
             break
         for name in names:
-            shown.remove(_TABLE_COLUMNS.index(name))
+            shown.remove(columns.index(name))
     widths = {i: natural[i] for i in shown}
     excess = sum(widths.values()) + flags_min - room(shown)
     # The camera names give way before the file name, a character at a time from
     # the wider of the two, so both stay readable as far as the width allows.
     for group in (("EXIF make/model", "predicted"), ("file",)):
-        columns = [_TABLE_COLUMNS.index(name) for name in group]
+        group_columns = [columns.index(name) for name in group]
         while excess > 0:
-            widest = max(columns, key=lambda i: widths[i] - least[i])
+            widest = max(group_columns, key=lambda i: widths[i] - least[i])
             if widths[widest] <= least[widest]:
                 break
             widths[widest] -= 1
@@ -215,13 +236,14 @@ def to_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str] =
     if len(rows) > PLAIN_TABLE_ROWS:
         return _plain_table(rows, title, header)
     width = width or table_width()
-    cells = [_table_cells(row) for row in flagged_first(list(rows))]
-    widths = _column_widths(cells, width)
-    flags = _TABLE_COLUMNS.index("flags")
+    columns = _columns(_with_units(rows))
+    cells = [_table_cells(row, _UNIT_COLUMN in columns) for row in flagged_first(list(rows))]
+    widths = _column_widths(columns, cells, width)
+    flags = columns.index("flags")
     table = Table(title=title, box=box.SIMPLE_HEAD, show_edge=False, padding=(0, 1, 0, 0),
                   title_justify="left")
     for i, column_width in widths.items():
-        table.add_column(_fit_cell(_TABLE_COLUMNS[i], column_width, False), width=column_width,
+        table.add_column(_fit_cell(columns[i], column_width, False), width=column_width,
                          overflow="fold" if i == flags else "ellipsis", no_wrap=i != flags)
     for row in cells:
         # Text, not markup: file names and EXIF strings may contain "[...]".
@@ -231,7 +253,7 @@ def to_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str] =
     for line in header:
         # Provenance lines (database URL, versions) are never wrapped: they are quoted.
         console.print(Text(printable(line)), soft_wrap=True)
-    left_out = [name for i, name in enumerate(_TABLE_COLUMNS) if i not in widths]
+    left_out = [name for i, name in enumerate(columns) if i not in widths]
     if left_out:
         console.print(Text(f"left out: {', '.join(left_out)} (narrow terminal; "
                            "all columns in --format csv/json/html)"))
