@@ -1,7 +1,7 @@
 """prnu: sensor fingerprints of units, their references' residuals, unit scores
 
-Revision ID: 0003_prnu
-Revises: 0002
+Revision ID: 0004_prnu
+Revises: 0003_containers
 Create Date: 2026-12-17
 """
 from collections.abc import Sequence
@@ -11,8 +11,8 @@ from alembic import op
 from sqlalchemy import Text  # noqa: F401  (rendered inside JSONB(astext_type=Text()))
 from sqlalchemy.dialects import postgresql
 
-revision: str = '0003_prnu'
-down_revision: str | None = '0002'
+revision: str = '0004_prnu'
+down_revision: str | None = '0003_containers'
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
