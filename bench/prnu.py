@@ -22,8 +22,9 @@ Figures (issue #15's targets in brackets):
 
 Times are this process's CPU time with OpenCV, BLAS and FFT on one thread (the
 machine is shared), best of a few runs. Run: ``nice -n 5 python bench/prnu.py``;
-prints the figures and writes ``bench/results/prnu.json``. Parts whose photos
-are absent (no ``../shared``) are skipped with a message.
+prints the figures and writes ``bench/results/prnu.json`` (``--parts`` runs some
+parts and keeps the others' last figures). Parts whose photos are absent (no
+``../shared``) are skipped with a message.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from threadpoolctl import threadpool_limits
 
 from lensprint.plugin.simulate import generate_dataset
 from lensprint.plugin.simulate.flat_fields import generate_flat_fields
+from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.fingerprint import OrientedResidual, estimate_fingerprint
 from lensprint.worker.analysis.prnu.geometry import CROP_SIZE, SensorCrop
 from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
@@ -60,8 +62,10 @@ UNITS_SCORED = 100
 
 
 def decode(path: Path) -> np.ndarray:
-    """RGB pixels of a JPEG (no orientation applied, as the analysis decodes)."""
-    return cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+    """RGB pixels of a photo as the product decodes them: the sensor's raster, EXIF
+    orientation not applied (``cv2.imdecode`` alone would turn each photo by its own
+    Orientation tag, mixing the orientations of one phone's references)."""
+    return decode_image(path.read_bytes()).rgb
 
 
 def summary(values: list[float]) -> dict:
@@ -141,10 +145,11 @@ def best_cpu_seconds(function, repeats: int) -> float:
 def speed(repeats: int) -> dict:
     """Residual extraction and 100-unit scoring against a bare decode of a 12 MP JPEG."""
     data = np.fromfile(SPEED_PHOTO, np.uint8)
-    rgb = cv2.imdecode(data, cv2.IMREAD_COLOR)[:, :, ::-1]
+    flags = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION  # the raster, as analysed
+    rgb = cv2.imdecode(data, flags)[:, :, ::-1]
     rows, cols = rgb.shape[:2]
     crop = SensorCrop.central(rows, cols)
-    decode_s = best_cpu_seconds(lambda: cv2.imdecode(data, cv2.IMREAD_COLOR), repeats)
+    decode_s = best_cpu_seconds(lambda: cv2.imdecode(data, flags), repeats)
     residual_s = best_cpu_seconds(lambda: crop_residual(rgb, crop), repeats)
     full_frame_s = best_cpu_seconds(
         lambda: [noise_residual(rgb[:, :, c]) for c in range(3)], 1)
@@ -257,9 +262,14 @@ def main() -> None:
                         help="comma-separated parts to run (default: all)")
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    results: dict = {"prnu_version": PRNU_VERSION, "crop_size": CROP_SIZE,
-                     "threshold": THRESHOLD, "machine": platform.machine(),
-                     "python": platform.python_version()}
+    results: dict = {}
+    if RESULTS.is_file():  # the parts not run this time keep their last figures
+        results = json.loads(RESULTS.read_text())
+        if results.get("prnu_version") != PRNU_VERSION:
+            results = {}
+    results.update({"prnu_version": PRNU_VERSION, "crop_size": CROP_SIZE,
+                    "threshold": THRESHOLD, "machine": platform.machine(),
+                    "python": platform.python_version()})
     with threadpool_limits(1):
         parts = set(args.parts.split(","))
         if "real" not in parts:

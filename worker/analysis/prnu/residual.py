@@ -10,8 +10,11 @@ from lensprint.worker.analysis.prnu.geometry import SensorCrop
 from lensprint.worker.analysis.prnu.wavelet_denoise import LEVELS, noise_residual
 
 LUMA_WEIGHTS = (0.299, 0.587, 0.114)
-"""ITU-R BT.601 weights that combine the colour channels' residuals and intensities
-(as Chen et al. 2008 combine the per-channel fingerprints)."""
+"""ITU-R BT.601 weights of the luminance whose residual is taken. Chen et al. (2008)
+denoise each colour channel and combine the residuals with these weights; the
+denoiser is linear enough that the luminance's residual gave the same PCE on the
+realdev/prnu phones (6 naturals within 1 %, leave-one-out within 1.3 %) at a
+third of the cost (bench/prnu.py)."""
 
 SATURATION_LEVEL = 250.0
 """Pixels at or above this grey level in any channel are taken as saturated: they
@@ -29,7 +32,7 @@ class CropResidual:
     Attributes
     ----------
     residual : numpy.ndarray
-        float32 luminance noise residual W (Lukáš et al. 2006), zero at
+        float32 noise residual W of the luminance (Lukáš et al. 2006), zero at
         saturated pixels.
     intensity : numpy.ndarray
         float32 luminance I of the same pixels, in 8-bit grey levels.
@@ -73,14 +76,10 @@ def crop_residual(rgb: np.ndarray, crop: SensorCrop) -> CropResidual:
     bottom, right = min(row_window.stop + MARGIN, rows), min(col_window.stop + MARGIN, cols)
     inner = (slice(row_window.start - top, row_window.stop - top),
              slice(col_window.start - left, col_window.stop - left))
-    context = image[top:bottom, left:right]
-    residual = np.zeros((row_window.stop - row_window.start,
-                         col_window.stop - col_window.start), dtype=np.float32)
-    intensity = np.zeros_like(residual)
-    for channel, weight in enumerate(LUMA_WEIGHTS):
-        plane = context[:, :, channel].astype(np.float32)
-        residual += weight * noise_residual(plane)[inner]
-        intensity += weight * plane[inner]
+    luminance = image[top:bottom, left:right].astype(np.float32) @ np.asarray(
+        LUMA_WEIGHTS, dtype=np.float32)
+    residual = np.ascontiguousarray(noise_residual(luminance)[inner])
+    intensity = np.ascontiguousarray(luminance[inner])
     saturated = (image[row_window, col_window] >= SATURATION_LEVEL).any(axis=2)
     residual[saturated] = 0.0
     return CropResidual(residual, intensity, saturated, rows, cols)

@@ -2,11 +2,11 @@
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 from sensor_units import expose, flat_scene, natural_scene, prnu_pattern
 
+from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.fingerprint import (
     OrientedResidual,
     estimate_fingerprint,
@@ -92,7 +92,7 @@ def test_saturated_pixels_carry_no_weight():
 
 
 def _decode(path: Path) -> np.ndarray:
-    return cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+    return decode_image(path.read_bytes()).rgb  # the sensor's raster, as analysed
 
 
 @pytest.mark.slow
@@ -100,7 +100,7 @@ def test_real_phones_natural_photo_matches_its_own_phone():
     if not PHONES.is_dir():
         pytest.skip(f"{PHONES} is absent (shared real photos)")
     phones = ("LG_D605", "Samsung_Galaxy_S3")
-    crop = SensorCrop.central(3264, 1836, 1024)
+    crop = SensorCrop.central(1836, 3264, 1024)
     fingerprints = {}
     for phone in phones:
         flats = sorted((PHONES / phone / "flat").glob("*.jpg"))[:6]

@@ -2,11 +2,11 @@
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 from sensor_units import expose, flat_scene, natural_scene, prnu_pattern
 
+from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.reference_kind import is_flat_field
 
 PHONES = Path(__file__).parents[4] / ".." / "shared" / "realdev" / "prnu"
@@ -29,5 +29,5 @@ def test_real_phone_flats_and_naturals():
         pytest.skip(f"{PHONES} is absent (shared real photos)")
     for kind, expected in (("flat", True), ("natural", False)):
         path = sorted((PHONES / "Samsung_Galaxy_S3" / kind).glob("*.jpg"))[0]
-        grey = cv2.imdecode(np.fromfile(path, np.uint8), cv2.IMREAD_GRAYSCALE)
-        assert is_flat_field(grey[1000:2024, 400:1424].astype(np.float32)) is expected
+        grey = _luma(decode_image(path.read_bytes()).rgb)  # the sensor's raster: 1836 rows
+        assert is_flat_field(grey[400:1424, 1100:2124]) is expected
