@@ -10,8 +10,8 @@ Figures (issue #15's targets in brackets):
   quality, the PCE of each of its references left out one at a time; the same at
   several crop sizes (the choice of ``geometry.CROP_SIZE``);
 - residual extraction of a real 4032x3024 photo (Google Pixel 5 of the corpus)
-  against a bare ``cv2.imdecode`` of it, one thread [<= 10x], and the full-frame
-  residual for comparison;
+  against a bare ``cv2.imdecode`` of it, one thread [<= 10x], and the residual of
+  the full frame's luminance for comparison;
 - scoring one photo against 100 enrolled units of its sensor size [<= 1 s];
 - simulated units (``simulated_units``): units of two real camera models through
   ``lensprint simulate``'s camera pipeline with their own PRNU (σ 0.5–1 %, before
@@ -47,7 +47,7 @@ from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.fingerprint import OrientedResidual, estimate_fingerprint
 from lensprint.worker.analysis.prnu.geometry import CROP_SIZE, SensorCrop
 from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
-from lensprint.worker.analysis.prnu.residual import crop_residual
+from lensprint.worker.analysis.prnu.residual import LUMA_WEIGHTS, crop_residual
 from lensprint.worker.analysis.prnu.wavelet_denoise import noise_residual
 from lensprint.worker.analysis.versions import PRNU_VERSION
 
@@ -151,8 +151,8 @@ def speed(repeats: int) -> dict:
     crop = SensorCrop.central(rows, cols)
     decode_s = best_cpu_seconds(lambda: cv2.imdecode(data, flags), repeats)
     residual_s = best_cpu_seconds(lambda: crop_residual(rgb, crop), repeats)
-    full_frame_s = best_cpu_seconds(
-        lambda: [noise_residual(rgb[:, :, c]) for c in range(3)], 1)
+    luminance = rgb.astype(np.float32) @ np.asarray(LUMA_WEIGHTS, dtype=np.float32)
+    full_frame_s = best_cpu_seconds(lambda: noise_residual(luminance), 1)
     residual = crop_residual(rgb, crop)
     rng = np.random.default_rng(15)
     units = [FingerprintSpectrum.of(rng.standard_normal(
