@@ -1,21 +1,21 @@
 """Tests of kharrazi-3's tile choice and of the features over tiles."""
 
 from dataclasses import fields
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from shared_data import shared_path
 
-from lensprint.worker.analysis.kharrazi.color_features import haar_detail_mean_abs_level
-from lensprint.worker.analysis.kharrazi.iqm_features import (
-    ImageQualityMeasures,
-    compute_image_quality_measures,
-)
 from lensprint.worker.analysis.kharrazi import (
     FEATURE_NAMES,
     compute_kharrazi,
     compute_kharrazi_full_frame,
+)
+from lensprint.worker.analysis.kharrazi.color_features import haar_detail_mean_abs_level
+from lensprint.worker.analysis.kharrazi.iqm_features import (
+    ImageQualityMeasures,
+    compute_image_quality_measures,
 )
 from lensprint.worker.analysis.kharrazi.tiles import (
     DEFAULT_TILE_BUDGET,
@@ -25,7 +25,7 @@ from lensprint.worker.analysis.kharrazi.tiles import (
     select_tiles,
 )
 
-REALDEV = Path(__file__).parents[4] / ".." / "shared" / "realdev" / "cameras"
+REALDEV = shared_path("realdev", "cameras")
 
 
 def _photo_like(rng: np.random.Generator, rows: int, cols: int) -> np.ndarray:

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sensor_units import expose, flat_scene, natural_scene, prnu_pattern
+from shared_data import shared_path
 
 from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.fingerprint import (
@@ -23,7 +24,7 @@ from lensprint.worker.analysis.prnu.pce import (
 from lensprint.worker.analysis.prnu.residual import crop_residual
 
 ROWS, COLS, CROP = 300, 360, 256
-PHONES = Path(__file__).parents[4] / ".." / "shared" / "realdev" / "prnu"
+PHONES = shared_path("realdev", "prnu")
 
 
 @pytest.fixture(scope="module")

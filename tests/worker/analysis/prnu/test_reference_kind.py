@@ -1,15 +1,15 @@
 """Flat field or natural scene, judged from a crop's content."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 from sensor_units import expose, flat_scene, natural_scene, prnu_pattern
+from shared_data import shared_path
 
 from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.prnu.reference_kind import is_flat_field
 
-PHONES = Path(__file__).parents[4] / ".." / "shared" / "realdev" / "prnu"
+PHONES = shared_path("realdev", "prnu")
 
 
 def _luma(rgb: np.ndarray) -> np.ndarray:
