@@ -34,8 +34,12 @@ each real camera, optical centre off the image centre per unit, k jittered per s
    images each; a case holds the other 60 genuine images of each camera plus copies of
    some of them whose EXIF Make/Model claim another enrolled camera
    (``plugin.demo.forge_exif``). Targets: >= 90 % of forged claims flagged by any of
-   exif_model_mismatch, quantization_mismatch, lensfun_inconsistent,
+   exif_model_mismatch, quantization_mismatch, header_mismatch, lensfun_inconsistent,
    focal_out_of_range; <= 5 % of genuine images with any of those or unknown_camera.
+
+The product path with the header signature, on real photos beside simulated ones
+(issue 17: open set with the header, forged claims by two forgers, reliability),
+is ``bench/identify_real.py``.
 
 All images are analysed once, by the embedded worker pool (2 processes), into one
 SQLite database per run mode and seed under ``--workdir``; features are cached there by
@@ -80,8 +84,8 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
 WIDE3 = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX")
 WIDE5 = (*WIDE3, "Canon IXUS 55", "Olympus C-50Z")
-FORGED_FLAGS = ("exif_model_mismatch", "quantization_mismatch", "lensfun_inconsistent",
-                "focal_out_of_range")
+FORGED_FLAGS = ("exif_model_mismatch", "quantization_mismatch", "header_mismatch",
+                "lensfun_inconsistent", "focal_out_of_range")
 GENUINE_FLAGS = (*FORGED_FLAGS, "unknown_camera")
 PROCESSES = 2
 ZOOM_INTERVALS = 5

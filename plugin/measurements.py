@@ -37,6 +37,7 @@ class StoredImage:
     width: int | None
     height: int | None
     quantization_tables: tuple[tuple[int, ...], ...] | None
+    header_signature: dict[str, str] | None = None
 
 
 def _rows_by_file(session: Session, model, file_ids: Select, version: str) -> dict[int, Any]:
@@ -71,5 +72,7 @@ def load_analysed(session: Session, file_ids: Select) -> dict[int, StoredImage]:
         loaded[file_id] = StoredImage(
             file_id, sha256, measurement, record.make if record else None,
             record.model if record else None, image.width if image else None,
-            image.height if image else None, tables)
+            image.height if image else None, tables,
+            dict(image.header_signature) if image is not None and image.header_signature
+            else None)
     return loaded

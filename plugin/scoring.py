@@ -3,7 +3,14 @@
 For each analysed file: the calibrated probability of every enrolled camera, the
 open-set decision (``unknown_camera``), the zoom interval of the predicted
 camera that the EXIF focal length falls in, and the registry-dependent flags
-``exif_model_mismatch``, ``quantization_mismatch`` and ``low_confidence``.
+``exif_model_mismatch``, ``quantization_mismatch``, ``header_mismatch`` and
+``low_confidence``.
+
+The JPEG header signature (`registry.header_profiles`, learned from each
+camera's references) conditions the picture's probabilities: a camera whose
+stable header components the file contradicts gets probability 0, and a file
+whose header fits no enrolled camera is ``unknown_camera``.  The picture's own
+answer is kept in the match details (``picture_only``) when the header changed it.
 """
 
 from __future__ import annotations
@@ -21,6 +28,13 @@ from lensprint.plugin.measurements import StoredImage, load_analysed
 from lensprint.plugin.registry import consistency
 from lensprint.plugin.registry.camera_model import CameraModel, ModelFormatError
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
+from lensprint.plugin.registry.header_profiles import (
+    HeaderProfile,
+    condition_on_header,
+    header_check,
+    learn_header_profile,
+)
+from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.plugin.registry.zoom import ZoomRange
 from lensprint.plugin.training import current_model, load_reference_set
@@ -64,13 +78,123 @@ def _zoom_ranges(session: Session, model_id: int) -> dict[int, ZoomRange]:
     return ranges
 
 
-def _table_sets(session: Session) -> dict[int, set[tuple[tuple[int, ...], ...]]]:
+def _reference_headers(session: Session) -> tuple[dict[int, set[tuple[tuple[int, ...], ...]]],
+                                                   dict[int, list[dict[str, str] | None]]]:
+    """Quantisation table sets and header signatures of each camera's references."""
     refs = load_reference_set(session)
     sets: dict[int, set[tuple[tuple[int, ...], ...]]] = defaultdict(set)
+    signatures: dict[int, list[dict[str, str] | None]] = defaultdict(list)
     for image, camera_id in zip(refs.images, refs.camera_ids, strict=True):
         if image.quantization_tables:
             sets[camera_id].add(image.quantization_tables)
-    return sets
+        signatures[camera_id].append(image.header_signature)
+    return sets, signatures
+
+
+@dataclass(frozen=True)
+class _Verdict:
+    """The attribution of one file after the header evidence."""
+
+    label: str | None
+    probability: float | None
+    probabilities: dict[str, float]
+    unknown: bool
+    low_confidence: bool
+
+
+def _attribute(predictions, index: int, picture: dict[str, float],
+               header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
+               details: dict) -> _Verdict:
+    """The picture's closed-set answer conditioned on the header signature: cameras
+    whose header profile the file contradicts get probability 0; a file whose
+    header fits no enrolled camera is ``unknown_camera`` (the reason, in
+    ``details["open_set"]``, names the group that rejected it)."""
+    label = predictions.predicted[index]
+    probability = float(predictions.top_probability[index])
+    probability = probability if math.isfinite(probability) else None
+    unknown = bool(predictions.unknown[index])
+    low = bool(predictions.low_confidence[index])
+    details["picture_rejected"] = unknown
+    if unknown:
+        details["open_set"] = "picture (distortion/Kharrazi profile) fits no enrolled camera"
+    probabilities = picture
+    if picture:
+        header = condition_on_header(picture, header_checks)
+        if header.excluded:
+            details["header_excluded"] = {c: list(d) for c, d in header.excluded.items()}
+        if header.fits_none:
+            unknown = True
+            details["open_set"] = "header signature fits no enrolled camera"
+        elif header.excluded:
+            details["picture_only"] = {"camera": label, "probability": probability}
+            probabilities = header.probabilities
+            label = max(probabilities, key=probabilities.get)
+            probability = probabilities[label]
+            low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
+    return _Verdict(label, probability, probabilities, unknown, low)
+
+
+def _quantization_check(image: StoredImage, claimed: CameraName | None,
+                        claimed_labels: list[str], label_ids: dict[str, int],
+                        table_sets: dict[int, set], profiles: dict[str, HeaderProfile | None]
+                        ) -> consistency.Check:
+    reference_sets = None
+    if claimed_labels:
+        reference_sets = set().union(*(table_sets.get(label_ids[c], set())
+                                       for c in claimed_labels))
+    quantization = consistency.quantization_mismatch(image.quantization_tables, reference_sets)
+    if quantization.flagged and _tables_vary(claimed_labels, profiles):
+        # Nikon bodies and many phones adapt their tables to each photo: then an
+        # unseen table set is what the camera does, not evidence against it.
+        return consistency.Check(
+            consistency.CheckStatus.NOT_APPLICABLE,
+            f"{claimed.display}'s quantisation tables vary between its references")
+    return quantization
+
+
+def _claim_checks(claimed: CameraName | None, claimed_labels: list[str],
+                  names: dict[str, CameraName], picture: dict[str, float],
+                  picture_label: str | None, picture_unknown: bool,
+                  header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
+                  quantization: consistency.Check
+                  ) -> tuple[consistency.Check, consistency.Check, consistency.Check]:
+    """(exif_model_mismatch, quantization_mismatch, header_mismatch) checks of the
+    EXIF claim: the picture's closed-set answer and the file's encoding."""
+    claimed_probability = None
+    if claimed is not None and picture:
+        claimed_probability = sum(picture.get(c, 0.0) for c in claimed_labels)
+    by_picture = consistency.exif_model_mismatch(
+        claimed, list(names.values()), names.get(picture_label), picture.get(picture_label),
+        rejected_as_unknown=picture_unknown, claimed_probability=claimed_probability)
+    header = _claimed_header(claimed, claimed_labels, header_checks)
+    mismatch = consistency.exif_claim_contradicted(by_picture, (header, quantization),
+                                                   claimed_probability)
+    return mismatch, quantization, header
+
+
+def _claimed_header(claimed: CameraName | None, claimed_labels: list[str],
+                    checks: dict[str, tuple[consistency.Check, tuple[str, ...]]]
+                    ) -> consistency.Check:
+    """The header check of the EXIF-claimed camera (any enrolled unit of it fitting
+    is a fit); "not enrolled" is kept apart from "mismatch"."""
+    if claimed is None:
+        return consistency.Check(consistency.CheckStatus.NOT_APPLICABLE, "no EXIF camera")
+    if not claimed_labels:
+        return consistency.Check(consistency.CheckStatus.NOT_APPLICABLE,
+                                 f"{claimed.display} is not enrolled")
+    results = [checks[c][0] for c in claimed_labels]
+    for status in (consistency.CheckStatus.CONSISTENT, consistency.CheckStatus.INCONSISTENT):
+        for result in results:
+            if result.status is status:
+                return result
+    return results[0]
+
+
+def _tables_vary(labels: list[str], profiles: dict[str, HeaderProfile | None]) -> bool:
+    """Whether the quantisation tables of every one of `labels` vary between its
+    references (a header-profile component that is not stable)."""
+    found = [profiles.get(c) for c in labels]
+    return bool(found) and all(p is not None and "quantization" in p.unstable for p in found)
 
 
 def _camera_name(camera: Camera) -> CameraName:
@@ -96,7 +220,7 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         label_ids: dict[str, int] = row.summary["label_camera_ids"]
         names = {label: _camera_name(cameras[i]) for label, i in label_ids.items()}
         zooms = _zoom_ranges(session, row.id)
-        table_sets = _table_sets(session)
+        table_sets, reference_signatures = _reference_headers(session)
         case_id, model_id, version = case.id, row.id, row.version
     if not images:
         return ScoreSummary(version, 0, 0, 0, "no analysed files in the case")
@@ -106,47 +230,43 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
     table = build_feature_table([i.measurement for i in images], row.feature_set,
                                 default_kharrazi_names(), row.zoom_profiles)
     predictions = model.predict(table)
+    header_profiles = {label: learn_header_profile(reference_signatures.get(i, []))
+                       for label, i in label_ids.items()}
     matches = []
     unknown_count = flagged_count = 0
     for index, image in enumerate(images):
         flags: list[str] = []
         details: dict = {"groups_used": predictions.groups_used[index]}
-        label = predictions.predicted[index]
-        probability = float(predictions.top_probability[index])
-        probability = probability if math.isfinite(probability) else None
-        unknown = bool(predictions.unknown[index])
-        camera_id = label_ids.get(label) if label is not None and not unknown else None
-        if not predictions.scorable[index]:
-            details["reason"] = "no feature the model uses could be measured"
-        elif unknown:
-            flags.append("unknown_camera")
-            unknown_count += 1
-        elif predictions.low_confidence[index]:
-            flags.append("low_confidence")
-        probabilities = {} if not predictions.scorable[index] else {
+        picture = {} if not predictions.scorable[index] else {
             c: float(p) for c, p in zip(predictions.classes, predictions.probabilities[index],
                                         strict=True)}
+        header_checks = {c: header_check(image.header_signature, header_profiles.get(c),
+                                         names[c].display) for c in names}
+        verdict = _attribute(predictions, index, picture, header_checks, details)
+        label, probability, probabilities = verdict.label, verdict.probability, verdict.probabilities
+        camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None
+        if not predictions.scorable[index]:
+            details["reason"] = "no feature the model uses could be measured"
+        elif verdict.unknown:
+            flags.append("unknown_camera")
+            unknown_count += 1
+        elif verdict.low_confidence:
+            flags.append("low_confidence")
         claimed = _exif_camera(image)
         claimed_labels = [] if claimed is None else [
             c for c, name in names.items() if same_camera(claimed, name)]
-        claimed_probability = None
-        if claimed is not None and predictions.scorable[index]:
-            claimed_probability = sum(probabilities.get(c, 0.0) for c in claimed_labels)
-        mismatch = consistency.exif_model_mismatch(claimed, list(names.values()), names.get(label),
-                                                   probability, rejected_as_unknown=unknown,
-                                                   claimed_probability=claimed_probability)
-        details["exif_model_check"] = mismatch.reason
-        if mismatch.flagged:
-            flags.append("exif_model_mismatch")
-        reference_sets = None
-        if claimed_labels:
-            reference_sets = set().union(*(table_sets.get(label_ids[c], set())
-                                           for c in claimed_labels))
-        quantization = consistency.quantization_mismatch(image.quantization_tables,
-                                                         reference_sets)
-        details["quantization_check"] = quantization.reason
-        if quantization.flagged:
-            flags.append("quantization_mismatch")
+        claim_checks = _claim_checks(
+            claimed, claimed_labels, names, picture, predictions.predicted[index],
+            bool(predictions.unknown[index]), header_checks,
+            _quantization_check(image, claimed, claimed_labels, label_ids, table_sets,
+                                header_profiles))
+        for flag, check, key in zip(("exif_model_mismatch", "quantization_mismatch",
+                                     "header_mismatch"), claim_checks,
+                                    ("exif_model_check", "quantization_check", "header_check"),
+                                    strict=True):
+            details[key] = check.reason
+            if check.flagged:
+                flags.append(flag)
         # A fixed-lens camera cannot record a focal length its lens does not have:
         # the picture's own EXIF then contradicts the predicted camera (as for a
         # camera that is not enrolled, whose claim no other check can test).

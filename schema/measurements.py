@@ -41,6 +41,9 @@ class ImageRecord(PerFileResult, Base):
     greyscale: Mapped[bool] = mapped_column(Boolean)
     # DQT tables as stored (lists of 64 ints), None for non-JPEG files.
     quantization_tables: Mapped[list[Any] | None]
+    # JPEG header signature components (worker.analysis.header_signature), None
+    # for non-JPEG files; rows of analyses before header-1 have none either.
+    header_signature: Mapped[dict[str, Any] | None]
 
 
 class ExifRecordRow(PerFileResult, Base):

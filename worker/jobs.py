@@ -20,6 +20,7 @@ from lensprint.schema.base import utc_now
 from lensprint.schema.database import transaction
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.errors import AnalysisError
+from lensprint.worker.analysis.header_signature import header_signature
 from lensprint.worker.analysis.image_analysis import Note, analyze_bytes
 from lensprint.worker.config import WorkerLimits
 from lensprint.worker.evidence_io import read_evidence
@@ -164,7 +165,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         if job is None:  # another delivery finished first: store nothing twice
             with factory() as other:
                 return other.get(AnalysisJob, job_id).status
-        store_analysis(session, job, result)
+        store_analysis(session, job, result, header_signature(data))
         if result.error is not None:
             _finish(job, JobStatus.FAILED, result.error_code, result.error)
         else:

@@ -45,8 +45,10 @@ def _distortion_row(job: AnalysisJob, estimate) -> DistortionEstimateRow:
     )
 
 
-def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis) -> None:
-    """Add every part of ``result`` that this file has no row of, at that version, yet."""
+def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis,
+                   header_signature: dict[str, str] | None = None) -> None:
+    """Add every part of ``result`` that this file has no row of, at that version, yet
+    (``header_signature``: the file's JPEG header signature, stored with the image record)."""
     file_id = job.file_id
     if result.width is not None and not _exists(session, ImageRecord, file_id,
                                                   job.algorithm_version):
@@ -56,6 +58,7 @@ def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis) ->
             greyscale=bool(result.greyscale),
             quantization_tables=[list(t) for t in result.quantization_tables]
             if result.quantization_tables else None,
+            header_signature=header_signature,
         ))
     if result.exif is not None and not _exists(session, ExifRecordRow, file_id,
                                                EXIF_VERSION):

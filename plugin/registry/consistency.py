@@ -34,6 +34,10 @@ DEFAULT_MISMATCH_PROBABILITY = 0.9
 # (distortion) of forged claims; "claimed camera below 0.05" caught 61 % and 80 %
 # while flagging 2.1 % and 1.0 % of genuine images.
 DEFAULT_MAX_CLAIMED_PROBABILITY = 0.05
+# With the file's header contradicting the claimed camera, the picture must not
+# favour the claim either: its closed-set probability of the claimed camera below
+# this (the picture's top answer is then another camera or none).
+DEFAULT_MAX_PICTURE_SUPPORT = 0.5
 DEFAULT_LENSFUN_RELATIVE_FLOOR = lensfun_check.DEFAULT_RELATIVE_FLOOR
 DEFAULT_LENSFUN_ABSOLUTE_FLOOR_PX = lensfun_check.DEFAULT_ABSOLUTE_FLOOR_PX
 DEFAULT_LENSFUN_SIGMAS = lensfun_check.DEFAULT_SIGMAS
@@ -129,6 +133,57 @@ def exif_model_mismatch(
         CheckStatus.INCONSISTENT,
         f"EXIF says {exif_camera.display}, picture says {predicted.display} ({evidence})",
     )
+
+
+def exif_claim_contradicted(
+    picture: Check,
+    header_checks: Sequence[Check],
+    claimed_picture_probability: float | None,
+    max_picture_support: float = DEFAULT_MAX_PICTURE_SUPPORT,
+) -> Check:
+    """``exif_model_mismatch`` from all the evidence against an EXIF claim.
+
+    The claim is contradicted when the file's own encoding (quantisation tables,
+    header signature; Kee, Johnson & Farid 2011) is unlike every reference of the
+    claimed camera *and* the picture does not favour the claim (its closed-set
+    probability of the claimed camera below `max_picture_support`).  When the
+    encoding matches the claimed camera, the picture alone does not contradict it
+    (on real photos it is confidently wrong now and then; the reason keeps what it
+    said).  Only when no encoding check could decide (no header learned, not a
+    JPEG) does the picture decide alone (`picture`, from `exif_model_mismatch`).
+
+    Parameters
+    ----------
+    picture : Check
+        `exif_model_mismatch` on the picture's closed-set probabilities.
+    header_checks : sequence of Check
+        Header-signature and quantisation checks of the claimed camera.
+    claimed_picture_probability : float or None
+        The picture's closed-set probability of the claimed camera; None when the
+        picture could not be scored.
+    max_picture_support : float
+
+    Returns
+    -------
+    Check
+    """
+    against = [c.reason for c in header_checks if c.flagged]
+    if not against:
+        decided = [c for c in header_checks if c.status is CheckStatus.CONSISTENT]
+        if picture.flagged and decided:
+            return Check(CheckStatus.CONSISTENT,
+                         f"{picture.reason}, but {decided[0].reason}")
+        return picture
+    if claimed_picture_probability is None:
+        return Check(CheckStatus.NOT_APPLICABLE,
+                     f"{'; '.join(against)}; the picture could not be scored")
+    if claimed_picture_probability >= max_picture_support:
+        return Check(CheckStatus.CONSISTENT,
+                     f"{'; '.join(against)}, but the picture favours the claimed camera "
+                     f"(p={claimed_picture_probability:.2f})")
+    return Check(CheckStatus.INCONSISTENT,
+                 f"{'; '.join(against)}; the picture gives the claimed camera "
+                 f"p={claimed_picture_probability:.2f} ({picture.reason})")
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,11 @@
 
 A camera's focal range, as seen in its enrollment images' EXIF FocalLength, is
 split into N equal intervals; interval 1 is the widest (shortest focal length).
+An interval is never narrower than `MIN_INTERVAL_WIDTH_FRACTION` of the shortest
+focal length: reference shots all taken at one zoom position differ only by EXIF
+rounding and focus breathing (7.816-7.856 mm on one real enrollment), and five
+0.01 mm "intervals" of one or two shots each would be noise, not zoom positions;
+such an enrollment, like a fixed lens, has one interval.
 Radial distortion changes with focal length (Choi et al. 2006, §3), so each
 interval keeps its own mean and covariance of (k1, k2).
 """
@@ -19,6 +24,9 @@ DEFAULT_N_INTERVALS = 5
 # nearest 1/8 mm), so a focal a hair outside the enrolled range is the same zoom
 # position, not a new one.
 FOCAL_ROUNDING_TOLERANCE_MM = 0.05
+# Narrowest zoom interval, as a fraction of the shortest enrolled focal length
+# (a 3x zoom from 7.8 mm keeps its 5 intervals of 3.1 mm; 29-30 mm is one interval).
+MIN_INTERVAL_WIDTH_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -57,7 +65,9 @@ class ZoomRange:
         ----------
         focal_lengths_mm : sequence of float or None
         n_intervals : int
-            Requested number of intervals; collapses to 1 for a fixed focal length.
+            Requested number of intervals; fewer when the intervals would be
+            narrower than `MIN_INTERVAL_WIDTH_FRACTION` of the shortest focal
+            length (1 for a fixed focal length).
 
         Returns
         -------
@@ -71,7 +81,9 @@ class ZoomRange:
         if values.size == 0:
             return None
         low, high = float(values.min()), float(values.max())
-        return cls(low, high, 1 if low == high else n_intervals)
+        fitting = int(np.floor((high - low) / (MIN_INTERVAL_WIDTH_FRACTION * low) + 1e-9))
+        intervals = max(1, min(n_intervals, fitting))
+        return cls(low, high, intervals)
 
     @property
     def width_mm(self) -> float:

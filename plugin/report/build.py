@@ -27,6 +27,10 @@ from lensprint.plugin.report.render import to_csv, to_json, to_table
 from lensprint.plugin.report.rows import case_rows
 
 FORMATS = ("table", "csv", "json", "html")
+PROBABILITY_MEANING = (
+    "p is the probability among the enrolled cameras (given the photo is from one of "
+    "them; cameras whose JPEG header signature the file contradicts get 0); whether it "
+    "is from any enrolled camera at all is the open-set verdict, the flag unknown_camera")
 SIDECAR_SUFFIX = ".provenance.json"
 
 
@@ -74,14 +78,14 @@ def build_report(session: Session, url: str, case: str, fmt: str,
         text = to_json(shown)
     elif fmt == "table":
         text = to_table(shown, title=f"camera-match report — case {case}",
-                        header=provenance.lines())
+                        header=[*provenance.lines(), PROBABILITY_MEANING])
     else:
         # Imported here: its plots need matplotlib, half a second that the
         # other formats (and every `lensprint report` in a script) should not pay.
         from lensprint.plugin.report.html import to_html
 
         summary = summarise_case(session, find_case(session, case).id, rows)
-        text = to_html(shown, provenance, summary, view)
+        text = to_html(shown, provenance, summary, view, PROBABILITY_MEANING)
     return Report(fmt, text, provenance)
 
 

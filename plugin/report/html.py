@@ -187,7 +187,7 @@ def _images(rows: Sequence[dict[str, Any]], total: int) -> str:
 
 
 def to_html(rows: Sequence[dict[str, Any]], provenance: Provenance, summary: CaseSummary,
-            view: RegistryView) -> str:
+            view: RegistryView, probability_meaning: str = "") -> str:
     """Render the report document.
 
     Parameters
@@ -198,6 +198,8 @@ def to_html(rows: Sequence[dict[str, Any]], provenance: Provenance, summary: Cas
     summary : CaseSummary
         Of the whole case.
     view : RegistryView
+    probability_meaning : str
+        What the probability column means, shown under the title.
 
     Returns
     -------
@@ -209,5 +211,7 @@ def to_html(rows: Sequence[dict[str, Any]], provenance: Provenance, summary: Cas
             f"<title>lensprint camera-match report — case {_e(provenance.case)}</title>"
             f"<style>{STYLE}</style></head><body>"
             f"<h1>Camera-match report — case {_e(provenance.case)}</h1>"
+            + (f'<p id="probability-meaning">{_e(probability_meaning)}</p>'
+               if probability_meaning else "")
             + _provenance(provenance) + _summary(summary) + _plots(view, summary, rows)
             + _images(rows, provenance.rows_total) + "</body></html>\n")

@@ -30,7 +30,10 @@ CHECKS_VERSION = "checks-1"
 ``lensfun_check``'s tolerance): they are stored as the job's notes, so a change of
 rule or constant there must change the job's version too."""
 
+HEADER_SIGNATURE_VERSION = "header-1"
+"""The JPEG header signature (``header_signature``: its components and digests)."""
+
 # One job = one run of all parts; each stored row also carries its own part's version.
 ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION,
-                             CHECKS_VERSION))
+                             CHECKS_VERSION, HEADER_SIGNATURE_VERSION))
 """Version of a whole analysis job."""

@@ -2,7 +2,9 @@ import numpy as np
 import pytest
 
 from lensprint.plugin.registry.consistency import (
+    Check,
     CheckStatus,
+    exif_claim_contradicted,
     exif_model_mismatch,
     lensfun_inconsistent,
     quantization_mismatch,
@@ -112,3 +114,27 @@ def test_exif_mismatch_by_improbable_claimed_camera():
     # The claimed camera keeps a fair chance: not a confident contradiction.
     check = exif_model_mismatch(exif, ENROLLED, A80, 0.97, claimed_probability=0.2)
     assert check.status is CheckStatus.CONSISTENT
+
+
+def _check(status: CheckStatus, reason: str = "r") -> Check:
+    return Check(status, reason)
+
+
+def test_claim_contradicted_needs_the_header_and_a_picture_not_favouring_the_claim():
+    header = _check(CheckStatus.INCONSISTENT, "header exif_layout unlike all 5 references of X")
+    quiet = _check(CheckStatus.NOT_APPLICABLE)
+    picture = _check(CheckStatus.CONSISTENT, "picture leans to Y")
+    flagged = exif_claim_contradicted(picture, (header, quiet), 0.1)
+    assert flagged.flagged and "exif_layout" in flagged.reason and "p=0.10" in flagged.reason
+    assert not exif_claim_contradicted(picture, (header, quiet), 0.7).flagged
+    assert exif_claim_contradicted(picture, (header, quiet), None).status is (
+        CheckStatus.NOT_APPLICABLE)
+
+
+def test_picture_alone_does_not_contradict_a_claim_the_header_confirms():
+    picture = _check(CheckStatus.INCONSISTENT, "EXIF says X, picture says Y")
+    matches = _check(CheckStatus.CONSISTENT, "header matches X")
+    check = exif_claim_contradicted(picture, (matches,), 0.01)
+    assert not check.flagged and "header matches X" in check.reason
+    # With no encoding evidence at all the picture decides, as before.
+    assert exif_claim_contradicted(picture, (_check(CheckStatus.NOT_APPLICABLE),), 0.01).flagged

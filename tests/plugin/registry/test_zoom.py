@@ -40,6 +40,19 @@ def test_single_focal_length_has_one_interval():
         ZoomRange(5.4, 5.4, 5)
 
 
+def test_enrollment_at_one_zoom_position_is_one_interval_however_exif_jitters():
+    # Real reference shots at the wide end (7.816-7.856 mm) are one zoom position.
+    zoom = ZoomRange.from_focal_lengths([7.816, 7.84, 7.856, 7.82])
+    assert zoom.n_intervals == 1 and zoom.interval_of(7.85) == 1
+    # 29-30 mm (a DSLR zoom barely moved) is narrower than 10 % of 29 mm.
+    assert ZoomRange.from_focal_lengths([29.0, 30.0]).n_intervals == 1
+
+
+def test_a_short_zoom_range_gets_only_intervals_at_least_a_tenth_of_the_focal_wide():
+    zoom = ZoomRange.from_focal_lengths([10.0, 12.5], n_intervals=5)
+    assert zoom.n_intervals == 2 and zoom.width_mm >= 1.0
+
+
 def test_no_focal_lengths_gives_no_range():
     assert ZoomRange.from_focal_lengths([None, None]) is None
 

@@ -69,6 +69,7 @@ def test_table_states_its_provenance(report_case):
     assert any(line.startswith("generated: 20") for line in head)
     assert any(NEW_MODEL in line for line in head)
     assert any(ANALYSIS_VERSION in line for line in head)
+    assert "p is the probability among the enrolled cameras" in result.stdout
     body = result.stdout.split("\n", 8)[8]
     # Flagged and failed files first, then the clean ones.
     assert body.index("truncated.jpg") < body.index("IMG_0001.JPG")

@@ -65,7 +65,7 @@ def test_html_is_escaped_self_contained_and_complete(report_case, tmp_path):
     assert sorted(document.row_sha256) == sorted(report_case.expected)
     for needle in ("decode_failed", "permission_denied", "Permission denied", "insufficient_lines",
                    "registry-svm-rbf-sigmoid/1@2", ANALYSIS_VERSION,
-                   report_case.url, "locked.jpg"):
+                   report_case.url, "locked.jpg", "probability among the enrolled cameras"):
         assert needle in words, needle
 
 

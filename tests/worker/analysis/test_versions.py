@@ -10,7 +10,7 @@ def test_parts_stamp_the_versions_of_the_versions_module():
     assert kharrazi.KHARRAZI_VERSION == versions.KHARRAZI_VERSION
     assert image_analysis.ANALYSIS_VERSION == versions.ANALYSIS_VERSION == "+".join(
         (versions.EXIF_VERSION, versions.DISTORTION_VERSION, versions.KHARRAZI_VERSION,
-         versions.CHECKS_VERSION))
+         versions.CHECKS_VERSION, versions.HEADER_SIGNATURE_VERSION))
 
 
 def test_read_only_commands_do_not_load_the_analysis_or_the_classifier():
