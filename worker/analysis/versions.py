@@ -38,7 +38,10 @@ PRNU_VERSION = "prnu-1"
 and test statistic. Not part of a job's version: residuals are computed at scoring
 time, and stored fingerprints and unit scores carry this version themselves."""
 
+HEADER_SIGNATURE_VERSION = "header-1"
+"""The JPEG header signature (``header_signature``: its components and digests)."""
+
 # One job = one run of all parts; each stored row also carries its own part's version.
 ANALYSIS_VERSION = "+".join((EXIF_VERSION, DISTORTION_VERSION, KHARRAZI_VERSION,
-                             CHECKS_VERSION))
+                             CHECKS_VERSION, HEADER_SIGNATURE_VERSION))
 """Version of a whole analysis job."""
