@@ -15,17 +15,17 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.plugin.cases import get_or_create_case
-from lensprint.plugin.container_walk import (
-    ContainerLimits,
-    ContainerRecord,
-    MemberHashed,
-    walk_container,
-)
 from lensprint.plugin.container_records import (
     count_container_files,
     is_container,
     needs_verification,
     store_container,
+)
+from lensprint.plugin.container_walk import (
+    ContainerLimits,
+    ContainerRecord,
+    MemberHashed,
+    walk_container,
 )
 from lensprint.plugin.walk import FoundPath, walk_files
 from lensprint.schema.database import transaction

@@ -34,8 +34,8 @@ from lensprint.plugin.registry.header_profiles import (
     header_check,
     learn_header_profile,
 )
-from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
+from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD
 from lensprint.plugin.registry.zoom import ZoomRange
 from lensprint.plugin.training import (
     current_model,
@@ -250,7 +250,8 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         header_checks = {c: header_check(image.header_signature, header_profiles.get(c),
                                          names[c].display) for c in names}
         verdict = _attribute(predictions, index, picture, header_checks, details)
-        label, probability, probabilities = verdict.label, verdict.probability, verdict.probabilities
+        label, probability = verdict.label, verdict.probability
+        probabilities = verdict.probabilities
         camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None
         if not predictions.scorable[index]:
             details["reason"] = "no feature the model uses could be measured"

@@ -156,6 +156,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         with _alarm(limits.time_limit_s if alarm else None):
             # read_evidence has just checked these bytes against ``sha256``.
             result = analyze_bytes(data, max_pixels=limits.max_pixels, sha256=sha256)
+            signature = header_signature(data)
     except Exception as exc:  # a bug or a limit hit on one file must not stop the batch
         code = _failure_code(exc)
         log.exception("job %s: analysis raised %s", job_id, code)
@@ -166,7 +167,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         if job is None:  # another delivery finished first: store nothing twice
             with factory() as other:
                 return other.get(AnalysisJob, job_id).status
-        store_analysis(session, job, result, header_signature(data))
+        store_analysis(session, job, result, signature)
         if result.error is not None:
             _finish(job, JobStatus.FAILED, result.error_code, result.error)
         else:

@@ -170,7 +170,8 @@ def _maker_note_label(block: bytes, offset: int | None, count: int | None) -> st
     if len(label) >= 3:
         return "present:" + "".join(label).strip()
     # Canon, and others, write a bare TIFF directory without a signature.
-    return "present:ifd" if head[:2] != b"\x00\x00" or head[2:4] != b"\x00\x00" else "present:binary"
+    bare_ifd = head[:2] != b"\x00\x00" or head[2:4] != b"\x00\x00"
+    return "present:ifd" if bare_ifd else "present:binary"
 
 
 def _exif_components(app1: bytes) -> dict[str, str]:
