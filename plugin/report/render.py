@@ -91,7 +91,7 @@ _WIDTH_RANGE = (80, 240)
 # k1 and k2 go together: one without the other reads as a different model.
 _OPTIONAL_COLUMNS = (("sha256",), ("zoom",), ("k1", "k2"))
 _MIN_FLAGS_WIDTH = 22  # the longest flag name and its comma
-_SHRINK_TO = {"file": 18, "EXIF make/model": 12, "predicted": 12}
+_SHRINK_TO = {"file": 16, "EXIF make/model": 10, "predicted": 10, "unit (PCE)": 10}
 _COLUMN_GAP = 2  # a space of the box and one of padding
 # Shown before "flags" only when a file of the report was compared with enrolled units.
 _UNIT_COLUMN = "unit (PCE)"
@@ -203,10 +203,10 @@ def _column_widths(columns: Sequence[str], cells: list[tuple[str, ...]],
             shown.remove(columns.index(name))
     widths = {i: natural[i] for i in shown}
     excess = sum(widths.values()) + flags_min - room(shown)
-    # The camera names give way before the file name, a character at a time from
-    # the wider of the two, so both stay readable as far as the width allows.
-    for group in (("EXIF make/model", "predicted"), ("file",)):
-        group_columns = [columns.index(name) for name in group]
+    # The camera (and unit) names give way before the file name, a character at a
+    # time from the widest, so all stay readable as far as the width allows.
+    for group in (("EXIF make/model", "predicted", _UNIT_COLUMN), ("file",)):
+        group_columns = [columns.index(name) for name in group if name in columns]
         while excess > 0:
             widest = max(group_columns, key=lambda i: widths[i] - least[i])
             if widths[widest] <= least[widest]:

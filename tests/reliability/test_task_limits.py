@@ -1,10 +1,12 @@
 """Per-task time and memory limits really fire, in the local pool and in a Celery
 ``lensprint worker``; the batch goes on.
 
-A 24-megapixel photo of lines is a legitimate but heavy file (about 3 s on a quiet
-machine and over 2 GB of memory to analyse here, the small photos about 0.05 s): under a 1 s
-limit it fails with `time_limit`, under a 1000 MB address-space limit with
-`memory_limit`, while the small photos of the same batch are analysed.
+A 48-megapixel photo of lines is a legitimate but heavy file (seconds on a quiet
+machine, and well over 1 GB of memory to analyse; the small photos about 0.05 s): under
+a 1 s limit it fails with `time_limit`, under a 1000 MB address-space limit with
+`memory_limit`, while the small photos of the same batch are analysed. (A 24-megapixel
+photo was heavy enough until kharrazi-3's tiles cut the analysis's memory: it then
+fitted in 1000 MB on some runs.)
 """
 
 from __future__ import annotations
@@ -27,10 +29,10 @@ def heavy_batch(tmp_path_factory):
     rng = np.random.default_rng(51)
     root = tmp_path_factory.mktemp("limits") / "seized"
     root.mkdir()
-    image = np.full((4000, 6000, 3), 128, np.uint8)
+    image = np.full((6000, 8000, 3), 128, np.uint8)
     for _ in range(60):
-        p1 = tuple(int(v) for v in rng.integers(0, 4000, 2))
-        p2 = tuple(int(v) for v in rng.integers(0, 4000, 2))
+        p1 = tuple(int(v) for v in rng.integers(0, 6000, 2))
+        p2 = tuple(int(v) for v in rng.integers(0, 6000, 2))
         cv2.line(image, p1, p2, (int(rng.integers(0, 255)),) * 3, 5)
     ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
     assert ok

@@ -59,8 +59,10 @@ def test_worker_killed_three_times_mid_batch(tmp_path, postgres_url, redis_serve
 
             counts = wait_until(mid_batch, 120, f"work in progress before kill {round_}", 0.05)
             hold.engage_until_held()
-            worker.kill()
+            # Counted before the kill: the held jobs cannot finish, and after it the
+            # waiting ingest's reaper may already have given them back to the queue.
             killed_running.append(job_counts(postgres_url)["running"])
+            worker.kill()
             finished_before = counts["done"] + counts["failed"]
             hold.release()
             worker = start_worker(round_)
@@ -70,7 +72,7 @@ def test_worker_killed_three_times_mid_batch(tmp_path, postgres_url, redis_serve
         ingest.stop()
         worker.stop()
 
-    assert all(n > 0 for n in killed_running)  # each kill left jobs held by dead processes
+    assert all(n > 0 for n in killed_running), killed_running  # jobs held by dead processes
     books = read_books(postgres_url)
     books.assert_nothing_lost_nothing_twice(len(photos) + 1)
     by_path = books.by_path()

@@ -97,7 +97,8 @@ def test_enroll_units_then_attribute_case_photos(units, sqlite_url):
     resized = rows["resized-A.jpg"]
     assert resized["predicted_unit"] is None and resized["unit_pce"] is None
     assert resized["unit_reason"] == "no comparable fingerprint (size 600x450)"
-    table = run_cli("report", "--case", "units", env=env).stdout
+    # Wide enough for every column: the narrow layouts are tests/plugin/report's.
+    table = run_cli("report", "--case", "units", env={**env, "COLUMNS": "200"}).stdout
     assert "no comparable size" in table and "unit (PCE)" in table
     page = run_cli("report", "--case", "units", "--format", "html", env=env).stdout
     assert '<section id="units">' in page and page.count("#2c7a2c") == 5

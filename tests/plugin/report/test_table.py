@@ -83,3 +83,14 @@ def test_provenance_lines_are_never_wrapped():
     url = "database: sqlite:////" + "/".join(["very-long-folder-name"] * 8) + "/lensprint.db"
     table = render.to_table([_row(1)], "t", [url], width=80)
     assert table.splitlines()[0] == url
+
+
+def test_unit_column_fits_at_80_columns():
+    rows = [_deep(i, unit_status="not_comparable") for i in range(3)]
+    rows[1] = _deep(1, unit_status="compared", predicted_unit="SN-00417", unit_pce=812.0,
+                    flags=["exif_model_mismatch"])
+    table = render.to_table(rows, "t", width=80)
+    assert max(map(len, table.splitlines())) <= 80
+    assert "unit (PCE)"[:8] in table and "SN-00417" in table
+    wide = render.to_table(rows, "t", width=200)
+    assert "SN-00417 (812)" in wide and "no comparable size" in wide
