@@ -25,6 +25,10 @@ FORGED_NAME = "holiday-forged-exif.jpg"
 # What the demo did to the forged file, for the closing lines: the truth it knows.
 FORGED_TRUTH = f"a {DEMO_CAMERAS[1]} photo whose EXIF was rewritten to claim a {DEMO_CAMERAS[0]}"
 _CONFIDENT_P = 0.8
+# Flags that doubt an attribution (others, such as insufficient_lines, only say what
+# could not be measured).
+_DOUBTS = {"unknown_camera", "low_confidence", "exif_model_mismatch", "header_mismatch",
+           "quantization_mismatch", "focal_out_of_range", "lensfun_inconsistent"}
 
 
 def _slug(camera: str) -> str:
@@ -102,10 +106,11 @@ def examiner_summary(rows: Sequence[dict[str, Any]], database_url: str) -> list[
             lines.append(f"  lensprint did NOT flag it (predicted {row['predicted_camera']}, "
                          f"p = {row['probability']}).")
         lines.extend(f"    - {sentence}" for sentence in explain_flags(row))
-    confident = [row for row in genuine if not row["flags"] and row["probability"] is not None
-                 and row["probability"] >= _CONFIDENT_P]
+    confident = [row for row in genuine if row["predicted_camera"] is not None
+                 and row["probability"] is not None and row["probability"] >= _CONFIDENT_P
+                 and not _DOUBTS.intersection(row["flags"])]
     lines.append(f"* {len(genuine)} genuine photos: {len(confident)} attributed to one enrolled "
-                 f"camera with p >= {_CONFIDENT_P} and no flag.")
+                 f"camera with p >= {_CONFIDENT_P}, no flag doubting it.")
     for row in genuine:
         if row["flags"] or row["error"]:
             reasons = "; ".join(explain_flags(row) + ([row["error"]] if row["error"] else []))

@@ -16,12 +16,14 @@ def _row(name: str, flags=(), predicted="Casio EX-Z4", p=0.93, error=None):
 
 def test_summary_says_the_forgery_was_caught_and_why():
     rows = [_row(FORGED_NAME, ["exif_model_mismatch", "quantization_mismatch"]),
-            _row("casio_0001.jpg", p=0.91), _row("ricoh_0001.jpg", ["low_confidence"], p=0.5)]
+            _row("casio_0001.jpg", p=0.91), _row("ricoh_0001.jpg", ["low_confidence"], p=0.5),
+            _row("ricoh_0002.jpg", ["insufficient_lines"], predicted="Ricoh Caplio GX", p=1.0)]
     text = "\n".join(examiner_summary(rows, "sqlite:///demo.db"))
     assert f"{FORGED_NAME} is the planted forgery" in text and "lensprint caught it" in text
     assert "the EXIF claims Canon PowerShot A80, but the picture points to Casio EX-Z4" in text
-    assert "2 genuine photos: 1 attributed" in text
+    assert "3 genuine photos: 2 attributed" in text  # insufficient_lines doubts nothing
     assert "ricoh_0001.jpg: low_confidence" in text and "casio_0001.jpg" not in text
+    assert "ricoh_0002.jpg: insufficient_lines" in text
 
 
 def test_summary_admits_a_missed_forgery():
