@@ -33,6 +33,7 @@ from lensprint.schema.database import (
     database_url_from_env,
     make_engine,
     redact_url,
+    retry_transient,
     session_factory,
 )
 from lensprint.schema.migrate import alembic_config, upgrade_to_head
@@ -201,7 +202,10 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
                 progress.analysed(counts["done"], counts["failed"])
 
         run_embedded(url, job_ids, processes=processes, on_event=on_event)
-    status = case_status(factory, case)[0]
+    # The batch may end while the database is dropping connections (a restart, a
+    # failover): the final count rides that out as the waiting loop does.
+    status = retry_transient(lambda: case_status(factory, case)[0], retries=7,
+                             first_delay_s=0.25, max_delay_s=10.0, what="status")
     scored = None
     if score and status.finished and status.done:  # scored automatically when a model exists
         from lensprint.plugin.scoring import score_case
