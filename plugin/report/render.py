@@ -118,9 +118,7 @@ def short_path(path: str, chars: int = _FILE_CELL_CHARS) -> str:
     cell = "/".join(parts[-2:])
     if len(parts) > 2 or (len(parts) == 2 and parts[0]):
         cell = "…/" + cell if len(parts) > 2 else cell
-    if len(cell) > chars:
-        cell = "…" + cell[-(chars - 1):]
-    return cell
+    return _fit_cell(cell, chars, keep_end=True)
 
 
 def _with_units(rows: Sequence[dict[str, Any]]) -> bool:
@@ -148,9 +146,7 @@ def _table_cells(row: dict[str, Any], with_units: bool = False) -> tuple[str, ..
 def _fit(cell: str, width: int) -> str:
     if not width:
         return cell
-    if len(cell) > width:  # keep the end of a path: the file name
-        cell = "…" + cell[-(width - 1):]
-    return cell.ljust(width)
+    return _fit_cell(cell, width, keep_end=True).ljust(width)  # a path's end: the file name
 
 
 def _plain_table(rows: Sequence[dict[str, Any]], title: str, header: Sequence[str]) -> str:
