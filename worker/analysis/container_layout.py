@@ -30,7 +30,8 @@ _HEIF_BRANDS = frozenset(
 _AVIF_BRANDS = frozenset({b"avif", b"avis"})
 
 # JPEG markers (T.81 table B.1).
-_SOF_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # DHT, JPG, DAC excluded
+JPEG_FRAME_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # DHT, JPG, DAC excluded
+"""The SOFn markers that start a frame header (T.81 table B.1)."""
 _STANDALONE_MARKERS = frozenset({0x01, *range(0xD0, 0xD8)})  # TEM, RST0-7
 _SOI, _EOI, _SOS, _DQT = 0xD8, 0xD9, 0xDA, 0xDB
 
@@ -242,7 +243,7 @@ def _walk_jpeg(data: bytes) -> ContainerLayout:
         end = pos + 2 + length
         if end > n:
             return ContainerLayout(header, f"segment 0xFF{marker:02X} runs past the end", None, 0)
-        if marker in _SOF_MARKERS and header is None:
+        if marker in JPEG_FRAME_MARKERS and header is None:
             header = _jpeg_frame_header(data[pos + 4 : end])
             if header is None:
                 return ContainerLayout(None, None, f"malformed frame header at byte {pos}", 0)
@@ -288,6 +289,53 @@ def _skip_entropy_coded(data: bytes, pos: int) -> int:
             return j
 
 
+def jpeg_header_segments(data: bytes) -> tuple[list[tuple[int, bytes]], bool]:
+    """The JPEG segments before the first scan, marker and payload (T.81 B.1.1).
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file, starting at SOI.
+
+    Returns
+    -------
+    segments : list of (int, bytes)
+        ``(marker, payload)`` of each header segment in file order; the first SOS
+        closes the list with an empty payload. Fill bytes and standalone markers
+        (TEM, RSTn) are skipped.
+    complete : bool
+        False when the walk stopped at a byte that cannot start a marker or at a
+        segment whose length is impossible: the segments before it are still
+        returned, but the header is damaged there.
+    """
+    segments: list[tuple[int, bytes]] = []
+    n, pos = len(data), 2
+    while pos + 2 <= n:
+        if data[pos] != 0xFF:
+            return segments, False
+        marker = data[pos + 1]
+        if marker == 0xFF:
+            pos += 1
+            continue
+        if marker in _STANDALONE_MARKERS:
+            pos += 2
+            continue
+        if marker in (_EOI, _SOI):
+            break
+        if marker == _SOS:
+            segments.append((marker, b""))
+            break
+        if pos + 4 > n:
+            break
+        (length,) = struct.unpack_from(">H", data, pos + 2)
+        end = pos + 2 + length
+        if length < 2 or end > n:
+            return segments, False
+        segments.append((marker, data[pos + 4 : end]))
+        pos = end
+    return segments, True
+
+
 def jpeg_quantization_tables(data: bytes) -> tuple[tuple[int, ...], ...] | None:
     """The JPEG quantisation tables in force for the first scan.
 
@@ -302,32 +350,18 @@ def jpeg_quantization_tables(data: bytes) -> tuple[tuple[int, ...], ...] | None:
         One 64-value tuple per table, in zig-zag order as stored (T.81 B.2.4.1),
         8- or 16-bit precision alike, sorted by table id (0-3). A table redefined
         before the first SOS keeps its last definition. None when the data is not
-        a JPEG, holds no DQT segment, or a DQT segment is malformed.
+        a JPEG, holds no DQT segment, or its header (a DQT segment included) is
+        malformed.
     """
     if sniff_format(data[:32]) != "jpeg":
         return None
-    n = len(data)
+    segments, complete = jpeg_header_segments(data)
+    if not complete:
+        return None
     tables: dict[int, tuple[int, ...]] = {}
-    pos = 2
-    while pos + 4 <= n:
-        if data[pos] != 0xFF:
+    for marker, payload in segments:
+        if marker == _DQT and not _parse_dqt(payload, tables):
             return None
-        marker = data[pos + 1]
-        if marker == 0xFF:
-            pos += 1
-            continue
-        if marker in _STANDALONE_MARKERS:
-            pos += 2
-            continue
-        if marker in (_SOS, _EOI, _SOI):
-            break
-        (length,) = struct.unpack_from(">H", data, pos + 2)
-        end = pos + 2 + length
-        if length < 2 or end > n:
-            return None
-        if marker == _DQT and not _parse_dqt(data[pos + 4 : end], tables):
-            return None
-        pos = end
     if not tables:
         return None
     return tuple(tables[table_id] for table_id in sorted(tables))

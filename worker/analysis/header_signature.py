@@ -34,19 +34,19 @@ import hashlib
 import struct
 
 from lensprint.worker.analysis.container_layout import (
+    JPEG_FRAME_MARKERS,
+    jpeg_header_segments,
     jpeg_quantization_tables,
     read_dimensions,
     sniff_format,
 )
 
 _SOS, _EOI, _SOI, _DHT, _DQT, _APP1 = 0xDA, 0xD9, 0xD8, 0xC4, 0xDB, 0xE1
-_STANDALONE = frozenset({0x01, *range(0xD0, 0xD8)})
 _MARKER_NAMES = {
     **{0xE0 + i: f"APP{i}" for i in range(16)},
     **{0xC0 + i: f"SOF{i}" for i in range(16) if i not in (4, 8, 12)},
     _DHT: "DHT", _DQT: "DQT", _SOS: "SOS", 0xDD: "DRI", 0xFE: "COM", 0xCC: "DAC",
 }
-_SOF_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 _EXIF_POINTER, _GPS_POINTER, _INTEROP_POINTER, _MAKER_NOTE = 0x8769, 0x8825, 0xA005, 0x927C
 _THUMBNAIL_OFFSET, _THUMBNAIL_LENGTH = 0x0201, 0x0202
 _MAX_ENTRIES = 1024  # larger counts mean a corrupt directory, not a camera's layout
@@ -59,37 +59,6 @@ HEADER_COMPONENTS = ("markers", "frame", "quantization", "huffman", "thumbnail",
 
 def _digest(parts: bytes) -> str:
     return hashlib.sha256(parts).hexdigest()[:16]
-
-
-def _segments(data: bytes) -> list[tuple[int, bytes]]:
-    """(marker, payload) of every segment before the first scan (SOS included,
-    payload empty); stops quietly at the first malformed byte."""
-    out: list[tuple[int, bytes]] = []
-    n, pos = len(data), 2
-    while pos + 2 <= n:
-        if data[pos] != 0xFF:
-            break
-        marker = data[pos + 1]
-        if marker == 0xFF:
-            pos += 1
-            continue
-        if marker in _STANDALONE:
-            pos += 2
-            continue
-        if marker in (_EOI, _SOI):
-            break
-        if marker == _SOS:
-            out.append((marker, b""))
-            break
-        if pos + 4 > n:
-            break
-        (length,) = struct.unpack_from(">H", data, pos + 2)
-        end = pos + 2 + length
-        if length < 2 or end > n:
-            break
-        out.append((marker, data[pos + 4:end]))
-        pos = end
-    return out
 
 
 def _frame(payload: bytes, marker: int) -> str | None:
@@ -249,11 +218,11 @@ def header_signature(data: bytes) -> dict[str, str] | None:
     """
     if sniff_format(data[:32]) != "jpeg":
         return None
-    segments = _segments(data)
+    segments, _complete = jpeg_header_segments(data)
     signature: dict[str, str] = {
         "markers": ",".join(_MARKER_NAMES.get(m, f"0x{m:02X}") for m, _ in segments)}
     for marker, payload in segments:
-        if marker in _SOF_MARKERS:
+        if marker in JPEG_FRAME_MARKERS:
             frame = _frame(payload, marker)
             if frame is not None:
                 signature["frame"] = frame

@@ -9,6 +9,8 @@ from encoded_images import jpeg_bytes, noise_pixels
 from shared_data import shared_path
 
 from lensprint.worker.analysis.container_layout import (
+    JPEG_FRAME_MARKERS,
+    jpeg_header_segments,
     jpeg_quantization_tables,
     read_dimensions,
     sniff_format,
@@ -73,6 +75,30 @@ def test_read_dimensions_of_real_heic():
     data = (DATA / "exif-py_heic_spring_1440x960.heic").read_bytes()
     assert read_dimensions(data) == (1440, 960)
     assert read_dimensions(data[:40]) is None  # ftyp alone: no meta box to read
+
+
+# --- header segments ----------------------------------------------------------------
+
+
+def test_header_segments_of_an_encoder_file_end_at_the_first_scan():
+    data = jpeg_bytes(noise_pixels((16, 16, 3)), 90)
+    segments, complete = jpeg_header_segments(data)
+    markers = [marker for marker, _ in segments]
+    assert complete and markers[-1] == 0xDA and segments[-1][1] == b""
+    assert 0xDB in markers and 0xC4 in markers
+    assert sum(marker in JPEG_FRAME_MARKERS for marker in markers) == 1
+    sof = next(payload for marker, payload in segments if marker in JPEG_FRAME_MARKERS)
+    assert sof[1:5] == bytes([0, 16, 0, 16])  # height, width: 16 x 16
+
+
+def test_header_segments_keep_what_precedes_damage():
+    good = jpeg_bytes(noise_pixels((16, 16)), 90)
+    segments, _ = jpeg_header_segments(good)
+    first_length = 4 + len(segments[0][1])
+    damaged = good[: 2 + first_length] + b"\x00" + good[2 + first_length :]
+    damaged_segments, complete = jpeg_header_segments(damaged)
+    assert not complete and damaged_segments == segments[:1]
+    assert jpeg_quantization_tables(damaged) is None
 
 
 # --- quantisation tables ------------------------------------------------------------
