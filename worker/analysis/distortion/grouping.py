@@ -27,7 +27,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from lensprint.worker.analysis.line_segments import (
+from lensprint.worker.analysis.distortion.segments import (
     Segments,
     grouped_lines,
     ranges_to_index,

@@ -1,4 +1,4 @@
-"""Tests of the grouping of distant collinear pieces (``line_grouping``)."""
+"""Tests of the grouping of distant collinear pieces (``distortion.grouping``)."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-from lensprint.worker.analysis.line_grouping import (
+from lensprint.worker.analysis.distortion.grouping import (
     group_distant_collinear,
     pair_parallel_twins,
 )
-from lensprint.worker.analysis.line_segments import Segments
+from lensprint.worker.analysis.distortion.segments import Segments
 
 
 def _pieces(*polylines: np.ndarray) -> tuple[np.ndarray, Segments]:

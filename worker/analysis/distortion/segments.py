@@ -22,7 +22,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from lensprint.worker.analysis.subpixel_edges import SubpixelEdges
+from lensprint.worker.analysis.distortion.edges import SubpixelEdges
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,14 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from lensprint.worker.analysis.distortion import estimate_distortion, worst_radius_displacement
-from lensprint.worker.analysis.line_segments import (
+from lensprint.worker.analysis.distortion.edges import detect_subpixel_edges, refine_along_gradient
+from lensprint.worker.analysis.distortion.radial_fit import RadialProblem, fit_radial_distortion
+from lensprint.worker.analysis.distortion.segments import (
     cut_at_corners,
     join_collinear,
     trace_edge_chains,
 )
-from lensprint.worker.analysis.radial_fit import RadialProblem, fit_radial_distortion
-from lensprint.worker.analysis.subpixel_edges import detect_subpixel_edges, refine_along_gradient
-from tests.worker.analysis.test_distortion import render
+from tests.worker.analysis.distortion.test_estimator import render
 
 
 def _line_problem(seed: int, k_true=(0.05, -0.01), n_lines: int = 12, n_per: int = 60,

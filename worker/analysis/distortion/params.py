@@ -1,0 +1,231 @@
+"""Tunable settings of the distortion estimator and their validation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from lensprint.worker.analysis.errors import AnalysisError
+
+
+@dataclass(frozen=True)
+class DistortionParams:
+    """Tunable settings of :func:`estimate_distortion` (defaults chosen by
+    ``bench/distortion.py`` and ``bench/distortion_params.py``).
+
+    Measured choice (simulated 1600x1200 A80 / EX-Z4 / Caplio GX photos; sweep on
+    seed 77, 10 line-rich + 6 line-poor per camera, results in
+    ``bench/results/distortion_params.json``):
+
+    * ``min_length_fraction``: 0.05 / 0.075 / 0.1 / 0.125 / 0.15 of the diagonal gave
+      median 0.42 / 0.38 / 0.47 / 0.51 / 0.47 px, p90 1.57 / 1.44 / 1.56 / 1.38 /
+      1.15 px, ok 97 / 97 / 97 / 93 / 90 %, time 8.7 / 8.3 / 6.9 / 5.8 / 5.3x decode
+      (loaded machine).  Devernay's and Choi's "longer than half the image height"
+      (0.3 of the diagonal) leaves too few lines: at 0.25 only 30 % were ok.  0.1
+      halves the chains of 0.05 at the same accuracy; 0.15 is faster but ok falls
+      to the 90 % target.
+    * ``canny_low, canny_high`` 30, 75 (instead of 20, 50): median 0.39 vs 0.47 px,
+      same ok, 6.1 vs 6.9x: fewer texture edges to chain.
+    * ``join_gap_fraction`` (T1) 0.02 (instead of 0.01): p90 1.04 vs 1.56 px, every
+      line-rich truth within 3 sigma (was 97 %).
+    * Together, on the headline set (seed 2024, 20 + 10 per camera): median
+      0.44 px, p90 1.26 px, ok 100 %, truth within 3 sigma 100 %, line-poor honest
+      100 %.
+    * ``chain_step_points`` 2 (instead of 1; trim and piece lengths kept in traced
+      points), headline set: median 0.45 vs 0.45 px, p90 1.35 vs 1.21 px, ok 100 %,
+      within 3 sigma 100 %, honest 100 %; estimator CPU time 28.5 vs 43.7 ms, best
+      of 3 (decode 6.9 ms; load average 9 on 2 cores).
+    * ``max_points`` 2500 (instead of 6000; line-rich photos have 3000-4000 points
+      after thinning), headline set: median 0.42 vs 0.45 px, p90 1.35 vs 1.35 px,
+      ok 100 %, within 3 sigma 100 % (median error/sigma 0.68 vs 0.73), honest
+      100 %; line-rich CPU time 3.68 vs 3.93 x decode.  The error bars stay honest
+      because the covariance treats segments, not points, as the independent units.
+
+    distortion-2 additions, chosen on real photos (``bench/distortion_sfm.py`` over the
+    77 registered photos of ``realdev/sfm``; figures: measured of 77, median error
+    within the covered radius), reported beside the simulated figures:
+
+    * grouping of distant collinear pieces with ``min_piece_fraction`` 0.025:
+      32, 5.0 px (distortion-1: 28, 6.2 px); 0.01: 43, 3.9 px but 2x slower.
+    * ``corner_tolerance_fraction`` (1 px fixed before): 0.0007 gave 47, 4.1 px;
+      0.001 gave 53, 4.3 px, the large photos (D60, E4200, Redmi) gaining most;
+      a fixed 2 / 3 px gave 50 / 52 but hurt the 640x480 Samsung set.
+    * ``jackknife_covariance``: truth within 3 stated sigma 60 -> 80 %, median
+      error/sigma 2.6 -> 1.9; 45 measured (the honest gate drops 8), 3.8 px.
+      Simulated (seed 2024, 20 line-rich per camera): median 0.31 px, p90 0.97 px,
+      ok 100 %, truth within 3 sigma 100 %.
+    * ``min_piece_fraction`` then 0.025 / 0.015 / 0.01 (with twins counted once):
+      44 / 50 / 47 measured, 4.0 / 3.6 / 3.6 px covered, corner 7.0 / 5.2 / 5.0 px,
+      within 3 sigma 77 / 80 / 83 %; 0.015 adopted (about 20 % slower than 0.025
+      at 4032x3024).  Simulated with it (seed 2024): first scenes 0.21 / 0.89 px
+      (median / p90) ok 100 %; with the street scenes 0.28 / 0.89 px ok 99 %.
+
+    Attributes
+    ----------
+    detection_downsample : int
+        Edges are detected and chained on the image reduced this many times, then
+        refined at full resolution (1: detect at full resolution).
+    chain_step_points : int
+        Every this-many-th point of each traced chain is kept (1: all).  Neighbouring
+        edge points carry nearly the same information (their errors are correlated
+        over the smoothing width); fewer points make every later stage cheaper.
+    smoothing_sigma_px : float
+        Gaussian smoothing before the gradient (at the detection scale, and of the
+        full-resolution image used for the refinement).
+    canny_low, canny_high : float
+        Canny hysteresis thresholds on the Sobel gradient magnitude.
+    min_length_fraction : float
+        Shortest segment kept, as a fraction of the image diagonal: the extent of
+        its line, gaps included, when pieces are grouped.
+    min_piece_fraction : float
+        Shortest edge chain and piece considered, as a fraction of the diagonal:
+        shorter pieces may still join others into a segment (a cornice broken by
+        windows), but alone they carry no curvature.
+    corner_tolerance_px : float
+        Polygonal-approximation tolerance: a chain is cut where it leaves the chord
+        by more than this (in the undistorted geometry of the current estimate);
+        also the tolerance of joins.  At least this many pixels ...
+    corner_tolerance_fraction : float
+        ... and at least this fraction of the image diagonal: the edge noise of a
+        large photo (phone sharpening, JPEG at 8-12 MP) and the bending left by a
+        first estimate grow with its size, and a fixed 1 px cuts its long lines
+        into pieces too short to keep.
+    corner_trim_points : int
+        Edge points (as traced, before ``chain_step_points`` thins them) dropped at
+        each end of a piece (corners round edges off).
+    join_gap_fraction : float
+        Devernay's T1: largest gap between pieces joined into one line, as a
+        fraction of the image diagonal.
+    join_angle_deg : float
+        Largest direction difference of pieces joined into one line.
+    robust_scale_px : float
+        Soft-L1 loss scale of the first fit; later fits use ``robust_scale_sigmas``
+        times the robust spread sigma of the residuals.
+    robust_scale_sigmas : float
+    outlier_rms_sigmas : float
+        Segments whose RMS distance to their line exceeds this many sigma (and
+        ``outlier_rms_floor_px``) after a fit are dropped as not straight.
+    outlier_rms_floor_px : float
+    first_outlier_floor_px : float
+        The floor in the first round, fitted from k = 0.
+    max_iterations : int
+        Re-cut/refit rounds at most.
+    relative_tolerance : float
+        Stop when the RMS error changes by less than this fraction between rounds.
+    max_points : int
+        Points used by the fit at most (segments are subsampled evenly).
+    weight_updates : int
+        Robust (soft-L1) reweightings per fit; Gauss-Newton then converges with
+        the weights fixed.
+    min_lines : int
+        Fewer kept segments than this: ``insufficient_lines``.
+    min_radius : float
+        Largest radius (half-diagonals) reached by kept lines below this:
+        ``insufficient_lines`` (k2 and even the sign of k1 are undetermined).
+    max_uncertainty_px : float
+        One-sigma uncertainty of the displacement at the worst radius the lines
+        cover (r up to ``max_radius``) above this: ``insufficient_lines``.  Beyond
+        the covered radius the curve is an extrapolation, reported as such
+        (``corner_displacement_std_px``, ``corner_extrapolated``), not gated.
+    jackknife_covariance : bool
+        Take the leave-one-cluster-out covariance of k when it is larger than the
+        cluster-robust one (see
+        :func:`~lensprint.worker.analysis.distortion.uncertainty.statistical_covariance`).
+    twin_separation_fraction : float
+        Parallel overlapping segments closer than this fraction of the diagonal
+        (and at least twice the cut tolerance) are twins, the borders of one thin
+        line, and count as one cluster in the uncertainty.
+    covered_fraction_corner : float
+        Lines reaching this radius (half-diagonals) or beyond make the corner value
+        a measurement rather than an extrapolation.
+    centre_uncertainty_fraction : float
+        Standard deviation of the optical centre's offset from the image centre,
+        as a fraction of the larger image side, propagated into k1_std, k2_std
+        (0 disables it).
+    """
+
+    detection_downsample: int = 2
+    chain_step_points: int = 2
+    smoothing_sigma_px: float = 1.0
+    canny_low: float = 30.0
+    canny_high: float = 75.0
+    min_length_fraction: float = 0.1
+    min_piece_fraction: float = 0.015
+    corner_tolerance_px: float = 1.0
+    corner_tolerance_fraction: float = 0.001
+    corner_trim_points: int = 2
+    join_gap_fraction: float = 0.02
+    join_angle_deg: float = 2.0
+    robust_scale_px: float = 0.5
+    robust_scale_sigmas: float = 2.0
+    outlier_rms_sigmas: float = 2.5
+    outlier_rms_floor_px: float = 0.05
+    first_outlier_floor_px: float = 0.3
+    max_iterations: int = 8
+    relative_tolerance: float = 1e-3
+    max_points: int = 2_500
+    weight_updates: int = 3
+    min_lines: int = 6
+    min_radius: float = 0.6
+    max_uncertainty_px: float = 5.0
+    centre_uncertainty_fraction: float = 0.005
+    covered_fraction_corner: float = 0.95
+    jackknife_covariance: bool = True
+    twin_separation_fraction: float = 0.002
+
+    def validate(self) -> None:
+        """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
+        positive = (
+            "smoothing_sigma_px", "canny_low", "canny_high", "min_length_fraction",
+        "min_piece_fraction",
+            "corner_tolerance_px", "join_gap_fraction", "robust_scale_px",
+            "robust_scale_sigmas", "outlier_rms_sigmas", "outlier_rms_floor_px",
+            "first_outlier_floor_px",
+            "relative_tolerance", "max_uncertainty_px",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise AnalysisError(f"{name} must be a positive number, got {value!r}",
+                                    code="bad_parameter")
+        for name in ("max_iterations", "max_points", "min_lines", "detection_downsample",
+                     "weight_updates", "chain_step_points"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise AnalysisError(f"{name} must be an integer >= 1, got {value!r}",
+                                    code="bad_parameter")
+        if not (isinstance(self.corner_trim_points, int) and self.corner_trim_points >= 0):
+            raise AnalysisError("corner_trim_points must be an integer >= 0",
+                                code="bad_parameter")
+        if self.canny_low > self.canny_high:
+            raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
+        if not 0 < self.min_length_fraction < 1:
+            raise AnalysisError("min_length_fraction must be in (0, 1)", code="bad_parameter")
+        if not 0 <= self.twin_separation_fraction < 0.05:
+            raise AnalysisError("twin_separation_fraction must be in [0, 0.05)",
+                                code="bad_parameter")
+        if not 0 <= self.corner_tolerance_fraction < 0.01:
+            raise AnalysisError("corner_tolerance_fraction must be in [0, 0.01)",
+                                code="bad_parameter")
+        if not 0 <= self.centre_uncertainty_fraction < 0.5:
+            raise AnalysisError("centre_uncertainty_fraction must be in [0, 0.5)",
+                                code="bad_parameter")
+        if not 0 < self.covered_fraction_corner <= 1:
+            raise AnalysisError("covered_fraction_corner must be in (0, 1]",
+                                code="bad_parameter")
+        if not 0 < self.min_radius <= 1:
+            raise AnalysisError("min_radius must be in (0, 1]", code="bad_parameter")
+        if not 0 < self.join_angle_deg < 90:
+            raise AnalysisError("join_angle_deg must be in (0, 90)", code="bad_parameter")
+
+
+
+def parse_params(params: dict) -> DistortionParams:
+    known = DistortionParams.__dataclass_fields__
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise AnalysisError(f"unknown parameter(s): {', '.join(unknown)}",
+                            code="bad_parameter")
+    settings = DistortionParams(**params)
+    settings.validate()
+    return settings
