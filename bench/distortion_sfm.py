@@ -1,8 +1,16 @@
 """The distortion estimator against multi-view (bundle-adjustment) calibrations of real photos.
 
-Run ``nice -n 5 python bench/distortion_sfm.py [--realdev PATH]`` (default
-``../shared/realdev`` relative to the repository root; the bench skips with a message
-when it is absent).  It writes ``bench/results/distortion_sfm.json``.
+Run ``nice -n 5 python bench/distortion_sfm.py [--realdev PATH] [--corpus PATH]``
+(defaults ``../shared/realdev`` and ``../shared/corpus`` relative to the repository root;
+the bench skips with a message when realdev is absent).  It writes
+``bench/results/distortion_sfm.json``.
+
+Protocol (issue #13): parameters are chosen on the sequences of the *tuning* cameras
+(``TUNING_CAMERAS``) only; the sequences of the other cameras are *held out* and
+reported apart, and so are the held-out real series of the corpus (``HELD_OUT_SERIES``:
+the Canon PowerShot G2 at 7.0 mm, no multi-view truth, judged by repeatability).  The
+split is by camera, fixed before any distortion-3 tuning; distortion-2's defaults were
+chosen on all of ``realdev/sfm``, so its held-out figures are not truly out of sample.
 
 Truth: ``realdev/sfm/*.json``, one pycolmap bundle adjustment per photo sequence of one
 camera at one focal length (see that folder's README), converted to SPEC section 1
@@ -48,6 +56,16 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results" / "distortion_sfm.json"
 DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
 RADII = np.linspace(0.0, 1.0, 201)
+TUNING_CAMERAS = ("Canon PowerShot A10", "NIKON D60", "Xiaomi Redmi 4")
+"""Cameras whose sequences may guide parameter choices; every other camera of
+``realdev/sfm`` (NIKON E4200: 3 sequences, 17 photos; samsung SM-G980F: 1, 16) is
+held out.  The tuning half holds the two cameras measured worst by distortion-2
+(A10, Redmi 4), so causes can be looked at; the held-out half holds the camera whose
+stated std was too small (E4200), so the uncertainty fix is checked out of sample."""
+HELD_OUT_SERIES = (
+    # (label, corpus folder, width, height, focal mm): one camera, one focal length.
+    ("Canon PowerShot G2 7.0 mm", "digicam_corpus/Canon/PowerShot G2", 2272, 1704, 7.0),
+)
 
 
 def displacement_px(k1: float, k2: float, radii: np.ndarray, half_diagonal_px: float
@@ -104,8 +122,8 @@ def compare(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None
     error = np.abs(displacement_px(record["k1"] - k1, record["k2"] - k2, RADII,
                                    half_diagonal_px))
     std = displacement_std_px(estimate, RADII, half_diagonal_px)
-    covered = RADII <= record["max_radius"] + 1e-9
-    at = {r: int(round(r * (len(RADII) - 1))) for r in (0.9, 1.0)}
+    covered = record["max_radius"] + 1e-9 >= RADII
+    at = {r: round(r * (len(RADII) - 1)) for r in (0.9, 1.0)}
     record.update(
         covered_error_px=float(error[covered].max()),
         covered_std_px=float(std[covered].max()),
@@ -122,6 +140,7 @@ def sequences(realdev: Path, cache: dict[str, dict]) -> list[dict]:
         half_diagonal_px = math.hypot(truth["width"], truth["height"]) / 2.0
         for name in truth["registered_images"]:
             record = {"sequence": path.stem, "camera": truth["camera"],
+                      "split": "tuning" if truth["camera"] in TUNING_CAMERAS else "held_out",
                       "focal_mm": truth["focal_length_mm"], "file": name}
             relative = f"{truth['image_dir']}/{name}"
             cache[relative] = measure(realdev / relative)
@@ -144,21 +163,63 @@ def repeatability(realdev: Path, cache: dict[str, dict]) -> list[dict]:
             record = cache[row["file"]] = measure(realdev / row["file"])
         if "k1" in record:
             groups[(row["camera"], row["focal_length_mm"])].append(record)
+    return [dict(camera=camera, focal_mm=float(focal),
+                 split="tuning" if camera in TUNING_CAMERAS else "held_out", **spread(records))
+            for (camera, focal), records in sorted(groups.items()) if len(records) >= 3]
+
+
+def spread(records: list[dict]) -> dict:
+    """Spread of the displacement over measured photos of one camera at one focal
+    length, beside the median stated std, and the share of photo pairs that agree
+    within 3 combined stated sigma over their common covered radius."""
+    half = math.hypot(records[0]["width"], records[0]["height"]) / 2.0
+    common_radius = min(r["max_radius"] for r in records)
+    entry: dict = {"n_measured": len(records)}
+    for label, radius in (("r0.5", 0.5), ("r0.75", 0.75), ("common_covered", common_radius)):
+        values = [float(displacement_px(r["k1"], r["k2"], np.array([radius]), half)[0])
+                  for r in records]
+        stds = [float(displacement_std_px(r["estimate"], np.array([radius]), half)[0])
+                for r in records]
+        entry[label] = {"radius": radius, "mean_px": statistics.fmean(values),
+                        "spread_px": statistics.stdev(values),
+                        "median_stated_std_px": statistics.median(stds)}
+    agree = []
+    for i, a in enumerate(records):
+        for b in records[i + 1:]:
+            covered = min(a["max_radius"], b["max_radius"]) + 1e-9 >= RADII
+            difference = np.abs(displacement_px(a["k1"] - b["k1"], a["k2"] - b["k2"],
+                                                RADII[covered], half))
+            sigma = np.hypot(displacement_std_px(a["estimate"], RADII[covered], half),
+                             displacement_std_px(b["estimate"], RADII[covered], half))
+            agree.append(bool(np.all(difference <= 3 * np.maximum(sigma, 1e-9))))
+    entry["share_pairs_within_3_sigma"] = sum(agree) / len(agree)
+    return entry
+
+
+def held_out_series(corpus: Path) -> list[dict]:
+    """Measured share and repeatability of the held-out real series of the corpus."""
     out = []
-    for (camera, focal), records in sorted(groups.items()):
-        if len(records) < 3:
-            continue
-        half = math.hypot(records[0]["width"], records[0]["height"]) / 2.0
-        common_radius = min(r["max_radius"] for r in records)
-        entry = {"camera": camera, "focal_mm": float(focal), "n_measured": len(records)}
-        for label, radius in (("r0.5", 0.5), ("r0.75", 0.75), ("common_covered", common_radius)):
-            values = [float(displacement_px(r["k1"], r["k2"], np.array([radius]), half)[0])
-                      for r in records]
-            stds = [float(displacement_std_px(r["estimate"], np.array([radius]), half)[0])
-                    for r in records]
-            entry[label] = {"radius": radius, "mean_px": statistics.fmean(values),
-                            "spread_px": statistics.stdev(values),
-                            "median_stated_std_px": statistics.median(stds) if stds else None}
+    for label, folder, width, height, focal in HELD_OUT_SERIES:
+        manifest = corpus / "manifest.csv"
+        if not manifest.is_file():
+            print(f"held-out series skipped: no corpus at {corpus}")
+            return out
+        files = [row["path"] for row in csv.DictReader(manifest.open())
+                 if row["path"].startswith(folder + "/") and row["width"] == str(width)
+                 and row["height"] == str(height) and row["focal_length_mm"]
+                 and math.isclose(float(row["focal_length_mm"]), focal)]
+        photos = []
+        for name in sorted(files):
+            record = {"series": label, "file": name, **measure(corpus / name)}
+            print(f"{label:34s} {Path(name).name} {record['status']} "
+                  f"{record.get('reason') or ''}", flush=True)
+            photos.append(record)
+        measured = [r for r in photos if "k1" in r]
+        entry = {"series": label, "n_photos": len(photos), "n_measured": len(measured),
+                 "share_measured": len(measured) / max(len(photos), 1)}
+        if len(measured) >= 3:
+            entry.update(spread(measured))
+        entry["photos"] = [{k: v for k, v in r.items() if k != "estimate"} for r in photos]
         out.append(entry)
     return out
 
@@ -182,23 +243,32 @@ def summary(rows: list[dict]) -> dict:
         out["median_time_per_decode"] = statistics.median(times) if times else None
         return out
 
-    return {"all": stats(measured, rows),
+    def split(name: str) -> dict:
+        subset = [r for r in rows if r["split"] == name]
+        return stats([r for r in subset if "covered_error_px" in r], subset)
+
+    unmeasured = [{"camera": r["camera"], "split": r["split"], "file": r["file"],
+                   "status": r["status"], "reason": r.get("reason")}
+                  for r in rows if "covered_error_px" not in r]
+    return {"tuning": split("tuning"), "held_out": split("held_out"),
+            "all": stats(measured, rows), "unmeasured": unmeasured,
             "by_camera": {c: stats([r for r in rs if "covered_error_px" in r], rs)
                           for c, rs in sorted(by_camera.items())}}
 
 
 def _line(r: dict) -> str:
     if "covered_error_px" in r:
-        return (f"{r['sequence']:34s} {r['file']} ok  r<={r['max_radius']:.2f} "
+        return (f"{r['sequence']:34s} {r['file']} {r['split']:8s} ok  r<={r['max_radius']:.2f} "
                 f"err {r['covered_error_px']:6.2f} px (std {r['covered_std_px']:5.2f}) "
                 f"r0.9 {r['error_r09_px']:6.2f} corner {r['error_corner_px']:6.2f} "
                 f"t/dec {r['time_per_decode']:.1f}")
-    return f"{r['sequence']:34s} {r['file']} {r['status']}: {r.get('reason', '')}"
+    return f"{r['sequence']:34s} {r['file']} {r['split']:8s} {r['status']}: {r.get('reason', '')}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--realdev", type=Path, default=ROOT / ".." / "shared" / "realdev")
+    parser.add_argument("--corpus", type=Path, default=ROOT / ".." / "shared" / "corpus")
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="override a DistortionParams field (parameter sweeps)")
@@ -213,14 +283,17 @@ def main() -> None:
     cache: dict[str, dict] = {}
     rows = sequences(args.realdev, cache)
     groups = repeatability(args.realdev, cache)
+    series = held_out_series(args.corpus)
     for r in rows:
         r.pop("estimate", None)
-    result = {"version": DISTORTION_VERSION, "params": PARAMS, "summary": summary(rows),
-              "repeatability": groups, "photos": rows}
+    result = {"version": DISTORTION_VERSION, "params": PARAMS,
+              "tuning_cameras": list(TUNING_CAMERAS), "summary": summary(rows),
+              "repeatability": groups, "held_out_series": series, "photos": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
     print(json.dumps(result["summary"], indent=1))
     print(json.dumps(groups, indent=1))
+    print(json.dumps([{k: v for k, v in s.items() if k != "photos"} for s in series], indent=1))
 
 
 if __name__ == "__main__":
