@@ -16,7 +16,10 @@ from __future__ import annotations
 EXIF_VERSION = "exif-1"
 """EXIF extraction (``exif``)."""
 
-DISTORTION_VERSION = "distortion-2"
+# distortion-3: photos longer than 2400 px are reduced more before edge detection
+# (4 times at 4032x3024), with the loop's shortest piece counted in pixels; photos
+# up to 2400 px give the same values as distortion-2.
+DISTORTION_VERSION = "distortion-3"
 """Radial distortion estimate (``distortion``)."""
 
 # kharrazi-2: channel correlations of constant planes as documented (1.0 for

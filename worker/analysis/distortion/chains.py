@@ -64,7 +64,10 @@ def edge_chains(image: np.ndarray, min_piece_px: float,
     kernel = cv2.getGaussianKernel(round(8.0 * sigma + 1.0) | 1, sigma, cv2.CV_32F)
     smooth = cv2.sepFilter2D(image, cv2.CV_32F, kernel, kernel,
                              borderType=cv2.BORDER_REPLICATE)
-    refined = refine_along_gradient(smooth, approximate, coarse.gradient / scale)
+    # The coarse positions are off by up to half a reduced pixel, more at blurred
+    # edges: the profile reaches one full-resolution pixel beyond the reduction.
+    refined = refine_along_gradient(smooth, approximate, coarse.gradient / scale,
+                                    half_width_px=factor + 1)
     return EdgeChains(refined, coarse.bounds, coarse.gradient / scale)
 
 

@@ -94,11 +94,14 @@ def estimate_distortion(gray: np.ndarray, **params) -> DistortionEstimate | Fail
     half_diagonal_px = math.hypot(n_cols, n_rows) / 2.0
     centre = np.array([(n_rows - 1) / 2.0, (n_cols - 1) / 2.0])
     min_length_px = settings.min_length_fraction * 2.0 * half_diagonal_px
-    # The loop below reads one tolerance in pixels: this image's.
+    # The loop below reads one tolerance in pixels and one reduction: this image's.
     settings = dataclasses.replace(settings, corner_tolerance_px=max(
         settings.corner_tolerance_px,
-        settings.corner_tolerance_fraction * 2.0 * half_diagonal_px))
+        settings.corner_tolerance_fraction * 2.0 * half_diagonal_px),
+        detection_downsample=settings.detection_factor(n_rows, n_cols))
     min_piece_px = min(settings.min_piece_fraction, settings.min_length_fraction) * (
+        2.0 * half_diagonal_px)
+    cut_piece_px = min(settings.cut_piece_fraction, settings.min_length_fraction) * (
         2.0 * half_diagonal_px)
 
     chains = edge_chains(image, min_piece_px, settings)
@@ -108,7 +111,7 @@ def estimate_distortion(gray: np.ndarray, **params) -> DistortionEstimate | Fail
     # Fit in centred coordinates divided by the half-diagonal (SPEC section 1).
     normalised = (chains.points_px - centre) / half_diagonal_px
     centre_std_px = settings.centre_uncertainty_fraction * max(n_rows, n_cols)
-    return _iterate(chains, normalised, half_diagonal_px, min_length_px, min_piece_px,
+    return _iterate(chains, normalised, half_diagonal_px, min_length_px, cut_piece_px,
                     centre_std_px, settings)
 
 
@@ -117,7 +120,7 @@ def _iterate(
     normalised: np.ndarray,
     half_diagonal_px: float,
     min_length_px: float,
-    min_piece_px: float,
+    cut_piece_px: float,
     centre_std_px: float,
     settings: DistortionParams,
 ) -> DistortionEstimate | FailedEstimate:
@@ -130,7 +133,7 @@ def _iterate(
     iteration = 0
     for iteration in range(1, settings.max_iterations + 1):
         undistorted_px = undistort(normalised, k) * half_diagonal_px
-        candidates = straight_segments(chains, undistorted_px, min_length_px, min_piece_px,
+        candidates = straight_segments(chains, undistorted_px, min_length_px, cut_piece_px,
                                         settings)
         # The same segments as last round (same outlier floor): the fit would find
         # the same k again (to well under 0.01 px), so the loop has converged.

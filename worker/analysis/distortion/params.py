@@ -63,8 +63,14 @@ class DistortionParams:
     Attributes
     ----------
     detection_downsample : int
-        Edges are detected and chained on the image reduced this many times, then
-        refined at full resolution (1: detect at full resolution).
+        Edges are detected and chained on the image reduced at least this many
+        times, then refined at full resolution (1: detect at full resolution) ...
+    detection_max_side_px : int
+        ... and at least enough that the reduced image's longer side is at most
+        this: a 4032x3024 photo is reduced 4 times, a 2272x1704 one 2 times.  The
+        lines that matter span a good part of the frame (``min_length_fraction``),
+        so they are found as well at about 1000 px; the refinement at full
+        resolution keeps the accuracy.
     chain_step_points : int
         Every this-many-th point of each traced chain is kept (1: all).  Neighbouring
         edge points carry nearly the same information (their errors are correlated
@@ -78,9 +84,16 @@ class DistortionParams:
         Shortest segment kept, as a fraction of the image diagonal: the extent of
         its line, gaps included, when pieces are grouped.
     min_piece_fraction : float
-        Shortest edge chain and piece considered, as a fraction of the diagonal:
-        shorter pieces may still join others into a segment (a cornice broken by
-        windows), but alone they carry no curvature.
+        Shortest edge chain (and straight piece of one, before the loop) considered,
+        as a fraction of the diagonal.
+    cut_piece_fraction : float
+        Shortest piece the loop keeps after cutting chains at corners, as a fraction
+        of the diagonal: shorter pieces may still join others into a segment (a
+        cornice broken by windows), but alone they carry no curvature.  distortion-2
+        counted this length (``min_piece_fraction``) in traced points, which are
+        ``detection_downsample`` pixels apart: at its factor 2, 0.015 meant 0.03 of
+        the diagonal, the value here, so factor-2 results are unchanged, and a
+        larger reduction no longer lengthens the pieces it needs.
     corner_tolerance_px : float
         Polygonal-approximation tolerance: a chain is cut where it leaves the chord
         by more than this (in the undistorted geometry of the current estimate);
@@ -145,12 +158,14 @@ class DistortionParams:
     """
 
     detection_downsample: int = 2
+    detection_max_side_px: int = 1200
     chain_step_points: int = 2
     smoothing_sigma_px: float = 1.0
     canny_low: float = 30.0
     canny_high: float = 75.0
     min_length_fraction: float = 0.1
     min_piece_fraction: float = 0.015
+    cut_piece_fraction: float = 0.03
     corner_tolerance_px: float = 1.0
     corner_tolerance_fraction: float = 0.001
     corner_trim_points: int = 2
@@ -173,12 +188,17 @@ class DistortionParams:
     jackknife_covariance: bool = True
     twin_separation_fraction: float = 0.002
 
+    def detection_factor(self, n_rows: int, n_cols: int) -> int:
+        """The reduction of an image of this size before edge detection."""
+        return max(self.detection_downsample,
+                   math.ceil(max(n_rows, n_cols) / self.detection_max_side_px))
+
     def validate(self) -> None:
         """Raise :class:`AnalysisError` naming the first out-of-range parameter."""
         positive = (
             "smoothing_sigma_px", "canny_low", "canny_high", "min_length_fraction",
-        "min_piece_fraction",
-            "corner_tolerance_px", "join_gap_fraction", "robust_scale_px",
+            "min_piece_fraction", "cut_piece_fraction", "corner_tolerance_px",
+            "join_gap_fraction", "robust_scale_px",
             "robust_scale_sigmas", "outlier_rms_sigmas", "outlier_rms_floor_px",
             "first_outlier_floor_px",
             "relative_tolerance", "max_uncertainty_px",
@@ -189,7 +209,7 @@ class DistortionParams:
                 raise AnalysisError(f"{name} must be a positive number, got {value!r}",
                                     code="bad_parameter")
         for name in ("max_iterations", "max_points", "min_lines", "detection_downsample",
-                     "weight_updates", "chain_step_points"):
+                     "weight_updates", "chain_step_points", "detection_max_side_px"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise AnalysisError(f"{name} must be an integer >= 1, got {value!r}",

@@ -28,13 +28,20 @@ def same_segments(a: Segments, b: Segments) -> bool:
 
 def straight_segments(
     chains: EdgeChains, undistorted_px: np.ndarray, min_length_px: float,
-    min_piece_px: float, settings: DistortionParams,
+    cut_piece_px: float, settings: DistortionParams,
 ) -> Segments:
+    """The segments of ``chains`` straight in the geometry ``undistorted_px``: cut at
+    corners, joined across gaps, grouped along their line, long enough.
+
+    ``settings.detection_downsample`` is the reduction actually applied (traced
+    points lie that many pixels apart before thinning).
+    """
+    spacing_px = settings.detection_downsample * settings.chain_step_points
     starts, stops = cut_at_corners(
         undistorted_px, chains.bounds, tolerance_px=settings.corner_tolerance_px,
-        # Both counted in traced points: the same lengths whatever the thinning.
+        # Counted in traced points: the same trim whatever the thinning.
         trim_points=-(-settings.corner_trim_points // settings.chain_step_points),
-        min_points=math.ceil(min_piece_px / settings.chain_step_points),
+        min_points=math.ceil(cut_piece_px / spacing_px),
     )
     diagonal_px = min_length_px / settings.min_length_fraction
     segments = join_collinear(

@@ -18,6 +18,7 @@ from shared_data import needs_shared, shared_path
 from lensprint.worker.analysis.distortion import (
     DISTORTION_VERSION,
     DistortionEstimate,
+    DistortionParams,
     FailedEstimate,
     estimate_distortion,
     worst_radius_displacement,
@@ -167,6 +168,28 @@ def test_recovers_known_distortion(case):
     assert estimate.support.n_lines >= 6
     assert estimate.support.max_radius > 0.8
     assert estimate.residual_px < 0.3
+
+
+def test_large_photo_detected_at_a_larger_reduction_keeps_its_lines_and_accuracy():
+    """A photo over ``detection_max_side_px`` is reduced more (here 4 times): the
+    pieces it keeps are as long in pixels, so it finds the same lines as at the
+    usual 2 times, and the full-resolution refinement keeps the accuracy."""
+    k1, k2 = KNOWN_CASES["barrel"]
+    width, height = 1600, 1200
+    image = render(k1, k2, seed=21, width=width, height=height)
+    at_four = estimate_distortion(image, detection_max_side_px=400)
+    at_two = estimate_distortion(image)
+    assert at_four and at_two
+    assert at_four.support.n_lines >= 0.8 * at_two.support.n_lines
+    assert worst_error_px(at_four, k1, k2, width, height) < 1.0
+    assert worst_error_px(at_two, k1, k2, width, height) < 1.0
+
+
+def test_detection_reduction_follows_the_image_size():
+    settings = DistortionParams()
+    assert settings.detection_factor(3024, 4032) == 4
+    assert settings.detection_factor(1704, 2272) == 2
+    assert settings.detection_factor(480, 640) == 2  # never less than detection_downsample
 
 
 def test_barrel_sign_convention():
