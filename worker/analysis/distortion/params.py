@@ -60,6 +60,24 @@ class DistortionParams:
       at 4032x3024).  Simulated with it (seed 2024): first scenes 0.21 / 0.89 px
       (median / p90) ok 100 %; with the street scenes 0.28 / 0.89 px ok 99 %.
 
+    distortion-3, chosen on the *tuning* cameras of ``bench/distortion_sfm.py`` only
+    (Canon A10, Nikon D60, Redmi 4: 44 photos) and then reported on the held-out
+    ones (Nikon E4200, Samsung S20: 33 photos) and the Canon G2 corpus series;
+    figures: measured, median error within the covered radius, truth within 3
+    stated sigma, tuning / held out:
+
+    * ``sector_jackknife_sectors`` with ``max_uncertainty_px``: 0 and 5 px
+      (distortion-2) 20/44, 4.4 px, 75 % / 30/33, 3.5 px, 83 %; 6 and 5 px 12/44,
+      3.3 px, 92 %; 8 and 5 px 12/44, 3.3 px, 83 %; 6 and 7.5 px 17/44, 4.9 px,
+      88 %; 8 and 10 px 21/44, 4.9 px, 86 %; **6 and 10 px** 20/44, 4.4 px, 90 %,
+      held out 32/33, 3.1 px, 97 % (E4200 69 -> 94 %; its photo pairs agreeing
+      within 3 combined sigma 60 -> 85 %).  The sector jackknife roughly doubles
+      the stated std of photos whose lines disagree by region (curled paper,
+      reliefs), so the gate, in stated sigma, rises with it; with the old std
+      the 10 px gate alone gave 54/77 at 81 % within 3 sigma.  Simulated (seed
+      2024, cached set): k unchanged (new mix 0.29 / 1.00 px, ok 99 %), median
+      error/sigma 0.60 -> 0.49, line-poor honest 100 %.
+
     Attributes
     ----------
     detection_downsample : int
@@ -144,6 +162,9 @@ class DistortionParams:
         Take the leave-one-cluster-out covariance of k when it is larger than the
         cluster-robust one (see
         :func:`~lensprint.worker.analysis.distortion.uncertainty.statistical_covariance`).
+    sector_jackknife_sectors : int
+        Also take the jackknife over this many angular sectors of the frame (each
+        segment in the sector of its centroid) when it is larger (0: not).
     twin_separation_fraction : float
         Parallel overlapping segments closer than this fraction of the diagonal
         (and at least twice the cut tolerance) are twins, the borders of one thin
@@ -182,11 +203,12 @@ class DistortionParams:
     weight_updates: int = 3
     min_lines: int = 6
     min_radius: float = 0.6
-    max_uncertainty_px: float = 5.0
+    max_uncertainty_px: float = 10.0
     centre_uncertainty_fraction: float = 0.005
     covered_fraction_corner: float = 0.95
     jackknife_covariance: bool = True
     twin_separation_fraction: float = 0.002
+    sector_jackknife_sectors: int = 6
 
     def detection_factor(self, n_rows: int, n_cols: int) -> int:
         """The reduction of an image of this size before edge detection."""
@@ -214,6 +236,10 @@ class DistortionParams:
             if not (isinstance(value, int) and value >= 1):
                 raise AnalysisError(f"{name} must be an integer >= 1, got {value!r}",
                                     code="bad_parameter")
+        if not (isinstance(self.sector_jackknife_sectors, int)
+                and self.sector_jackknife_sectors >= 0):
+            raise AnalysisError("sector_jackknife_sectors must be an integer >= 0",
+                                code="bad_parameter")
         if not (isinstance(self.corner_trim_points, int) and self.corner_trim_points >= 0):
             raise AnalysisError("corner_trim_points must be an integer >= 0",
                                 code="bad_parameter")

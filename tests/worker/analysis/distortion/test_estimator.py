@@ -246,11 +246,18 @@ def test_uncertainty_is_split_into_covered_radius_and_extrapolated_corner():
         (estimate.k1 + estimate.k2) * half_diagonal)
     assert record["corner_displacement_std_px"] > 0
     assert record["corner_extrapolated"] is (record["max_radius"] < 0.95)
-    # Without the jackknife the (cluster-robust) uncertainty can only be smaller.
+    # Without the jackknifes (by line and by sector) the (cluster-robust) uncertainty
+    # can only be smaller at r = 0.75, where the larger covariance is chosen.
     plain = estimate_distortion(image, jackknife_covariance=False)
-    assert plain.covered_radius_std_px <= estimate.covered_radius_std_px + 1e-9
+    assert _std_at(plain, 0.75) <= _std_at(estimate, 0.75) + 1e-12
     bad = estimate_distortion(np.full((300, 400), 128, np.uint8)).to_json()
     assert bad["corner_displacement_px"] is None and bad["corner_extrapolated"] is None
+
+
+def _std_at(estimate, radius: float) -> float:
+    """One-sigma of the displacement k1 r^3 + k2 r^5 (half-diagonals) at ``radius``."""
+    a, b = estimate.k1_std * radius**3, estimate.k2_std * radius**5
+    return math.sqrt(a * a + b * b + 2.0 * estimate.k1_k2_correlation * a * b)
 
 
 def test_float_input_matches_uint8():
