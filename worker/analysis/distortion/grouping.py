@@ -225,8 +225,11 @@ def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray
         return np.zeros((0, 2), dtype=np.int64)
     a, b = index[found[:, 0]], index[found[:, 1]]
     distinct = a != b
-    pairs = np.unique(np.sort(np.column_stack([a[distinct], b[distinct]]), axis=1), axis=0)
-    return pairs
+    low = np.minimum(a[distinct], b[distinct]).astype(np.int64)
+    high = np.maximum(a[distinct], b[distinct]).astype(np.int64)
+    # One integer key per pair: a 1-D unique sorts far faster than rows (axis=0).
+    key = np.unique(low * n + high)
+    return np.column_stack([key // n, key % n])
 
 
 def _distance(point: np.ndarray, on_line: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -237,7 +240,10 @@ def _bent_groups(pts: np.ndarray, seg: np.ndarray, group: np.ndarray, joined: np
                  tolerance_px: float) -> np.ndarray:
     """Per segment: whether its joined group leaves the tolerance of its own line."""
     member = joined[seg]
-    _, label = np.unique(group[seg[member]], return_inverse=True)
+    # Compact group numbers per segment, then per point (no sort of the points).
+    _, segment_label = np.unique(np.where(joined, group, -1), return_inverse=True)
+    segment_label = segment_label.reshape(-1) - (0 if joined.all() else 1)
+    label = segment_label[seg[member]]
     n_groups = int(label.max()) + 1
     worst = worst_line_distance(pts[member], label, n_groups)
     bent_points = np.zeros(len(seg), dtype=bool)
