@@ -126,6 +126,9 @@ def _iterate(
 ) -> DistortionEstimate | FailedEstimate:
     """Devernay's loop: cut and select in the undistorted geometry, fit, repeat."""
     k = np.zeros(2)
+    # Point-noise variance taken out of the scatters (normalised units): measured
+    # by the last round's fit, none in the first (RadialProblem.solve).
+    noise_var = 0.0
     previous_rms = math.inf
     fit: SampledFit | None = None
     segments: Segments | None = None
@@ -148,10 +151,13 @@ def _iterate(
         floor_px = settings.first_outlier_floor_px if iteration == 1 else (
             settings.outlier_rms_floor_px)
         segments, fit = fit_without_outliers(normalised, segments, k, half_diagonal_px,
-                                              floor_px, settings)
+                                             floor_px, settings, noise_var)
         moved_px = worst_radius_displacement(*(fit.result.k - k))[0] * half_diagonal_px
         k = fit.result.k
         rms = float(np.sqrt(np.mean(fit.result.residual_px**2)))
+        if settings.noise_bias_correction:
+            noise_var = (1.4826 * float(np.median(np.abs(fit.result.residual_px)))
+                         / half_diagonal_px) ** 2
         # A re-cut in a geometry that moved no point by a quarter of the cut tolerance
         # gives (nearly) the same segments; rounds can cycle between two such sets.
         if (abs(previous_rms - rms) <= settings.relative_tolerance * rms

@@ -77,6 +77,13 @@ class DistortionParams:
       the 10 px gate alone gave 54/77 at 81 % within 3 sigma.  Simulated (seed
       2024, cached set): k unchanged (new mix 0.29 / 1.00 px, ok 99 %), median
       error/sigma 0.60 -> 0.49, line-poor honest 100 %.
+    * ``noise_bias_correction`` (a bias shown on synthetic lines, see
+      ``RadialProblem.solve``): tuning 20 -> 22/44 measured, median 4.37 -> 4.31 px,
+      within 3 sigma 90 -> 91 % (the A10's median rises 5.1 -> 14.6 px with two more
+      photos measured, 17.8 and 23.8 px off; its five others improve or hold); held
+      out 32/33, 3.14 -> 3.00 px, within 3 sigma 97 -> 94 %; simulated new mix
+      0.286 / 1.00 -> 0.285 / 1.03 px.  Neutral on real photos within their
+      scatter, adopted because it removes a bias the fit demonstrably has.
 
     Attributes
     ----------
@@ -162,6 +169,10 @@ class DistortionParams:
         Take the leave-one-cluster-out covariance of k when it is larger than the
         cluster-robust one (see
         :func:`~lensprint.worker.analysis.distortion.uncertainty.statistical_covariance`).
+    noise_bias_correction : bool
+        Take the point noise's share (sigma from the last round's residuals) out of
+        the fit's scatters: least squares on noisy points attenuates k towards 0
+        (:meth:`~lensprint.worker.analysis.distortion.radial_fit.RadialProblem.solve`).
     sector_jackknife_sectors : int
         Also take the jackknife over this many angular sectors of the frame (each
         segment in the sector of its centroid) when it is larger (0: not).
@@ -209,6 +220,7 @@ class DistortionParams:
     jackknife_covariance: bool = True
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
+    noise_bias_correction: bool = True
 
     def detection_factor(self, n_rows: int, n_cols: int) -> int:
         """The reduction of an image of this size before edge detection."""

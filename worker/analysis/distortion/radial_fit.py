@@ -150,8 +150,8 @@ class RadialProblem:
         mean = self._sums(np.ones(len(z)), z) / np.maximum(self.count, 1.0)[:, None]
         self.z = z - mean[segment_id]
         self._moments = np.concatenate(
-            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL]],
-            axis=1)
+            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL],
+             _noise_moments(points, r2)], axis=1)
 
     def _set(self, segment_id: np.ndarray, n_segments: int, count: np.ndarray) -> None:
         self.segment_id = segment_id
@@ -179,14 +179,20 @@ class RadialProblem:
                             shape=(self.n_segments, len(weight)))
         return np.asarray(matrix @ values)
 
-    def scatter(self, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted mean (n_segments, 6) and centred scatter (n_segments, 6, 6)."""
+    def scatter(self, weight: np.ndarray, noise_var: float = 0.0
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted mean (n_segments, 6) and centred scatter (n_segments, 6, 6).
+
+        ``noise_var``: variance (normalised units squared, per coordinate) of the
+        point noise, whose share is taken out of the scatters (see
+        :meth:`solve`)."""
         sums = self._sums(weight, self._moments)
         total = np.maximum(sums[:, 0], 1e-300)
         mean = sums[:, 1:7] / total[:, None]
+        upper = sums[:, 7:28] - noise_var * sums[:, 28:]
         second = np.empty((self.n_segments, 6, 6))
-        second[:, _PAIR_ROW, _PAIR_COL] = sums[:, 7:]
-        second[:, _PAIR_COL, _PAIR_ROW] = sums[:, 7:]
+        second[:, _PAIR_ROW, _PAIR_COL] = upper
+        second[:, _PAIR_COL, _PAIR_ROW] = upper
         return mean, second - total[:, None, None] * mean[:, :, None] * mean[:, None, :]
 
     def residual(self, k: np.ndarray, mean: np.ndarray, scatter: np.ndarray) -> np.ndarray:
@@ -196,7 +202,8 @@ class RadialProblem:
         return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
 
     def covariances(self, k: np.ndarray, weight: np.ndarray | None,
-                    cluster: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    cluster: np.ndarray | None = None, noise_var: float = 0.0,
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """Cluster-robust sandwich and one-step jackknife covariances of k.
 
         Parameters
@@ -227,7 +234,7 @@ class RadialProblem:
         near the corner) by how far k moves without it.
         """
         weight = np.ones(len(self.z)) if weight is None else weight
-        _, scatter = self.scatter(weight)
+        _, scatter = self.scatter(weight, noise_var)
         segment_bread, score = _segment_terms(np.asarray(k, dtype=float), scatter)
         if cluster is not None:
             n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
@@ -252,14 +259,27 @@ class RadialProblem:
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,
         max_iterations: int = 100, tolerance: float = 1e-7,
         weight_updates: int | None = None, weight: np.ndarray | None = None,
+        noise_var: float = 0.0,
     ) -> RadialFit:
         """Reweighted Gauss-Newton from ``k_start``; see :func:`fit_radial_distortion`.
 
         ``weight``: starting point weights (default all one).
+
+        ``noise_var``: the variance of the point noise (per coordinate, normalised
+        units squared), taken out of every segment's scatter.  The regressors of
+        the fit (p r^2, p r^4) are computed from noisy points, so the least-squares
+        k is attenuated towards 0 by a term that grows with sigma^2 (errors in
+        variables): on straight synthetic lines with 0.2 / 0.4 px of noise at
+        1000 px per unit, -0.16 / -0.69 px at r = 0.75, up to 1.8 stated sigma.
+        Each point adds sigma^2 J J^T to its segment's scatter of z (J = dz/dp), so
+        that expectation is subtracted (a corrected score, as K. Kanatani's
+        renormalisation does for conics: "Statistical Optimization for Geometric
+        Computation", Elsevier 1996, ch. 9); the bias then falls to +0.03 / +0.06 px
+        (within its standard error).
         """
         k = np.asarray(k_start, dtype=float)
         weight = np.ones(len(self.z)) if weight is None else weight
-        mean, scatter = self.scatter(weight)
+        mean, scatter = self.scatter(weight, noise_var)
         success = False
         updates = 0
         for _ in range(max_iterations):
@@ -271,7 +291,7 @@ class RadialProblem:
                 # soft-L1 IRLS weight rho'(z), z = (r / scale)^2.
                 residual_px = pixels_per_unit * self.residual(k, mean, scatter)
                 weight = 1.0 / np.sqrt(1.0 + (residual_px / robust_scale_px) ** 2)
-                mean, scatter = self.scatter(weight)
+                mean, scatter = self.scatter(weight, noise_var)
                 updates += 1
                 if weight_updates is not None:
                     continue
@@ -291,6 +311,19 @@ class RadialProblem:
                               / np.maximum(self.count, 1.0))
         return RadialFit(k=k, covariance=covariance, residual_px=residual_px,
                          segment_rms_px=segment_rms, success=success, weight=weight)
+
+
+def _noise_moments(points: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Upper triangle of J J^T per point, J = dz/dp (6x2) for z = (p, p r^2, p r^4):
+    the covariance of z per unit of isotropic point noise, to first order."""
+    outer = points[:, :, None] * points[:, None, :]
+    identity = np.eye(2)
+    jacobian = np.concatenate([
+        np.broadcast_to(identity, outer.shape),
+        r2[:, None, None] * identity + 2.0 * outer,
+        (r2 * r2)[:, None, None] * identity + 4.0 * r2[:, None, None] * outer], axis=1)
+    product = jacobian @ np.swapaxes(jacobian, 1, 2)
+    return product[:, _PAIR_ROW, _PAIR_COL]
 
 
 def _lift(k: np.ndarray, vector: np.ndarray) -> np.ndarray:

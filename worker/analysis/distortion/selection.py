@@ -66,11 +66,12 @@ class SampledFit:
     segment_id: np.ndarray
     n_segments: int
     robust_scale_px: float
+    noise_var: float = 0.0
 
 
 def fit_without_outliers(
     normalised: np.ndarray, segments: Segments, k: np.ndarray, half_diagonal_px: float,
-    floor_px: float, settings: DistortionParams,
+    floor_px: float, settings: DistortionParams, noise_var: float = 0.0,
 ) -> tuple[Segments, SampledFit]:
     """Fit, drop segments that stay curved (circles, foliage, contrast changes), refit.
 
@@ -92,8 +93,9 @@ def fit_without_outliers(
     for attempt in range(rounds):
         result = problem.solve(k, pixels_per_unit=half_diagonal_px,
                                robust_scale_px=scale_px, weight=weight,
-                               weight_updates=updates)
-        fit = SampledFit(result, points, segment_id, segments.n_segments, scale_px)
+                               weight_updates=updates, noise_var=noise_var)
+        fit = SampledFit(result, points, segment_id, segments.n_segments, scale_px,
+                         noise_var)
         sigma_px = 1.4826 * float(np.median(np.abs(result.residual_px)))
         scale_px = max(settings.robust_scale_sigmas * sigma_px, 0.01)
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)

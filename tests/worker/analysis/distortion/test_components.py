@@ -220,3 +220,39 @@ def test_twins_counted_as_one_cluster_do_not_halve_the_uncertainty():
     np.testing.assert_allclose(clustered, one, rtol=1e-6)
     np.testing.assert_allclose(jackknife, one_jackknife, rtol=1e-6)
     assert np.trace(unclustered) < 0.6 * np.trace(one)
+
+
+def test_point_noise_no_longer_attenuates_k():
+    """Least squares on noisy points shrinks k towards 0 by a term in sigma^2 (the
+    regressors p r^2, p r^4 are noisy): over 30 seeded scenes of 36 short lines with
+    0.4 px of noise the displacement at r = 0.75 comes out low by several standard
+    errors.  With the noise's share taken out of the scatters (sigma from the
+    residuals, as the estimator does) the mean error is within 3 standard errors."""
+    basis = np.array([0.75**3, 0.75**5])
+    k_true = np.array([0.05, -0.01])
+    plain, corrected = [], []
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        points, ids = [], []
+        for line in range(36):
+            centre = rng.uniform(-0.55, 0.55, 2)
+            angle = rng.uniform(0, math.pi)
+            t = np.linspace(-0.3, 0.3, 80)
+            undistorted = centre + t[:, None] * np.array([math.cos(angle), math.sin(angle)])
+            distorted = undistorted.copy()
+            for _ in range(60):
+                r2 = np.sum(distorted**2, axis=1)
+                distorted = undistorted / (1 + k_true[0] * r2 + k_true[1] * r2**2)[:, None]
+            points.append(distorted + rng.normal(0, 4e-4, distorted.shape))
+            ids.append(np.full(len(t), line))
+        problem = RadialProblem(np.concatenate(points), np.concatenate(ids), 36)
+        kwargs = {"pixels_per_unit": 1000.0, "robust_scale_px": 0.5}
+        first = problem.solve(np.zeros(2), **kwargs)
+        sigma = 1.4826 * float(np.median(np.abs(first.residual_px))) / 1000.0
+        second = problem.solve(first.k, noise_var=sigma**2, **kwargs)
+        plain.append(basis @ (first.k - k_true))
+        corrected.append(basis @ (second.k - k_true))
+    standard_error = np.std(plain) / math.sqrt(len(plain))
+    assert np.mean(plain) < -3 * standard_error
+    assert abs(np.mean(corrected)) < 3 * np.std(corrected) / math.sqrt(len(corrected))
+
