@@ -83,7 +83,10 @@ class DistortionParams:
       photos measured, 17.8 and 23.8 px off; its five others improve or hold); held
       out 32/33, 3.14 -> 3.00 px, within 3 sigma 97 -> 94 %; simulated new mix
       0.286 / 1.00 -> 0.285 / 1.03 px.  Neutral on real photos within their
-      scatter, adopted because it removes a bias the fit demonstrably has.
+      scatter, and NOT adopted (off by default): on a 4032x3024 upsampled E4200
+      photo of ``bench/distortion_speed.py`` it raised the stated covered-radius
+      std from 2.7 to 12.4 px (the corrected scatters can make the jackknife's
+      leave-one-out problems nearly singular), which is not understood yet.
 
     Attributes
     ----------
@@ -220,7 +223,7 @@ class DistortionParams:
     jackknife_covariance: bool = True
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
-    noise_bias_correction: bool = True
+    noise_bias_correction: bool = False
 
     def detection_factor(self, n_rows: int, n_cols: int) -> int:
         """The reduction of an image of this size before edge detection."""
