@@ -18,6 +18,7 @@ from shared_data import needs_shared, shared_path
 from lensprint.worker.analysis.distortion import (
     DISTORTION_VERSION,
     DistortionEstimate,
+    DistortionParams,
     FailedEstimate,
     estimate_distortion,
     worst_radius_displacement,
@@ -169,6 +170,28 @@ def test_recovers_known_distortion(case):
     assert estimate.residual_px < 0.3
 
 
+def test_large_photo_detected_at_a_larger_reduction_keeps_its_lines_and_accuracy():
+    """A photo over ``detection_max_side_px`` is reduced more (here 4 times): the
+    pieces it keeps are as long in pixels, so it finds the same lines as at the
+    usual 2 times, and the full-resolution refinement keeps the accuracy."""
+    k1, k2 = KNOWN_CASES["barrel"]
+    width, height = 1600, 1200
+    image = render(k1, k2, seed=21, width=width, height=height)
+    at_four = estimate_distortion(image, detection_max_side_px=400)
+    at_two = estimate_distortion(image)
+    assert at_four and at_two
+    assert at_four.support.n_lines >= 0.8 * at_two.support.n_lines
+    assert worst_error_px(at_four, k1, k2, width, height) < 1.0
+    assert worst_error_px(at_two, k1, k2, width, height) < 1.0
+
+
+def test_detection_reduction_follows_the_image_size():
+    settings = DistortionParams()
+    assert settings.detection_factor(3024, 4032) == 4
+    assert settings.detection_factor(1704, 2272) == 2
+    assert settings.detection_factor(480, 640) == 2  # never less than detection_downsample
+
+
 def test_barrel_sign_convention():
     estimate = estimate_distortion(render(0.08, 0.0, seed=3, width=800, height=600))
     assert estimate.k1 + estimate.k2 > 0.05
@@ -223,11 +246,18 @@ def test_uncertainty_is_split_into_covered_radius_and_extrapolated_corner():
         (estimate.k1 + estimate.k2) * half_diagonal)
     assert record["corner_displacement_std_px"] > 0
     assert record["corner_extrapolated"] is (record["max_radius"] < 0.95)
-    # Without the jackknife the (cluster-robust) uncertainty can only be smaller.
+    # Without the jackknifes (by line and by sector) the (cluster-robust) uncertainty
+    # can only be smaller at r = 0.75, where the larger covariance is chosen.
     plain = estimate_distortion(image, jackknife_covariance=False)
-    assert plain.covered_radius_std_px <= estimate.covered_radius_std_px + 1e-9
+    assert _std_at(plain, 0.75) <= _std_at(estimate, 0.75) + 1e-12
     bad = estimate_distortion(np.full((300, 400), 128, np.uint8)).to_json()
     assert bad["corner_displacement_px"] is None and bad["corner_extrapolated"] is None
+
+
+def _std_at(estimate, radius: float) -> float:
+    """One-sigma of the displacement k1 r^3 + k2 r^5 (half-diagonals) at ``radius``."""
+    a, b = estimate.k1_std * radius**3, estimate.k2_std * radius**5
+    return math.sqrt(a * a + b * b + 2.0 * estimate.k1_k2_correlation * a * b)
 
 
 def test_float_input_matches_uint8():
