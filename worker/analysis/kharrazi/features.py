@@ -44,7 +44,7 @@ from lensprint.worker.analysis.kharrazi.color_features import (
 from lensprint.worker.analysis.kharrazi.iqm_features import (
     BLOCK_SIZE_PX,
     ImageQualityMeasures,
-    compute_image_quality_measures,
+    compute_tile_image_quality_measures,
 )
 from lensprint.worker.analysis.kharrazi.tiles import (
     DEFAULT_TILE_BUDGET,
@@ -236,7 +236,7 @@ def _features_of_tiles(tiles: list[list[np.ndarray]], greyscale: bool) -> Kharra
                 for k in range(n_planes)]
     for channel_bands in (wavelets * 3 if greyscale else wavelets):
         values += channel_bands
-    per_tile = [compute_image_quality_measures(t) for t in tiles]
+    per_tile = compute_tile_image_quality_measures(tiles)
     values += [float(np.mean([getattr(iqms, f.name) for iqms in per_tile]))
                for f in fields(ImageQualityMeasures)]
     if not np.all(np.isfinite(values)):  # a bug, never bad input: fail loudly

@@ -45,7 +45,7 @@ from lensprint.worker.analysis.kharrazi.iqm_spectral import (
     _block_spectral_errors,
     _whole_spectral_errors,
 )
-from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
+from lensprint.worker.analysis.kharrazi.iqm_tiling import BLOCK_SIZE_PX, _block_means, _strip_rows
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _SCRATCH_KEEP_BYTES, _thread_scratch
 
 __all__ = [
@@ -144,37 +144,133 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
           (1/K) sum_k sum |U{C}-U{Ĉ}|^(1 or 2) / sum |U{C}|^(1 or 2), with
           U{C} = IDCT(H(rho) DCT(C)) and H Nill's band-pass (:func:`hvs_band_pass`).
     """
-    n_channels = len(planes)
-    rows, cols = planes[0].shape
+    return compute_tile_image_quality_measures([planes])[0]
+
+
+@dataclass
+class _PixelSums:
+    """One tile's sums from the per-pixel pass (:func:`_pixel_pass`)."""
+
+    absolute_total: float
+    square_total: float
+    czekanowski_total: float
+    largest: np.ndarray
+    cross_terms: list[float]
+    difference_totals: list[float]
+
+
+def compute_tile_image_quality_measures(
+    tiles: Sequence[Sequence[np.ndarray]],
+) -> list[ImageQualityMeasures]:
+    """The 13 IQMs of each of several equally sized images (the kharrazi-3 tiles).
+
+    Each tile's measures are those of :func:`compute_image_quality_measures`
+    with the tile taken as the image (its own denoised copy, DFT, blocks and
+    HVS band); only the work is shared: the HVS transforms and the block
+    spectra of all tiles and channels run as batched products over the
+    stacked planes, where one 256-px tile alone would leave the products too
+    small to keep the processor busy.
+
+    Parameters
+    ----------
+    tiles : sequence of sequences of 2-D uint8 arrays
+        Per tile its K channel planes, all of one shape, at least
+        BLOCK_SIZE_PX on each side (the caller checks).
+
+    Returns
+    -------
+    list of ImageQualityMeasures
+        One per tile, in order.
+    """
+    n_tiles, n_channels = len(tiles), len(tiles[0])
+    rows, cols = tiles[0][0].shape
     n_pixels = rows * cols
-    shape = (rows, cols)
     n_block_rows, n_block_cols = rows // BLOCK_SIZE_PX, cols // BLOCK_SIZE_PX
     scratch = _thread_scratch()
+    channels = scratch("channels", (n_tiles, n_channels, rows, cols))
+    denoised = scratch("denoised", (n_tiles, n_channels, rows, cols))
+    for tile, planes in enumerate(tiles):
+        for index, plane in enumerate(planes):
+            np.copyto(channels[tile, index], plane)
+            denoise(channels[tile, index], dst=denoised[tile, index])
+    planes_shape = (n_tiles * n_channels, rows, cols)
+    hvs_absolute, hvs_square = _hvs_ratios(channels.reshape(planes_shape), scratch)
+    block_mean_differences = np.empty((n_tiles, n_channels, n_block_rows, n_block_cols),
+                                      np.float32)
+    sums = [_pixel_pass(planes, channels[tile], denoised[tile], block_mean_differences[tile],
+                        scratch) for tile, planes in enumerate(tiles)]
 
-    channels, denoised, means = [], [], []
-    hvs_absolute = hvs_square = 0.0
-    for index, plane in enumerate(planes):
-        channel = scratch(f"channel{index}", shape)
-        np.copyto(channel, plane)
-        channels.append(channel)
-        denoised.append(denoise(channel, dst=scratch(f"denoised{index}", shape)))
-        means.append(cv2.mean(plane)[0])
-        absolute_ratio, square_ratio = _hvs_ratios(channel, scratch)
-        hvs_absolute += absolute_ratio
-        hvs_square += square_ratio
+    # The spectral passes read the copies the pixel pass centred in place.
+    whole = np.array([[_whole_spectral_errors(
+        channels[tile, index], denoised[tile, index],
+        float(np.float32(sums[tile].difference_totals[index] / n_pixels)), scratch)
+        for index in range(n_channels)] for tile in range(n_tiles)])
+    if rows % BLOCK_SIZE_PX == 0:  # the planes end to end are whole block rows
+        stacked = [_block_spectral_errors(
+            channels.reshape(-1, cols), denoised.reshape(-1, cols),
+            block_mean_differences.reshape(-1, n_block_cols), scratch)]
+    else:
+        stacked = [_block_spectral_errors(channels[t, k], denoised[t, k],
+                                          block_mean_differences[t, k], scratch)
+                   for t in range(n_tiles) for k in range(n_channels)]
+    block_magnitude, block_phase = (
+        np.concatenate([values[i] for values in stacked]).reshape(n_tiles, n_channels, -1)
+        .mean(axis=1) for i in (0, 1))
+    if scratch.nbytes > _SCRATCH_KEEP_BYTES:
+        scratch.clear()
+    hvs_absolute = hvs_absolute.reshape(n_tiles, n_channels).mean(axis=1)
+    hvs_square = hvs_square.reshape(n_tiles, n_channels).mean(axis=1)
+    spectral_magnitude, spectral_phase = whole.mean(axis=1).T
+    lam = SPECTRAL_PHASE_WEIGHT
+    measures = []
+    for tile, pixel in enumerate(sums):
+        cross_correlation = 0.0
+        for plane, cross_term in zip(tiles[tile], pixel.cross_terms, strict=True):
+            energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
+            cross_correlation += (energy - cross_term) / energy if energy > 0.0 else 1.0
+        magnitude_blocks, phase_blocks = block_magnitude[tile], block_phase[tile]
+        measures.append(ImageQualityMeasures(
+            mean_absolute_error_level=pixel.absolute_total / n_pixels / n_channels,
+            mean_square_error_level2=pixel.square_total / n_pixels / n_channels,
+            modified_infinity_norm_level=float(np.sqrt(
+                (pixel.largest / np.float32(n_channels)).mean(dtype=np.float64))),
+            normalised_cross_correlation=cross_correlation / n_channels,
+            czekanowski_correlation=pixel.czekanowski_total / n_pixels,
+            spectral_magnitude_error_level2=float(spectral_magnitude[tile]),
+            spectral_phase_error_rad2=float(spectral_phase[tile]),
+            spectral_phase_magnitude_error=float(
+                lam * spectral_phase[tile] + (1 - lam) * spectral_magnitude[tile]),
+            block_spectral_magnitude_error_level2=float(np.median(magnitude_blocks)),
+            block_spectral_phase_error_rad2=float(np.median(phase_blocks)),
+            block_spectral_phase_magnitude_error=float(
+                np.median(lam * phase_blocks + (1 - lam) * magnitude_blocks)),
+            hvs_normalised_absolute_error=float(hvs_absolute[tile]),
+            hvs_normalised_mean_square_error=float(hvs_square[tile]),
+        ))
+    return measures
 
-    # The per-pixel measures run a strip of rows at a time with all channels
-    # together, so the per-pixel channel sums never leave the cache and each
-    # image is read from memory once for all of them.
+
+def _pixel_pass(planes: Sequence[np.ndarray], channels: np.ndarray, denoised: np.ndarray,
+                block_mean_differences: np.ndarray, scratch) -> _PixelSums:
+    """The per-pixel measures' sums of one tile, and its block means of C - Ĉ.
+
+    ``channels`` and ``denoised`` are the tile's (K, rows, cols) float32 C and
+    Ĉ; the pass leaves them centred on each channel's mean for the spectral
+    passes.  It runs a strip of rows at a time with all channels together, so
+    the per-pixel channel sums never leave the cache and each image is read
+    from memory once for all of them.
+    """
+    n_channels, rows, cols = channels.shape
+    n_block_rows, n_block_cols = block_mean_differences.shape[1:]
+    means = [cv2.mean(plane)[0] for plane in planes]
     cross_terms = [0.0] * n_channels
     difference_totals = [0.0] * n_channels
-    block_mean_differences = [np.empty((n_block_rows, n_block_cols), np.float32)
-                              for _ in planes]
     absolute_total = square_total = czekanowski_total = 0.0
     candidates = []
     tiny = float(np.finfo(np.float32).tiny)
-    for start in range(0, rows, _STRIP_ROWS):
-        part = slice(start, min(start + _STRIP_ROWS, rows))
+    strip = _strip_rows(rows, cols)
+    for start in range(0, rows, strip):
+        part = slice(start, min(start + strip, rows))
         strip_shape = (part.stop - start, cols)
         # Per-pixel sums over the channels: sum_k (C-Ĉ)^2, sum_k |C-Ĉ|, sum_k (C+Ĉ).
         deviation_sq_sum = scratch("deviation_sq_sum", strip_shape)
@@ -189,7 +285,7 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
             block_stop = min(part.stop, n_block_rows * BLOCK_SIZE_PX)
             if block_stop > start:  # strips start on block boundaries
                 first, last = start // BLOCK_SIZE_PX, block_stop // BLOCK_SIZE_PX
-                block_mean_differences[index][first:last] = _block_means(
+                block_mean_differences[index, first:last] = _block_means(
                     d[: block_stop - start, : n_block_cols * BLOCK_SIZE_PX],
                     last - first, n_block_cols)
             if index == 0:
@@ -213,51 +309,8 @@ def compute_image_quality_measures(planes: Sequence[np.ndarray]) -> ImageQuality
         cv2.max(total_sum, tiny, dst=total_sum)
         czekanowski_total += cv2.sumElems(cv2.divide(absdiff_sum, total_sum, dst=absdiff_sum))[0]
 
-    cross_correlation = 0.0
-    for plane, cross_term in zip(planes, cross_terms, strict=True):
-        energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
-        cross_correlation += (energy - cross_term) / energy if energy > 0.0 else 1.0
-    spectral_magnitude = spectral_phase = 0.0
-    block_magnitude = block_phase = 0.0
-    for index in range(n_channels):
-        centred, centred_hat = channels[index], denoised[index]
-        mean_difference = float(np.float32(difference_totals[index] / n_pixels))
-        magnitude, phase = _whole_spectral_errors(centred, centred_hat, mean_difference, scratch)
-        spectral_magnitude += magnitude
-        spectral_phase += phase
-        magnitude_blocks, phase_blocks = _block_spectral_errors(
-            centred, centred_hat, block_mean_differences[index], scratch
-        )
-        block_magnitude = block_magnitude + magnitude_blocks
-        block_phase = block_phase + phase_blocks
-
-    absolute_error = absolute_total / n_pixels
-    square_error = square_total / n_pixels
-    candidates = np.concatenate(candidates)
-    count = min(INFINITY_NORM_COUNT, candidates.size)
-    largest = np.partition(candidates, candidates.size - count)[-count:] / np.float32(n_channels)
-    czekanowski = czekanowski_total / n_pixels
-    if scratch.nbytes > _SCRATCH_KEEP_BYTES:
-        scratch.clear()
-    block_magnitude = block_magnitude / n_channels
-    block_phase = block_phase / n_channels
-    lam = SPECTRAL_PHASE_WEIGHT
-    spectral_magnitude /= n_channels
-    spectral_phase /= n_channels
-    return ImageQualityMeasures(
-        mean_absolute_error_level=absolute_error / n_channels,
-        mean_square_error_level2=square_error / n_channels,
-        modified_infinity_norm_level=float(np.sqrt(largest.mean(dtype=np.float64))),
-        normalised_cross_correlation=cross_correlation / n_channels,
-        czekanowski_correlation=czekanowski,
-        spectral_magnitude_error_level2=spectral_magnitude,
-        spectral_phase_error_rad2=spectral_phase,
-        spectral_phase_magnitude_error=lam * spectral_phase + (1 - lam) * spectral_magnitude,
-        block_spectral_magnitude_error_level2=float(np.median(block_magnitude)),
-        block_spectral_phase_error_rad2=float(np.median(block_phase)),
-        block_spectral_phase_magnitude_error=float(
-            np.median(lam * block_phase + (1 - lam) * block_magnitude)
-        ),
-        hvs_normalised_absolute_error=hvs_absolute / n_channels,
-        hvs_normalised_mean_square_error=hvs_square / n_channels,
-    )
+    largest = np.concatenate(candidates)
+    count = min(INFINITY_NORM_COUNT, largest.size)
+    return _PixelSums(absolute_total, square_total, czekanowski_total,
+                      np.partition(largest, largest.size - count)[-count:],
+                      cross_terms, difference_totals)

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.kharrazi.iqm_denoise import _denoise_dct_gain
-from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_PIXELS, _STRIP_ROWS
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: The HVS measures keep the DCT coefficients with both indices below this.
@@ -87,8 +87,13 @@ def _folded_basis(length: int, n_coefficients: int) -> tuple[np.ndarray, np.ndar
             np.ascontiguousarray(middle))
 
 
-def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
-    """(sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2) of a channel.
+def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+    """Per plane, (sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2).
+
+    ``planes`` is a (P, rows, cols) float32 stack (the channels of every
+    tile); returns two float64 arrays of P ratios.  The transforms of all
+    planes run as batched matrix products (a 256-px tile alone makes products
+    too small to keep the processor busy).
 
     DCT(Ĉ) = gain * DCT(C) exactly
     (:func:`~lensprint.worker.analysis.kharrazi.iqm_denoise._denoise_dct_gain`), so the
@@ -100,39 +105,45 @@ def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     column, odd ones antisymmetric: with P the even-k and Q the odd-k part
     of a row on columns m < M/2, the row holds P + Q at m and P - Q at
     M-1-m, so sum |U| = sum |P - Q| + sum |P + Q| from half-width products
-    (half the multiply-adds).  It runs a strip of rows at a time so that each
-    product is summed while in cache.
+    (half the multiply-adds).  It runs a strip of about _STRIP_PIXELS at a
+    time (the rows of all planes end to end) so that each product is summed
+    while in cache.
     """
-    rows, cols = channel.shape
+    n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
     row_basis = _dct_basis(rows, weights.shape[0])
-    coefficients = row_basis @ channel @ _dct_basis(cols, weights.shape[1]).T
+    coefficients = np.matmul(np.matmul(row_basis, planes), _dct_basis(cols, weights.shape[1]).T)
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
-    square_ratio = _safe_ratio(
-        float(np.square(filtered_difference, dtype=np.float64).sum()),
-        float(np.square(filtered, dtype=np.float64).sum()),
-    )
+    square_ratio = _safe_ratio(np.square(filtered_difference, dtype=np.float64).sum(axis=(1, 2)),
+                               np.square(filtered, dtype=np.float64).sum(axis=(1, 2)))
     even, odd, middle = _folded_basis(cols, weights.shape[1])
     half = cols // 2
-    p_strip = scratch("hvs_even", (_STRIP_ROWS, half))
-    q_strip = scratch("hvs_odd", (_STRIP_ROWS, half))
+    strip_rows = max(_STRIP_ROWS, _STRIP_PIXELS // max(half, 1))
+    plane_of_row = np.arange(n_planes * rows) // rows
     norms = []
     for band in (filtered_difference, filtered):
-        left = row_basis.T @ band
+        left = np.matmul(row_basis.T, band).reshape(n_planes * rows, -1)
         left_even = np.ascontiguousarray(left[:, 0::2])
         left_odd = np.ascontiguousarray(left[:, 1::2])
-        total = float(np.abs(left @ middle).sum(dtype=np.float64)) if middle.size else 0.0
-        for start in range(0, rows, _STRIP_ROWS):
-            n = min(_STRIP_ROWS, rows - start)
-            p = np.matmul(left_even[start : start + n], even, out=p_strip[:n])
-            q = np.matmul(left_odd[start : start + n], odd, out=q_strip[:n])
-            total += cv2.norm(p, q, cv2.NORM_L1)
-            total += cv2.norm(p, np.negative(q, out=q), cv2.NORM_L1)
-        norms.append(total)
+        row_totals = (np.abs(left @ middle)[:, 0].astype(np.float64) if middle.size
+                      else np.zeros(n_planes * rows))
+        for start in range(0, n_planes * rows, strip_rows):
+            n = min(strip_rows, n_planes * rows - start)
+            p = np.matmul(left_even[start : start + n], even,
+                          out=scratch("hvs_even", (strip_rows, half))[:n])
+            q = np.matmul(left_odd[start : start + n], odd,
+                          out=scratch("hvs_odd", (strip_rows, half))[:n])
+            both = scratch("hvs_sum", (strip_rows, half))[:n]
+            part = row_totals[start : start + n]
+            part += np.abs(np.add(p, q, out=both), out=both).sum(axis=1, dtype=np.float64)
+            part += np.abs(np.subtract(p, q, out=both), out=both).sum(axis=1, dtype=np.float64)
+        norms.append(np.bincount(plane_of_row, weights=row_totals, minlength=n_planes))
     return _safe_ratio(norms[0], norms[1]), square_ratio
 
 
-def _safe_ratio(numerator: float, denominator: float) -> float:
-    """numerator / denominator, 0 when both images are black (nothing to compare)."""
-    return numerator / denominator if denominator > 0.0 else 0.0
+def _safe_ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+    """numerator / denominator per plane, 0 where both images are black (nothing
+    to compare)."""
+    positive = denominator > 0.0
+    return np.divide(numerator, denominator, out=np.zeros(numerator.shape), where=positive)

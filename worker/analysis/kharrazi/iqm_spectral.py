@@ -19,7 +19,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS, BLOCK_SIZE_PX, _block_means
+from lensprint.worker.analysis.kharrazi.iqm_tiling import BLOCK_SIZE_PX, _block_means, _strip_rows
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: A DFT bin whose magnitude, in C or in Ĉ, is at most this fraction of C's
@@ -29,8 +29,10 @@ from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 #: case; real bins this small are rare.)
 PHASE_MAGNITUDE_TOLERANCE = 1e-5
 
-#: Block rows per strip of the block-spectral pass (4 x 32 rows).
-_STRIP_BLOCK_ROWS = 4
+#: Blocks per strip of the block-spectral pass: about 4 block rows across a
+#: 12-megapixel photo; many block rows of narrow planes (the kharrazi-3 tiles
+#: stacked end to end), so the batched products stay large.
+_STRIP_BLOCKS = 512
 
 
 def _unpack_ccs_column(packed: np.ndarray) -> np.ndarray:
@@ -143,8 +145,9 @@ def _whole_spectral_errors(
     n_inner = (cols - 1) // 2
     inner = [s[:, 1 : 1 + 2 * n_inner].view(np.complex64) for s in spectra]
     magnitude_sum = phase_sum = 0.0
-    for start in range(0, rows, _STRIP_ROWS):
-        polar = [_polar(s[start : start + _STRIP_ROWS], str(i), scratch)
+    strip = _strip_rows(rows, cols)
+    for start in range(0, rows, strip):
+        polar = [_polar(s[start : start + strip], str(i), scratch)
                  for i, s in enumerate(inner)]
         magnitude_part, phase_part = _bin_error_sums(*polar, tolerance, scratch)
         # Each inner column stands for itself and its mirror image.
@@ -167,12 +170,14 @@ def _block_spectral_errors(
 
     The blocks are the full BLOCK_SIZE_PX squares of the channel, partial
     ones at the right and bottom edges left out, in row-major order; the
-    inputs are C and Ĉ, each less the same constant, and the block means of
-    C - Ĉ (n block rows, n block cols).  Returns two
+    inputs are C and Ĉ, in each block less the same constant (several planes
+    of whole block rows may be stacked end to end: their blocks are the
+    planes' blocks in turn), and the block means of C - Ĉ (n block rows,
+    n block cols).  Returns two
     float64 arrays, one value per block, with the conventions of
     :func:`_whole_spectral_errors` applied per block (each block centred on
     its own mean, tolerance from its own AC RMS).  Strips of
-    _STRIP_BLOCK_ROWS block rows are centred, transformed
+    about _STRIP_BLOCKS blocks are centred, transformed
     (:func:`_block_spectra`) and reduced while in cache.
     """
     size = BLOCK_SIZE_PX
@@ -180,8 +185,9 @@ def _block_spectral_errors(
     n_bins, half = size * size, size // 2 + 1
     magnitude_out = np.empty((n_rows, n_cols))
     phase_out = np.empty((n_rows, n_cols))
-    for first in range(0, n_rows, _STRIP_BLOCK_ROWS):
-        last = min(first + _STRIP_BLOCK_ROWS, n_rows)
+    strip = max(1, _STRIP_BLOCKS // n_cols)
+    for first in range(0, n_rows, strip):
+        last = min(first + strip, n_rows)
         count = last - first
         region = (slice(first * size, last * size), slice(0, n_cols * size))
         blocks_shape = (count, size, n_cols, size)

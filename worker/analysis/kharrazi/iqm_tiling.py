@@ -24,6 +24,17 @@ BLOCK_SIZE_PX = 32
 _STRIP_ROWS = 96
 assert _STRIP_ROWS % BLOCK_SIZE_PX == 0
 
+#: Pixels of one strip of _STRIP_ROWS rows across a 12-megapixel photo (4096
+#: columns): a plane no larger than this (a kharrazi-3 tile) is one strip, and
+#: the batched passes over many small planes take about this many at a time.
+_STRIP_PIXELS = _STRIP_ROWS * 4096
+
+
+def _strip_rows(rows: int, cols: int) -> int:
+    """Rows per strip of a rows x cols plane: the whole plane when it holds at
+    most _STRIP_PIXELS, else _STRIP_ROWS (whole block rows either way)."""
+    return rows if rows * cols <= _STRIP_PIXELS else _STRIP_ROWS
+
 
 def _block_means(strip: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
     """(n_rows, n_cols) float32 means of the full blocks of a strip (exact box

@@ -49,5 +49,5 @@ def test_folded_hvs_inverse_matches_the_direct_products(shape):
         return np.abs(row_basis.T.astype(np.float64) @ (band_weights * coefficients)
                       @ col_basis.astype(np.float64)).sum()
 
-    absolute_ratio, _ = iqm_hvs._hvs_ratios(channel, scratch_buffers._Scratch())
-    assert absolute_ratio == pytest.approx(l1(difference_weights) / l1(weights), rel=1e-5)
+    absolute_ratio, _ = iqm_hvs._hvs_ratios(channel[None], scratch_buffers._Scratch())
+    assert absolute_ratio[0] == pytest.approx(l1(difference_weights) / l1(weights), rel=1e-5)
