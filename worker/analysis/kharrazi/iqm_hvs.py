@@ -112,7 +112,7 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
     row_basis = _dct_basis(rows, weights.shape[0])
-    coefficients = np.matmul(np.matmul(row_basis, planes), _dct_basis(cols, weights.shape[1]).T)
+    coefficients = _band_dct(_band_dct(planes, weights.shape[0], axis=1), weights.shape[1], axis=2)
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
     square_ratio = _safe_ratio(np.square(filtered_difference, dtype=np.float64).sum(axis=(1, 2)),
@@ -140,6 +140,40 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
             part += np.abs(np.subtract(p, q, out=both), out=both).sum(axis=1, dtype=np.float64)
         norms.append(np.bincount(plane_of_row, weights=row_totals, minlength=n_planes))
     return _safe_ratio(norms[0], norms[1]), square_ratio
+
+
+def _band_dct(values: np.ndarray, n_coefficients: int, axis: int) -> np.ndarray:
+    """The first ``n_coefficients`` orthonormal DCT-II coefficients of a
+    (P, rows, cols) float32 stack along ``axis`` (1: down the columns, 2:
+    along the rows), from folded products.
+
+    Rows of the basis with even index k are symmetric about the middle
+    sample and odd ones antisymmetric (:func:`_folded_basis`), so the even
+    coefficients are those of the first half plus the mirrored second half
+    and the odd ones of their difference: half the multiply-adds of the
+    direct product.
+    """
+    length = values.shape[axis]
+    even, odd, middle = _folded_basis(length, n_coefficients)
+    half = length // 2
+    if axis == 1:
+        first, mirrored = values[:, :half], values[:, : length - half - 1 : -1]
+    else:
+        first, mirrored = values[:, :, :half], values[:, :, : length - half - 1 : -1]
+    shape = list(values.shape)
+    shape[axis] = n_coefficients
+    out = np.empty(shape, np.float32)
+    if axis == 1:
+        out[:, 0::2] = np.matmul(even, first + mirrored)
+        out[:, 1::2] = np.matmul(odd, first - mirrored)
+        if middle.size:
+            out += middle[None] * values[:, half : half + 1]
+    else:
+        out[:, :, 0::2] = np.matmul(first + mirrored, even.T)
+        out[:, :, 1::2] = np.matmul(first - mirrored, odd.T)
+        if middle.size:
+            out += values[:, :, half : half + 1] * middle[:, 0]
+    return out
 
 
 def _safe_ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:

@@ -131,10 +131,13 @@ def content_seed(image: np.ndarray) -> int:
 
 class _Screening:
     """Box sums over every :data:`_SCREEN_ROW_STEP`-th row of the image, from
-    which each candidate's screening statistics cost O(1) (summed-area tables:
-    one pass over a sixteenth of the rows for all candidates, however many)."""
+    which each candidate's screening statistics cost O(1): per band of rows
+    that a row of candidates covers, the column sums of the sampled rows and
+    their running sums along the columns (one pass over a sixteenth of the
+    rows for all candidates, however many; small tables, so no page faults of
+    a full summed-area table)."""
 
-    def __init__(self, image: np.ndarray) -> None:
+    def __init__(self, image: np.ndarray, row_starts: list[int], rows: int) -> None:
         # A strided view, not a copy: OpenCV takes any row step.
         sample = image[::_SCREEN_ROW_STEP]
         channels = sample.shape[2] if sample.ndim == 3 else 1
@@ -143,27 +146,44 @@ class _Screening:
         low = cv2.inRange(sample, (0,) * channels, (CLIP_LOW_LEVEL,) * channels)
         clipped = cv2.bitwise_and(cv2.bitwise_or(high, low), 1)
         green = cv2.extractChannel(sample, 1) if channels == 3 else np.ascontiguousarray(sample)
-        self._clipped = cv2.integral(clipped, sdepth=cv2.CV_32S)
-        self._sum, self._square = cv2.integral2(green, sdepth=cv2.CV_32S,
-                                                sqdepth=cv2.CV_64F)
-        self._step = cv2.integral(cv2.absdiff(green[:, 1:], green[:, :-1]),
-                                  sdepth=cv2.CV_32S)
+        # Squares of 8-bit levels summed over at most 16 rows are exact in float32.
+        squares = cv2.multiply(green, green, dtype=cv2.CV_32F)
+        steps = cv2.absdiff(green[:, 1:], green[:, :-1])
+        self._band = {row: index for index, row in enumerate(row_starts)}
+        self._sampled_rows = []
+        tables = []
+        for row in row_starts:
+            r0 = -(-row // _SCREEN_ROW_STEP)  # first sampled row in the band
+            r1 = -(-(row + rows) // _SCREEN_ROW_STEP)
+            self._sampled_rows.append(r1 - r0)
+            # float64 running sums of integers: exact.
+            tables.append([np.concatenate(([0.0], np.cumsum(
+                cv2.reduce(plane[r0:r1], 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0])))
+                for plane in (clipped, green, squares, steps)])
+        self._clipped, self._sum, self._square, self._step = (
+            [table[k] for table in tables] for k in range(4))
 
-    @staticmethod
-    def _box(table: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> float:
-        return float(table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0])
+    def statistics(self, corners: list[tuple[int, int]], rows: int,
+                   cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(clipped, flat, focus measure) of the tiles of that size at ``corners``
+        (row, col), as three arrays in the order of the corners; the corners'
+        rows must be among the ``row_starts`` given at construction."""
+        bands = [self._band[row] for row, _ in corners]
+        col = np.array([c for _, c in corners])
 
-    def statistics(self, row: int, col: int, rows: int, cols: int) -> tuple[bool, bool, float]:
-        """(clipped, flat, focus measure) of the tile at (row, col) of that size."""
-        r0 = -(-row // _SCREEN_ROW_STEP)  # first sampled row in the tile
-        r1 = -(-(row + rows) // _SCREEN_ROW_STEP)
-        n = (r1 - r0) * cols
-        clipped = self._box(self._clipped, r0, r1, col, col + cols) / n
-        mean = self._box(self._sum, r0, r1, col, col + cols) / n
-        variance = max(self._box(self._square, r0, r1, col, col + cols) / n - mean * mean, 0.0)
-        n_steps = (r1 - r0) * (cols - 1)
-        focus = self._box(self._step, r0, r1, col, col + cols - 1) / n_steps if n_steps else 0.0
-        return clipped > MAX_CLIPPED_FRACTION, math.sqrt(variance) < MIN_STD_LEVEL, focus
+        def box(tables: list[np.ndarray], width: int) -> np.ndarray:
+            return np.array([tables[b][c + width] - tables[b][c]
+                             for b, c in zip(bands, col.tolist(), strict=True)])
+
+        sampled = np.array([self._sampled_rows[b] for b in bands])
+        n = sampled * cols
+        clipped = box(self._clipped, cols) / n
+        mean = box(self._sum, cols) / n
+        variance = np.maximum(box(self._square, cols) / n - mean * mean, 0.0)
+        n_steps = sampled * (cols - 1)
+        focus = np.divide(box(self._step, cols - 1), n_steps,
+                          out=np.zeros(len(corners)), where=n_steps > 0)
+        return clipped > MAX_CLIPPED_FRACTION, np.sqrt(variance) < MIN_STD_LEVEL, focus
 
 
 def select_tiles(image: np.ndarray, budget: int = DEFAULT_TILE_BUDGET,
@@ -188,14 +208,12 @@ def select_tiles(image: np.ndarray, budget: int = DEFAULT_TILE_BUDGET,
         raise ValueError(f"budget must be at least 1, got {budget}")
     rows, cols = image.shape[:2]
     tile_rows, tile_cols = min(tile_side, rows), min(tile_side, cols)
-    corners = [(r, c) for r in _axis_starts(rows, tile_rows)
-               for c in _axis_starts(cols, tile_cols)]
+    row_starts = _axis_starts(rows, tile_rows)
+    corners = [(r, c) for r in row_starts for c in _axis_starts(cols, tile_cols)]
     if len(corners) == 1:
         return TileChoice(tuple(corners), tile_rows, tile_cols, 1, 1)
-    screening = _Screening(image)
-    screened = [screening.statistics(r, c, tile_rows, tile_cols) for r, c in corners]
-    focus = np.array([s[2] for s in screened])
-    usable = [i for i, (clipped, flat, _) in enumerate(screened) if not (clipped or flat)]
+    clipped, flat, focus = _Screening(image, row_starts, tile_rows).statistics(corners, tile_rows, tile_cols)
+    usable = np.flatnonzero(~(clipped | flat)).tolist()
     median_focus = float(np.median(focus[usable])) if usable else 0.0
     eligible = [i for i in usable if focus[i] >= MIN_FOCUS_RATIO * median_focus]
     if len(eligible) > budget:
