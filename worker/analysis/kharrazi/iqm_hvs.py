@@ -111,7 +111,6 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     """
     n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
-    row_basis = _dct_basis(rows, weights.shape[0])
     coefficients = _band_dct(_band_dct(planes, weights.shape[0], axis=1), weights.shape[1], axis=2)
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
@@ -123,7 +122,7 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     plane_of_row = np.arange(n_planes * rows) // rows
     norms = []
     for band in (filtered_difference, filtered):
-        left = np.matmul(row_basis.T, band).reshape(n_planes * rows, -1)
+        left = _band_idct_rows(band, rows).reshape(n_planes * rows, -1)
         left_even = np.ascontiguousarray(left[:, 0::2])
         left_odd = np.ascontiguousarray(left[:, 1::2])
         row_totals = (np.abs(left @ middle)[:, 0].astype(np.float64) if middle.size
@@ -173,6 +172,27 @@ def _band_dct(values: np.ndarray, n_coefficients: int, axis: int) -> np.ndarray:
         out[:, :, 1::2] = np.matmul(first - mirrored, odd.T)
         if middle.size:
             out += values[:, :, half : half + 1] * middle[:, 0]
+    return out
+
+
+def _band_idct_rows(band: np.ndarray, length: int) -> np.ndarray:
+    """A^T band for a (P, n_coefficients, cols) stack of DCT-II coefficients
+    down the columns, A the band-limited basis of :func:`_dct_basis`: the
+    inverse transform down the columns, (P, length, cols) float32.
+
+    Folded as in :func:`_band_dct`: with E from the even-k rows and O from the
+    odd-k rows on the first half of the samples, sample m is E + O and sample
+    length-1-m is E - O.
+    """
+    even, odd, middle = _folded_basis(length, band.shape[1])
+    half = length // 2
+    from_even = np.matmul(even.T, band[:, 0::2])
+    from_odd = np.matmul(odd.T, band[:, 1::2])
+    out = np.empty((band.shape[0], length, band.shape[2]), np.float32)
+    np.add(from_even, from_odd, out=out[:, :half])
+    np.subtract(from_even, from_odd, out=out[:, : length - half - 1 : -1])
+    if middle.size:
+        out[:, half] = np.matmul(middle[:, 0], band)
     return out
 
 
