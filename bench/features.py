@@ -8,7 +8,10 @@ repeats, the run least disturbed):
 - the whole analysis (``image_analysis.analyze_bytes``: container walk, EXIF,
   quantisation tables, decode, distortion, Kharrazi) at 4032x3024 and 1600x1200:
   <= 5x; the distortion estimator's own share is reported beside it (issue 13 is
-  changing it);
+  changing it); ``whole_job_analysis`` adds the header signature the job also
+  takes, and ``stages_ratio_to_imdecode`` times each stage alone (sha256, EXIF,
+  quantisation tables, header signature, decode, EXIF flags with the lensfun
+  look-up, distortion, Kharrazi);
 - the Kharrazi features alone (``kharrazi-3``) at 4032x3024: <= 1x; the
   full-frame definition ``kharrazi-2`` is timed beside it;
 - ``kharrazi-3`` at tile budgets 4, 8, 16 and 24 on the 4032x3024 photo (the
@@ -37,7 +40,9 @@ stops.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import platform
 import resource
 import subprocess
@@ -50,7 +55,8 @@ import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from lensprint.worker.analysis import distortion, image_analysis, imagefile
+from lensprint.worker.analysis import container_layout, distortion, exif, image_analysis, imagefile
+from lensprint.worker.analysis.header_signature import header_signature
 from lensprint.worker.analysis.kharrazi import (
     KHARRAZI_VERSION,
     compute_kharrazi,
@@ -98,14 +104,28 @@ def _best_ms(functions: dict, repeats: int) -> dict[str, float]:
     return {name: round(1e3 * seconds, 2) for name, seconds in best.items()}
 
 
+#: The stages of one analysis job, each timed alone (issue 14, item 4): what
+#: ``worker.jobs.run_job`` runs between reading the bytes and storing the result.
+STAGES = ("sha256", "exif", "quantization_tables", "header_signature", "decode_image",
+          "exif_flags", "distortion", "kharrazi_3")
+
+
 def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
     buffer = np.frombuffer(data, np.uint8)
     decoded = imagefile.decode_image(data)
     luminance = decoded.luminance
+    record = exif.extract_exif(data)
     image_analysis.analyze_bytes(data)  # warm caches (DCT bases, scratch buffers)
     functions = {
         "imdecode": lambda: cv2.imdecode(buffer, BARE),
         "whole_analysis": lambda: image_analysis.analyze_bytes(data),
+        "whole_job_analysis": lambda: (image_analysis.analyze_bytes(data),
+                                       header_signature(data)),
+        "sha256": lambda: hashlib.sha256(data).hexdigest(),
+        "exif": lambda: exif.extract_exif(data),
+        "quantization_tables": lambda: container_layout.jpeg_quantization_tables(data),
+        "header_signature": lambda: header_signature(data),
+        "exif_flags": lambda: image_analysis._exif_flags(record, decoded.width, decoded.height),
         "distortion": lambda: distortion.estimate_distortion(luminance),
         "kharrazi_3": lambda: compute_kharrazi(decoded.rgb),
         "decode_image": lambda: imagefile.decode_image(data),
@@ -117,7 +137,9 @@ def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
     return {"width": decoded.width, "height": decoded.height, "jpeg_bytes": len(data),
             "ms": ms, "ratio_to_imdecode": {k: round(v / decode, 2) for k, v in ms.items()},
             "whole_analysis_without_distortion_ratio":
-                round((ms["whole_analysis"] - ms["distortion"]) / decode, 2)}
+                round((ms["whole_analysis"] - ms["distortion"]) / decode, 2),
+            "stages_ratio_to_imdecode": {k: round(ms[k] / decode, 2) for k in STAGES},
+            "stages_sum_ratio": round(sum(ms[k] for k in STAGES) / decode, 2)}
 
 
 def _budget_curve(data: bytes, repeats: int) -> dict:
@@ -207,6 +229,7 @@ def main() -> None:
               "this bench needs ../shared")
         return
     photos = {name: _photo(path) for name, path in PHOTOS.items()}
+    load_before = os.getloadavg()
     cv2.setNumThreads(1)
     timings = {}
     with threadpool_limits(limits=1):
@@ -216,6 +239,7 @@ def main() -> None:
             timings[name] = {"file": str(path.relative_to(SHARED)),
                              **_time_photo(path.read_bytes(), args.repeats, full_frame)}
             ratios = timings[name]["ratio_to_imdecode"]
+            print(f"{name:22s} stages:", timings[name]["stages_ratio_to_imdecode"], flush=True)
             print(f"{name:22s} imdecode {timings[name]['ms']['imdecode']:7.1f} ms | "
                   f"analysis {ratios['whole_analysis']:5.2f}x (distortion "
                   f"{ratios['distortion']:5.2f}x) | kharrazi-3 {ratios['kharrazi_3']:5.2f}x"
@@ -250,6 +274,8 @@ def main() -> None:
             "memory_50mp": memory["50mp_enlarged_pixel5"]["peak_rss_mb"]
             <= TARGETS["peak_rss_mb_50mp"],
         },
+        "load_average_1_5_15_before_after": [list(load_before), list(os.getloadavg())],
+        "cpu_count": os.cpu_count(),
         "python": platform.python_version(), "opencv": cv2.__version__,
         "numpy": np.__version__,
         "max_rss_mb_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

@@ -10,7 +10,16 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import Float, ForeignKey, Integer, LargeBinary, String, Text, UniqueConstraint
+from sqlalchemy import (
+    Boolean,
+    Float,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import Mapped, mapped_column
 
 from lensprint.schema.base import AlgorithmVersion, Base, CreatedAt, IdPk
@@ -66,6 +75,31 @@ class PrnuFingerprint(Base):
     fingerprint_blob: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     # Leave-one-out PCE of each reference (median, min), the warnings given.
     quality: Mapped[dict[str, Any]]
+    created_at: Mapped[CreatedAt]
+
+
+class FingerprintPce(Base):
+    """A file's PCE against one fingerprint build, taken by the analysis job.
+
+    The worker compares every photo it analyses with the fingerprint builds
+    current at that time whose sensor size the photo has
+    (:mod:`lensprint.worker.unit_comparisons`); scoring a case reads these rows
+    and computes only the comparisons missing (a unit enrolled or extended after
+    the analysis).  Fields as in
+    :class:`~lensprint.worker.analysis.prnu.pce.UnitComparison`.
+    """
+
+    __tablename__ = "lensprint_pces"
+    __table_args__ = (UniqueConstraint("file_id", "fingerprint_id", "algorithm_version"),)
+
+    id: Mapped[IdPk]
+    file_id: Mapped[int] = mapped_column(ForeignKey("lensprint_evidence_files.id"), index=True)
+    fingerprint_id: Mapped[int] = mapped_column(ForeignKey("lensprint_prnu_fingerprints.id"),
+                                                index=True)
+    algorithm_version: Mapped[AlgorithmVersion]
+    pce: Mapped[float] = mapped_column(Float)
+    quarter_turns: Mapped[int] = mapped_column(Integer)
+    exact: Mapped[bool] = mapped_column(Boolean)
     created_at: Mapped[CreatedAt]
 
 

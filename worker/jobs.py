@@ -21,10 +21,12 @@ from lensprint.schema.database import transaction
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.header_signature import header_signature
-from lensprint.worker.analysis.image_analysis import Note, analyze_bytes
+from lensprint.schema.fingerprints import FingerprintPce
+from lensprint.worker.analysis.image_analysis import ImageAnalysis, Note, analyze_bytes
 from lensprint.worker.config import WorkerLimits
 from lensprint.worker.evidence.reader import read_evidence_at
-from lensprint.worker.store import store_analysis, store_notes
+from lensprint.worker.store import store_analysis, store_notes, store_pces
+from lensprint.worker.unit_comparisons import compare_with_units
 
 log = logging.getLogger(__name__)
 
@@ -128,6 +130,21 @@ def _failure_code(exc: BaseException) -> str:
     return "analysis_crashed"
 
 
+def _unit_pces(factory: sessionmaker[Session], job_id: int, data: bytes,
+               result: ImageAnalysis, limits: WorkerLimits) -> list[FingerprintPce]:
+    """The photo's PCE against the enrolled units' fingerprints of its size
+    (:mod:`lensprint.worker.unit_comparisons`), or none when that fails: the
+    analysis is kept, and scoring computes the missing comparisons itself."""
+    if result.error is not None or result.width is None or result.height is None:
+        return []
+    try:
+        return compare_with_units(factory, data, result.width, result.height,
+                                  limits.max_pixels)
+    except Exception:  # scoring falls back to its own residual; the batch goes on
+        log.exception("job %s: sensor fingerprint comparison failed", job_id)
+        return []
+
+
 def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
             limits: WorkerLimits | None = None, *, reclaim_running: bool = True,
             alarm: bool = False) -> JobStatus | None:
@@ -157,6 +174,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
             # read_evidence has just checked these bytes against ``sha256``.
             result = analyze_bytes(data, max_pixels=limits.max_pixels, sha256=sha256)
             signature = header_signature(data)
+            pces = _unit_pces(factory, job_id, data, result, limits)
     except Exception as exc:  # a bug or a limit hit on one file must not stop the batch
         code = _failure_code(exc)
         log.exception("job %s: analysis raised %s", job_id, code)
@@ -168,6 +186,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
             with factory() as other:
                 return other.get(AnalysisJob, job_id).status
         store_analysis(session, job, result, signature)
+        store_pces(session, job, pces)
         if result.error is not None:
             _finish(job, JobStatus.FAILED, result.error_code, result.error)
         else:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from lensprint.schema.fingerprints import FingerprintPce
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning
 from lensprint.schema.measurements import (
     DistortionEstimateRow,
@@ -73,6 +74,18 @@ def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis,
             greyscale=bool(result.kharrazi.greyscale), features=result.kharrazi.to_json(),
         ))
     store_notes(session, job, result.notes)
+
+
+def store_pces(session: Session, job: AnalysisJob, rows: list[FingerprintPce]) -> None:
+    """Add the file's fingerprint comparisons it has no row of yet (same build, version)."""
+    for row in rows:
+        known = select(FingerprintPce.id).where(
+            FingerprintPce.file_id == job.file_id,
+            FingerprintPce.fingerprint_id == row.fingerprint_id,
+            FingerprintPce.algorithm_version == row.algorithm_version)
+        if session.scalar(known) is None:
+            row.file_id = job.file_id
+            session.add(row)
 
 
 def store_notes(session: Session, job: AnalysisJob, notes: tuple[Note, ...] | list[Note]) -> None:

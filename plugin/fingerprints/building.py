@@ -22,7 +22,7 @@ from sqlalchemy.orm import Session, sessionmaker, undefer
 
 from lensprint.plugin.enrollment import camera_name_key
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD, WEAK_REFERENCE_COUNT
-from lensprint.plugin.fingerprints.arrays import pack, unpack
+from lensprint.worker.analysis.prnu.blobs import pack, unpack
 from lensprint.plugin.fingerprints.references import file_residual
 from lensprint.plugin.registry.names import CameraName
 from lensprint.schema.database import transaction

@@ -1,9 +1,11 @@
 """Scoring a case's photos against every enrolled unit's sensor fingerprint.
 
 A photo is compared only with the units whose sensor has its size (in either
-orientation); only then is its file read again (read-only, sha256 re-checked)
-and its crop residual computed: the residual is not part of every analysis job,
-so a case with no enrolled unit of its photos' size costs nothing here. A photo
+orientation).  The analysis job takes those comparisons with the fingerprints
+current when it runs (:mod:`lensprint.worker.unit_comparisons`, in the worker
+processes); scoring reads them, and reads the file again (read-only, sha256
+re-checked) to compute its crop residual itself only for a unit enrolled or
+extended after the analysis. A photo
 of no enrolled sensor size is recorded as ``not_comparable`` with its size: a
 missing comparison is never shown as a low PCE. The match is the unit of highest
 PCE at or above :data:`~lensprint.plugin.fingerprints.MATCH_THRESHOLD`; a match to
@@ -20,17 +22,22 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD
-from lensprint.plugin.fingerprints.arrays import unpack
+from lensprint.worker.analysis.prnu.blobs import unpack
 from lensprint.plugin.fingerprints.references import file_residual
 from lensprint.plugin.fingerprints.stored import newest_fingerprints
 from lensprint.plugin.measurements import load_analysed
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem
-from lensprint.schema.fingerprints import UnitMatch
+from lensprint.schema.fingerprints import FingerprintPce, UnitMatch
 from lensprint.schema.registry import Camera
 from lensprint.worker.analysis.prnu.geometry import SensorCrop
-from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
+from lensprint.worker.analysis.prnu.pce import (
+    FingerprintSpectrum,
+    TestStatistic,
+    UnitComparison,
+    compare,
+)
 from lensprint.worker.analysis.versions import PRNU_VERSION
 
 
@@ -106,8 +113,15 @@ def _mismatch_reason(claimed: CameraName | None, unit: EnrolledUnit, pce: float)
 
 
 def score_photo(path: str, sha256: str, width: int, height: int, claimed: CameraName | None,
-                units: list[EnrolledUnit], cache: dict[int, FingerprintSpectrum]) -> dict:
-    """The unit-match fields of one photo (keyword arguments of a :class:`UnitMatch`)."""
+                units: list[EnrolledUnit], cache: dict[int, FingerprintSpectrum],
+                stored: dict[int, UnitComparison] | None = None) -> dict:
+    """The unit-match fields of one photo (keyword arguments of a :class:`UnitMatch`).
+
+    ``stored`` holds the comparisons the analysis job already took, by fingerprint
+    build id (:mod:`lensprint.worker.unit_comparisons`); the file is read again and
+    its residual computed only for a sensor crop with a unit not among them.
+    """
+    stored = stored or {}
     comparable = [u for u in units if u.crop.rotations_for(height, width)]
     if not comparable:
         return {"status": "not_comparable", "reason": f"no comparable fingerprint (size "
@@ -117,6 +131,9 @@ def score_photo(path: str, sha256: str, width: int, height: int, claimed: Camera
         by_crop[unit.crop].append(unit)
     scores = []
     for crop, crop_units in by_crop.items():
+        if all(unit.fingerprint_id in stored for unit in crop_units):
+            scores += [(stored[unit.fingerprint_id], unit) for unit in crop_units]
+            continue
         found = file_residual(path, sha256, crop)
         if found.residual is None:
             flags = ["hash_changed"] if found.reason.startswith("hash_changed") else []
@@ -124,7 +141,7 @@ def score_photo(path: str, sha256: str, width: int, height: int, claimed: Camera
                     "details": {"units": []}}
         statistic = TestStatistic.of(found.residual, crop)
         for unit in crop_units:
-            result = compare(statistic, unit.prepared(cache))
+            result = stored.get(unit.fingerprint_id) or compare(statistic, unit.prepared(cache))
             scores.append((result, unit))
     scores.sort(key=lambda pair: pair[0].pce, reverse=True)
     best, best_unit = scores[0]
@@ -143,6 +160,18 @@ def score_photo(path: str, sha256: str, width: int, height: int, claimed: Camera
             fields["flags"] = ["exif_model_mismatch"]
             fields["details"]["exif_model_check"] = reason
     return fields
+
+
+def _stored_comparisons(session: Session, files, fingerprint_ids: list[int]
+                        ) -> dict[int, dict[int, UnitComparison]]:
+    """file id → {fingerprint build id → comparison} taken by the analysis jobs."""
+    stored: dict[int, dict[int, UnitComparison]] = defaultdict(dict)
+    for row in session.scalars(select(FingerprintPce).where(
+            FingerprintPce.file_id.in_(files), FingerprintPce.fingerprint_id.in_(fingerprint_ids),
+            FingerprintPce.algorithm_version == PRNU_VERSION)):
+        stored[row.file_id][row.fingerprint_id] = UnitComparison(row.pce, row.quarter_turns,
+                                                                 row.exact)
+    return stored
 
 
 def score_case_units(factory: sessionmaker[Session], case_name: str) -> UnitScoreSummary:
@@ -164,13 +193,15 @@ def score_case_units(factory: sessionmaker[Session], case_name: str) -> UnitScor
                                              .order_by(CaseItem.id)):
             paths.setdefault(file_id, path)
         case_id = case.id
+        stored = _stored_comparisons(session, files, [unit.fingerprint_id for unit in units])
     cache: dict[int, FingerprintSpectrum] = {}
     rows, counts = [], defaultdict(int)
     for file_id, image in images.items():
         if image.width is None or image.height is None:
             continue
         fields = score_photo(paths[file_id], image.sha256, image.width, image.height,
-                             _claimed(image.exif_make, image.exif_model), units, cache)
+                             _claimed(image.exif_make, image.exif_model), units, cache,
+                             stored.get(file_id))
         counts[fields["status"]] += 1
         counts["matched"] += fields.get("predicted_camera_id") is not None
         rows.append(UnitMatch(case_id=case_id, file_id=file_id, algorithm_version=PRNU_VERSION,

@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import piexif
 import pytest
+import sqlalchemy
 from cli_runner import run_cli
 from sensor_units import expose, flat_scene, natural_scene, prnu_pattern
 
@@ -102,6 +103,31 @@ def test_enroll_units_then_attribute_case_photos(units, sqlite_url):
     assert "no comparable size" in table and "unit (PCE)" in table
     page = run_cli("report", "--case", "units", "--format", "html", env=env).stdout
     assert '<section id="units">' in page and page.count("#2c7a2c") == 5
+
+    # The analysis jobs took the comparisons (in the worker processes): scoring the
+    # case again reads no file, so it scores the same with the case folder gone.
+    hidden = units / "case-hidden"
+    (units / "case").rename(hidden)
+    try:
+        rescore = run_cli("score", "--case", "units", env=env)
+    finally:
+        hidden.rename(units / "case")
+    assert rescore.returncode == 0, rescore.stderr
+    assert "5 files compared, 5 matched a unit, 1 of no enrolled sensor size, 0 unreadable" \
+        in rescore.stdout
+    again_rows = {row["path"].rsplit("/", 1)[1]: row for row in json.loads(
+        run_cli("report", "--case", "units", "--format", "json", env=env).stdout)}
+    assert {n: (r["predicted_unit"], r["unit_pce"]) for n, r in again_rows.items()} == \
+        {n: (r["predicted_unit"], r["unit_pce"]) for n, r in rows.items()}
+    # Without them, scoring computes the residuals itself: the same figures.
+    with sqlalchemy.create_engine(sqlite_url).begin() as connection:
+        assert connection.execute(sqlalchemy.text("DELETE FROM lensprint_pces")).rowcount >= 15
+    assert run_cli("score", "--case", "units", env=env).returncode == 0
+    fallback_rows = {row["path"].rsplit("/", 1)[1]: row for row in json.loads(
+        run_cli("report", "--case", "units", "--format", "json", env=env).stdout)}
+    assert {n: (r["predicted_unit"], r["unit_pce"], r["unit_pces"])
+            for n, r in fallback_rows.items()} == \
+        {n: (r["predicted_unit"], r["unit_pce"], r["unit_pces"]) for n, r in rows.items()}
 
     # Extending a unit adds only the new references' residuals and keeps older builds.
     again = run_cli("enroll", str(units / "case" / "natural-C.jpg"), "--camera",

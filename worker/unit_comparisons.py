@@ -1,0 +1,127 @@
+"""Sensor-fingerprint comparisons of an analysed photo, taken in the analysis job.
+
+Scoring a case against the enrolled units (``plugin.fingerprints.unit_scoring``)
+needs each photo's noise residual (Lukáš, Fridrich & Goljan 2006) and its PCE
+against every fingerprint of the photo's sensor size (Goljan, Fridrich & Filler
+2009): 0.5-1 s of CPU per comparable photo.  In the CLI process a case of 10,000
+such photos took hours on one core; here the analysis job takes them, on the bytes
+it has just read and checked, in as many processes as analyse, and stores one
+:class:`~lensprint.schema.fingerprints.FingerprintPce` per (file, fingerprint
+build).  Scoring reads those rows and computes only what is missing (a unit
+enrolled or extended after the analysis).  A photo of no enrolled sensor size
+costs one small query.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session, sessionmaker
+
+from lensprint.schema.fingerprints import FingerprintPce, PrnuFingerprint
+from lensprint.worker.analysis.imagefile import decode_image
+from lensprint.worker.analysis.prnu.blobs import unpack
+from lensprint.worker.analysis.prnu.geometry import SensorCrop
+from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
+from lensprint.worker.analysis.prnu.residual import crop_residual
+from lensprint.worker.analysis.versions import PRNU_VERSION
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FingerprintBuild:
+    """The newest fingerprint build of one unit (current PRNU version), without its array."""
+
+    id: int
+    crop: SensorCrop
+
+
+def current_builds(session: Session) -> list[FingerprintBuild]:
+    """Each unit's newest fingerprint build of the current PRNU version (the rule of
+    ``plugin.fingerprints.stored.newest_fingerprints``: highest id per camera)."""
+    newest = (select(func.max(PrnuFingerprint.id))
+              .where(PrnuFingerprint.algorithm_version == PRNU_VERSION)
+              .group_by(PrnuFingerprint.camera_id))
+    rows = session.execute(
+        select(PrnuFingerprint.id, PrnuFingerprint.sensor_rows, PrnuFingerprint.sensor_cols,
+               PrnuFingerprint.crop_rows, PrnuFingerprint.crop_cols)
+        .where(PrnuFingerprint.id.in_(newest)).order_by(PrnuFingerprint.id))
+    return [FingerprintBuild(row.id, SensorCrop(row.sensor_rows, row.sensor_cols,
+                                                row.crop_rows, row.crop_cols))
+            for row in rows]
+
+
+class FingerprintCache:
+    """This process's prepared fingerprint spectra, by build id.
+
+    A worker analyses photo after photo against the same few builds: each is read
+    and transformed once.  Builds no longer current are dropped.
+    """
+
+    def __init__(self) -> None:
+        self._spectra: dict[int, FingerprintSpectrum] = {}
+
+    def spectra(self, factory: sessionmaker[Session],
+                builds: list[FingerprintBuild]) -> dict[int, FingerprintSpectrum]:
+        """build id → spectrum for ``builds``, reading the missing arrays."""
+        wanted = {build.id for build in builds}
+        for stale in set(self._spectra) - wanted:
+            del self._spectra[stale]
+        missing = [build for build in builds if build.id not in self._spectra]
+        if missing:
+            with factory() as session:
+                blobs = dict(session.execute(
+                    select(PrnuFingerprint.id, PrnuFingerprint.fingerprint_blob)
+                    .where(PrnuFingerprint.id.in_([build.id for build in missing]))).all())
+            for build in missing:
+                self._spectra[build.id] = FingerprintSpectrum.of(unpack(blobs[build.id]),
+                                                                 build.crop)
+        return {build.id: self._spectra[build.id] for build in builds}
+
+
+_CACHE = FingerprintCache()
+
+
+def compare_with_units(factory: sessionmaker[Session], data: bytes, width: int, height: int,
+                       max_pixels: int) -> list[FingerprintPce]:
+    """The PCE of the photo in ``data`` against every current build of its sensor size.
+
+    Parameters
+    ----------
+    factory : sessionmaker
+        Where the fingerprint builds are read.
+    data : bytes
+        The file's bytes, already read and checked against its sha256.
+    width, height : int
+        The decoded raster's size (from the analysis), which decides comparability
+        before anything is decoded again.
+    max_pixels : int
+        The decode limit of the analysis.
+
+    Returns
+    -------
+    list of FingerprintPce
+        Unsaved rows without ``file_id``, one per comparable build; empty when no
+        build is comparable.  The residual is that of
+        ``plugin.fingerprints.references.file_residual`` (the same decode and crop),
+        so the PCE is the one scoring would compute itself.
+    """
+    with factory() as session:
+        builds = [b for b in current_builds(session) if b.crop.rotations_for(height, width)]
+    if not builds:
+        return []
+    spectra = _CACHE.spectra(factory, builds)
+    rgb = decode_image(data, max_pixels=max_pixels).rgb
+    rows = []
+    statistics: dict[SensorCrop, TestStatistic] = {}
+    for build in builds:
+        if build.crop not in statistics:
+            statistics[build.crop] = TestStatistic.of(crop_residual(rgb, build.crop), build.crop)
+        result = compare(statistics[build.crop], spectra[build.id])
+        rows.append(FingerprintPce(fingerprint_id=build.id, algorithm_version=PRNU_VERSION,
+                                   pce=float(result.pce), quarter_turns=int(result.quarter_turns),
+                                   exact=bool(result.exact)))
+    return rows
