@@ -16,6 +16,15 @@ there are N distinct files): the 12 MP row of issue 14 is
 ``nice -n 5 python bench/ingest.py --n 100 --size 4032x3024 --simulated 10`` (the
 issue asks for 1,000 photos; 100 keep the run to minutes on the shared 2-core
 machine).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
+
+The 2-vs-1 figure (issue 14: >= 1.9x) is measured so that the others' load on the
+shared machine does not decide it: ``scaling_2_vs_1`` gives, for each setting, the
+workers' CPU seconds per photo (start-up included), the wall-clock rate, the
+1-minute load average before and after, and each worker's share of time on a
+core, waiting for a core (the others' load) and asleep (serialisation inside
+lensprint: database locks, waiting for the next job).  ``cpu_bound_speedup_2_vs_1``
+is what 2 processes give over 1 when each has a core: 2 x (CPU per photo with 1)
+/ (CPU per photo with 2).
 """
 
 from __future__ import annotations
@@ -96,23 +105,34 @@ def peak_rss_mb(who: int = resource.RUSAGE_SELF) -> float:
     return resource.getrusage(who).ru_maxrss / 1024
 
 
-class ChildPeakRss:
-    """Largest VmHWM (peak resident set) of this process's children, polled.
+class ChildMonitor:
+    """Peak resident set and scheduler times of this process's worker children, polled.
 
-    ``ru_maxrss`` of RUSAGE_CHILDREN cannot tell a worker's own peak: Linux
-    carries the parent's resident size at the fork over the child's exec, so every
-    spawned worker would report at least the parent's size.  VmHWM belongs to the
-    child's own address space, so it is the worker's peak (sampled twice a second,
-    so a shorter spike between samples could be missed).
+    Peak RSS: ``ru_maxrss`` of RUSAGE_CHILDREN cannot tell a worker's own peak:
+    Linux carries the parent's resident size at the fork over the child's exec,
+    so every spawned worker would report at least the parent's size.  VmHWM
+    belongs to the child's own address space, so it is the worker's peak
+    (sampled twice a second, so a shorter spike between samples could be missed).
+
+    Scheduler times (``/proc/PID/schedstat``: CPU time and time spent runnable
+    but waiting for a core), between the first and the last sample of each
+    worker: the rest of its wall-clock time it slept, i.e. waited for something
+    other than a core (a database lock, the parent's next job, the disk).  That
+    splits a low 2-vs-1 speedup into other engineers' load (waiting for a core)
+    and serialisation inside lensprint (sleeping).  Only the pool's worker
+    processes are followed (``spawn_main`` in their command line), not
+    multiprocessing's resource tracker.
     """
 
     def __init__(self, interval_s: float = 0.5) -> None:
         self.peak_mb: dict[int, float] = {}
+        self._first: dict[int, tuple[float, int, int]] = {}
+        self._last: dict[int, tuple[float, int, int]] = {}
         self._interval = interval_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
 
-    def __enter__(self) -> ChildPeakRss:
+    def __enter__(self) -> ChildMonitor:
         self._thread.start()
         return self
 
@@ -133,9 +153,16 @@ class ChildPeakRss:
         while not self._stop.wait(self._interval):
             for pid in self._children():
                 try:
+                    if b"spawn_main" not in Path(f"/proc/{pid}/cmdline").read_bytes():
+                        continue
                     status = Path(f"/proc/{pid}/status").read_text()
+                    cpu_ns, wait_ns = (int(v) for v in
+                                       Path(f"/proc/{pid}/schedstat").read_text().split()[:2])
                 except OSError:
                     continue
+                sample = (time.monotonic(), cpu_ns, wait_ns)
+                self._first.setdefault(pid, sample)
+                self._last[pid] = sample
                 for line in status.splitlines():
                     if line.startswith("VmHWM:"):
                         mb = int(line.split()[1]) / 1024
@@ -144,6 +171,31 @@ class ChildPeakRss:
     @property
     def largest_mb(self) -> float | None:
         return max(self.peak_mb.values()) if self.peak_mb else None
+
+    def shares(self) -> list[dict[str, float]]:
+        """Per worker: observed seconds and the fractions of them on a core, waiting
+        for a core, and asleep."""
+        out = []
+        for pid, (t0, cpu0, wait0) in self._first.items():
+            t1, cpu1, wait1 = self._last[pid]
+            wall = t1 - t0
+            if wall <= 0:
+                continue
+            on_core, waiting = (cpu1 - cpu0) / 1e9 / wall, (wait1 - wait0) / 1e9 / wall
+            out.append({"observed_s": round(wall, 1), "on_core": round(on_core, 3),
+                        "waiting_for_core": round(waiting, 3),
+                        "asleep": round(max(0.0, 1.0 - on_core - waiting), 3)})
+        return out
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _self_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
 
 
 def rate(n: int, seconds: float) -> float:
@@ -193,18 +245,38 @@ def main() -> None:
 
         analysis: dict[int, float] = {}
         children_rss: dict[int, float] = {}
+        scaling: dict[str, dict] = {}
         for processes in (1, 2):
             url = f"sqlite:///{root / f'analyse{processes}.db'}"
             api.init_database(url)
             engine = make_engine(url)
             register_paths(session_factory(engine), paths[:n_analyse], "bench")
             engine.dispose()
-            with ChildPeakRss() as sampler:
+            load_before = os.getloadavg()
+            workers_cpu, parent_cpu = _children_cpu_s(), _self_cpu_s()
+            with ChildMonitor() as sampler:
                 t0 = time.perf_counter()
                 ran = api.drain_queue(database_url=url, processes=processes)
                 analysis[processes] = time.perf_counter() - t0
             assert ran == n_analyse
             children_rss[processes] = sampler.largest_mb
+            workers_cpu = _children_cpu_s() - workers_cpu
+            scaling[f"{processes}_process{'es' if processes > 1 else ''}"] = {
+                "wall_s": round(analysis[processes], 2),
+                "photos_per_s": round(rate(n_analyse, analysis[processes]), 4),
+                "workers_cpu_s_per_photo": round(workers_cpu / n_analyse, 3),
+                "parent_cpu_s_per_photo": round((_self_cpu_s() - parent_cpu) / n_analyse, 4),
+                "load_average_1min_before_after": [load_before[0], os.getloadavg()[0]],
+                "worker_time_shares": sampler.shares(),
+            }
+        one, two = scaling["1_process"], scaling["2_processes"]
+        # What 2 processes give over 1 when each has a core of its own: the CPU per
+        # photo of each setting (the same work, so a rise means contention between
+        # the two: memory bandwidth, caches, locks spun on), and the sleeping share
+        # (serialisation) as measured.
+        scaling["cpu_bound_speedup_2_vs_1"] = round(
+            2 * one["workers_cpu_s_per_photo"] / two["workers_cpu_s_per_photo"], 3)
+        scaling["asleep_share_2_processes"] = [w["asleep"] for w in two["worker_time_shares"]]
         rss_after_analysis = peak_rss_mb()
 
     result = {
@@ -222,13 +294,16 @@ def main() -> None:
         "analysis_2_processes_files_per_s": rate(n_analyse, analysis[2]),
         "analysis_2_processes_files_per_s_per_core": rate(n_analyse, analysis[2]) / 2,
         "speedup_2_vs_1_processes": analysis[1] / analysis[2],
+        # Independent of the others' load: CPU seconds per photo, the workers'
+        # shares of time on a core / waiting for one / asleep, the load average.
+        "scaling_2_vs_1": scaling,
         "analysis_1_process_vs_bare_decode": decode_s / args.n * n_analyse / analysis[1],
         # Peak RSS of this (parent) process: registration and pool supervision must
         # not grow with N (streamed walk, batched inserts, one job id per child).
         "parent_peak_rss_mb_before_registration": rss_before_register,
         "parent_peak_rss_mb_after_registration": rss_after_register,
         "parent_peak_rss_mb_after_analysis": rss_after_analysis,
-        # ru_maxrss of the children: at least the parent's size (see ChildPeakRss).
+        # ru_maxrss of the children: at least the parent's size (see ChildMonitor).
         "worker_children_peak_rss_mb": peak_rss_mb(resource.RUSAGE_CHILDREN),
         "worker_peak_rss_mb_1_process": children_rss[1],  # VmHWM, largest worker
         "worker_peak_rss_mb_2_processes": children_rss[2],

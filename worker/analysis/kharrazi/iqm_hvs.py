@@ -118,26 +118,35 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
                                np.square(filtered, dtype=np.float64).sum(axis=(1, 2)))
     even, odd, middle = _folded_basis(cols, weights.shape[1])
     half = cols // 2
+    total_rows = n_planes * rows
     strip_rows = max(_STRIP_ROWS, _STRIP_PIXELS // max(half, 1))
-    plane_of_row = np.arange(n_planes * rows) // rows
     norms = []
     for band in (filtered_difference, filtered):
-        left = _band_idct_rows(band, rows).reshape(n_planes * rows, -1)
-        left_even = np.ascontiguousarray(left[:, 0::2])
-        left_odd = np.ascontiguousarray(left[:, 1::2])
-        row_totals = (np.abs(left @ middle)[:, 0].astype(np.float64) if middle.size
-                      else np.zeros(n_planes * rows))
-        for start in range(0, n_planes * rows, strip_rows):
-            n = min(strip_rows, n_planes * rows - start)
+        # The inverse down the columns, split by the parity of the column index k.
+        left_even = _band_idct_rows(band[:, :, 0::2], rows).reshape(total_rows, -1)
+        left_odd = _band_idct_rows(band[:, :, 1::2], rows).reshape(total_rows, -1)
+        totals = np.zeros(n_planes)
+        if middle.size:
+            middle_values = left_even @ middle[0::2] + left_odd @ middle[1::2]
+            totals += np.abs(middle_values.reshape(n_planes, rows)).sum(axis=1,
+                                                                        dtype=np.float64)
+        for start in range(0, total_rows, strip_rows):
+            n = min(strip_rows, total_rows - start)
             p = np.matmul(left_even[start : start + n], even,
                           out=scratch("hvs_even", (strip_rows, half))[:n])
             q = np.matmul(left_odd[start : start + n], odd,
                           out=scratch("hvs_odd", (strip_rows, half))[:n])
-            both = scratch("hvs_sum", (strip_rows, half))[:n]
-            part = row_totals[start : start + n]
-            part += np.abs(np.add(p, q, out=both), out=both).sum(axis=1, dtype=np.float64)
-            part += np.abs(np.subtract(p, q, out=both), out=both).sum(axis=1, dtype=np.float64)
-        norms.append(np.bincount(plane_of_row, weights=row_totals, minlength=n_planes))
+            # cv2.norm forms |p - q| and sums it in one pass (float64 sums),
+            # plane by plane of the strip.
+            segments = [(plane, max(start, plane * rows) - start,
+                         min(start + n, (plane + 1) * rows) - start)
+                        for plane in range(start // rows, (start + n - 1) // rows + 1)]
+            for plane, first, last in segments:
+                totals[plane] += cv2.norm(p[first:last], q[first:last], cv2.NORM_L1)
+            np.negative(q, out=q)
+            for plane, first, last in segments:
+                totals[plane] += cv2.norm(p[first:last], q[first:last], cv2.NORM_L1)
+        norms.append(totals)
     return _safe_ratio(norms[0], norms[1]), square_ratio
 
 
