@@ -19,7 +19,8 @@ machine).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
 
 The 2-vs-1 figure (issue 14: >= 1.9x) is measured so that the others' load on the
 shared machine does not decide it: ``scaling_2_vs_1`` gives, for each setting, the
-workers' CPU seconds per photo (start-up included), the wall-clock rate, the
+workers' CPU seconds per photo (from when every worker had finished its first job,
+over the photos finished meanwhile; and with start-up), the wall-clock rate, the
 1-minute load average before and after, and each worker's share of time on a
 core, waiting for a core (the others' load) and asleep (serialisation inside
 lensprint: database locks, waiting for the next job).  ``cpu_bound_speedup_2_vs_1``
@@ -42,6 +43,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from sqlalchemy import select as sa_select
 
 from lensprint.plugin import api
 from lensprint.plugin.ingest import register_paths
@@ -126,8 +128,8 @@ class ChildMonitor:
 
     def __init__(self, interval_s: float = 0.5) -> None:
         self.peak_mb: dict[int, float] = {}
-        self._first: dict[int, tuple[float, int, int]] = {}
-        self._last: dict[int, tuple[float, int, int]] = {}
+        # pid -> samples (wall-clock time, CPU ns, runqueue wait ns)
+        self._samples: dict[int, list[tuple[float, int, int]]] = {}
         self._interval = interval_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
@@ -160,9 +162,7 @@ class ChildMonitor:
                                        Path(f"/proc/{pid}/schedstat").read_text().split()[:2])
                 except OSError:
                     continue
-                sample = (time.monotonic(), cpu_ns, wait_ns)
-                self._first.setdefault(pid, sample)
-                self._last[pid] = sample
+                self._samples.setdefault(pid, []).append((time.time(), cpu_ns, wait_ns))
                 for line in status.splitlines():
                     if line.startswith("VmHWM:"):
                         mb = int(line.split()[1]) / 1024
@@ -172,20 +172,49 @@ class ChildMonitor:
     def largest_mb(self) -> float | None:
         return max(self.peak_mb.values()) if self.peak_mb else None
 
-    def shares(self) -> list[dict[str, float]]:
-        """Per worker: observed seconds and the fractions of them on a core, waiting
-        for a core, and asleep."""
+    def last_sample_time(self) -> float | None:
+        """Wall-clock time of the last sample every worker still had."""
+        return min(samples[-1][0] for samples in self._samples.values()) \
+            if self._samples else None
+
+    def shares(self, window: tuple[float, float]) -> list[dict[str, float]]:
+        """Per worker, within ``window``: CPU seconds and the fractions of the time
+        on a core, waiting for a core, and asleep."""
         out = []
-        for pid, (t0, cpu0, wait0) in self._first.items():
-            t1, cpu1, wait1 = self._last[pid]
-            wall = t1 - t0
-            if wall <= 0:
+        for samples in self._samples.values():
+            inside = [s for s in samples if window[0] <= s[0] <= window[1]]
+            if len(inside) < 2:
                 continue
+            (t0, cpu0, wait0), (t1, cpu1, wait1) = inside[0], inside[-1]
+            wall = t1 - t0
             on_core, waiting = (cpu1 - cpu0) / 1e9 / wall, (wait1 - wait0) / 1e9 / wall
-            out.append({"observed_s": round(wall, 1), "on_core": round(on_core, 3),
-                        "waiting_for_core": round(waiting, 3),
+            out.append({"observed_s": round(wall, 1), "cpu_s": round((cpu1 - cpu0) / 1e9, 2),
+                        "on_core": round(on_core, 3), "waiting_for_core": round(waiting, 3),
                         "asleep": round(max(0.0, 1.0 - on_core - waiting), 3)})
         return out
+
+
+def _steady_span(url: str, end: float | None) -> tuple[tuple[float, float] | None, int]:
+    """The span from the moment every worker had finished its first job (start-up,
+    imports and first connection behind it) to ``end``, and the jobs finished in it
+    (from the jobs' ``finished_at`` and ``worker`` columns)."""
+    import datetime as dt
+
+    from lensprint.schema.jobs import AnalysisJob
+
+    engine = make_engine(url)
+    with session_factory(engine)() as session:
+        rows = session.execute(sa_select(AnalysisJob.worker, AnalysisJob.finished_at)).all()
+    engine.dispose()
+    finished: dict[str, list[float]] = {}
+    for worker, stamp in rows:
+        finished.setdefault(worker, []).append(
+            stamp.replace(tzinfo=stamp.tzinfo or dt.UTC).timestamp())
+    if end is None or not finished:
+        return None, 0
+    start = max(min(stamps) for stamps in finished.values())
+    count = sum(start < t <= end for stamps in finished.values() for t in stamps)
+    return ((start, end), count) if end > start else (None, 0)
 
 
 def _children_cpu_s() -> float:
@@ -261,21 +290,29 @@ def main() -> None:
             assert ran == n_analyse
             children_rss[processes] = sampler.largest_mb
             workers_cpu = _children_cpu_s() - workers_cpu
+            window, steady_jobs = _steady_span(url, sampler.last_sample_time())
+            shares = sampler.shares(window) if window else []
             scaling[f"{processes}_process{'es' if processes > 1 else ''}"] = {
                 "wall_s": round(analysis[processes], 2),
                 "photos_per_s": round(rate(n_analyse, analysis[processes]), 4),
-                "workers_cpu_s_per_photo": round(workers_cpu / n_analyse, 3),
+                "workers_cpu_s_per_photo_with_start_up": round(workers_cpu / n_analyse, 3),
+                # After the workers' start-up (from when each had finished a job):
+                # CPU of all workers over the photos finished in that span.
+                "workers_cpu_s_per_photo": round(sum(w["cpu_s"] for w in shares)
+                                                 / steady_jobs, 3) if steady_jobs else None,
+                "steady_photos": steady_jobs,
                 "parent_cpu_s_per_photo": round((_self_cpu_s() - parent_cpu) / n_analyse, 4),
                 "load_average_1min_before_after": [load_before[0], os.getloadavg()[0]],
-                "worker_time_shares": sampler.shares(),
+                "worker_time_shares": shares,
             }
         one, two = scaling["1_process"], scaling["2_processes"]
         # What 2 processes give over 1 when each has a core of its own: the CPU per
         # photo of each setting (the same work, so a rise means contention between
         # the two: memory bandwidth, caches, locks spun on), and the sleeping share
         # (serialisation) as measured.
-        scaling["cpu_bound_speedup_2_vs_1"] = round(
-            2 * one["workers_cpu_s_per_photo"] / two["workers_cpu_s_per_photo"], 3)
+        if one["workers_cpu_s_per_photo"] and two["workers_cpu_s_per_photo"]:
+            scaling["cpu_bound_speedup_2_vs_1"] = round(
+                2 * one["workers_cpu_s_per_photo"] / two["workers_cpu_s_per_photo"], 3)
         scaling["asleep_share_2_processes"] = [w["asleep"] for w in two["worker_time_shares"]]
         rss_after_analysis = peak_rss_mb()
 
