@@ -201,10 +201,11 @@ def compute_tile_image_quality_measures(
                         scratch) for tile, planes in enumerate(tiles)]
 
     # The spectral passes read the copies the pixel pass centred in place.
-    whole = np.array([[_whole_spectral_errors(
-        channels[tile, index], denoised[tile, index],
-        float(np.float32(sums[tile].difference_totals[index] / n_pixels)), scratch)
-        for index in range(n_channels)] for tile in range(n_tiles)])
+    spectral_magnitude, spectral_phase = (values.reshape(n_tiles, n_channels).mean(axis=1)
+                                          for values in _whole_spectral_errors(
+        channels.reshape(planes_shape), denoised.reshape(planes_shape),
+        np.array([float(np.float32(total / n_pixels)) for pixel in sums
+                  for total in pixel.difference_totals]), scratch))
     if rows % BLOCK_SIZE_PX == 0:  # the planes end to end are whole block rows
         stacked = [_block_spectral_errors(
             channels.reshape(-1, cols), denoised.reshape(-1, cols),
@@ -220,7 +221,6 @@ def compute_tile_image_quality_measures(
         scratch.clear()
     hvs_absolute = hvs_absolute.reshape(n_tiles, n_channels).mean(axis=1)
     hvs_square = hvs_square.reshape(n_tiles, n_channels).mean(axis=1)
-    spectral_magnitude, spectral_phase = whole.mean(axis=1).T
     lam = SPECTRAL_PHASE_WEIGHT
     measures = []
     for tile, pixel in enumerate(sums):

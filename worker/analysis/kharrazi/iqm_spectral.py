@@ -19,7 +19,12 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from lensprint.worker.analysis.kharrazi.iqm_tiling import BLOCK_SIZE_PX, _block_means, _strip_rows
+from lensprint.worker.analysis.kharrazi.iqm_tiling import (
+    _STRIP_PIXELS,
+    BLOCK_SIZE_PX,
+    _block_means,
+    _strip_rows,
+)
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: A DFT bin whose magnitude, in C or in Ĉ, is at most this fraction of C's
@@ -39,16 +44,17 @@ def _unpack_ccs_column(packed: np.ndarray) -> np.ndarray:
     """The complex column of a 2-D DFT that OpenCV stores as a 1-D CCS vector
     (the real-valued columns 0 and, for even widths, the Nyquist one):
     [Re Y0, Re Y1, Im Y1, Re Y2, Im Y2, ..., (Re Y(n/2) if n is even)],
-    completed by Hermitian symmetry Y(n-u) = conj Y(u)."""
-    n = packed.size
-    column = np.empty(n, np.complex64)
-    column[0] = packed[0]
+    completed by Hermitian symmetry Y(n-u) = conj Y(u).  Along the last axis of
+    ``packed`` (several columns at once)."""
+    n = packed.shape[-1]
+    column = np.empty(packed.shape, np.complex64)
+    column[..., 0] = packed[..., 0]
     n_pairs = (n - 1) // 2
-    column[1 : 1 + n_pairs].real = packed[1 : 1 + 2 * n_pairs : 2]
-    column[1 : 1 + n_pairs].imag = packed[2 : 2 + 2 * n_pairs : 2]
+    column[..., 1 : 1 + n_pairs].real = packed[..., 1 : 1 + 2 * n_pairs : 2]
+    column[..., 1 : 1 + n_pairs].imag = packed[..., 2 : 2 + 2 * n_pairs : 2]
     if n % 2 == 0:
-        column[n // 2] = packed[n - 1]
-    column[n - n_pairs :] = np.conj(column[1 : 1 + n_pairs][::-1])
+        column[..., n // 2] = packed[..., n - 1]
+    column[..., n - n_pairs :] = np.conj(column[..., 1 : 1 + n_pairs][..., ::-1])
     return column
 
 
@@ -95,35 +101,52 @@ def _bin_errors(
 def _bin_error_sums(
     polar: tuple[np.ndarray, np.ndarray],
     polar_hat: tuple[np.ndarray, np.ndarray],
-    tolerance: np.float32,
+    tolerances: np.ndarray,
+    segments: list[tuple[int, int, int]],
     scratch: _Scratch,
-) -> tuple[float, float]:
-    """The sums over all bins of :func:`_bin_errors` for one scalar tolerance,
-    without writing the per-bin arrays out: ``cv2.norm`` forms the squared
-    differences and the masked sum of squares itself (float64 sums)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The sums of :func:`_bin_errors` over the rows of each segment
+    (plane, first row, end row) of a strip, with that plane's tolerance, without
+    writing the per-bin arrays out: ``cv2.norm`` forms the squared differences and
+    the masked sum of squares itself (float64 sums).  Returns two arrays, one sum
+    per plane of ``tolerances``."""
     (magnitude, angle), (magnitude_hat, angle_hat) = polar, polar_hat
     shape = magnitude.shape
-    magnitude_sum = cv2.norm(magnitude, magnitude_hat, cv2.NORM_L2SQR)
     turn = cv2.absdiff(angle, angle_hat, dst=scratch("turn", shape))
     other_way = np.subtract(np.float32(2.0 * np.pi), turn, out=angle)
     phase_error = cv2.min(turn, other_way, dst=turn)
     smaller = cv2.min(magnitude, magnitude_hat, dst=angle_hat)
-    meaningful = cv2.compare(smaller, float(tolerance), cv2.CMP_GT,
-                             dst=scratch("meaningful_mask", shape, np.uint8))
-    return magnitude_sum, cv2.norm(phase_error, cv2.NORM_L2SQR, mask=meaningful)
+    magnitude_sums, phase_sums = np.zeros(tolerances.size), np.zeros(tolerances.size)
+    for plane, first, last in segments:
+        part = slice(first, last)
+        magnitude_sums[plane] = cv2.norm(magnitude[part], magnitude_hat[part], cv2.NORM_L2SQR)
+        meaningful = cv2.compare(smaller[part], float(tolerances[plane]), cv2.CMP_GT,
+                                 dst=scratch("meaningful_mask", (last - first, shape[1]),
+                                             np.uint8))
+        phase_sums[plane] = cv2.norm(phase_error[part], cv2.NORM_L2SQR, mask=meaningful)
+    return magnitude_sums, phase_sums
+
+
+def _plane_segments(start: int, n: int, rows: int) -> list[tuple[int, int, int]]:
+    """(plane, first row, end row) within the strip [start, start + n) of planes of
+    ``rows`` rows stacked end to end, one per plane the strip covers."""
+    return [(plane, max(start, plane * rows) - start, min(start + n, (plane + 1) * rows) - start)
+            for plane in range(start // rows, (start + n - 1) // rows + 1)]
 
 
 def _whole_spectral_errors(
-    centred: np.ndarray, centred_hat: np.ndarray, mean_difference: float, scratch: _Scratch
-) -> tuple[float, float]:
-    """Per-bin means of (M - M̂)^2 and (φ - φ̂)^2 over the channel's unitary DFT.
+    centred: np.ndarray, centred_hat: np.ndarray, mean_differences: np.ndarray,
+    scratch: _Scratch,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per plane, the per-bin means of (M - M̂)^2 and (φ - φ̂)^2 over its unitary DFT.
 
-    ``centred`` is C minus its mean, ``centred_hat`` Ĉ minus a constant;
-    ``mean_difference`` the mean of C - Ĉ.  Centring keeps the large DC term
-    from leaking float32 rounding into the other bins; the DC bin's magnitude
-    error is then added exactly from the mean difference and its phase error
-    is 0 (both means are >= 0).  A bin whose magnitude in either image is at
-    most PHASE_MAGNITUDE_TOLERANCE of C's AC RMS (from Parseval) has no
+    ``centred`` is a (P, rows, cols) stack of channels C, each minus its mean,
+    ``centred_hat`` the Ĉ, each minus a constant; ``mean_differences`` the P means
+    of C - Ĉ.  Returns two float64 arrays of P values.  Centring keeps the large
+    DC term from leaking float32 rounding into the other bins; the DC bin's
+    magnitude error is then added exactly from the mean difference and its phase
+    error is 0 (both means are >= 0).  A bin whose magnitude in either image is
+    at most PHASE_MAGNITUDE_TOLERANCE of C's AC RMS (from Parseval) has no
     meaningful phase and adds no phase error.  The phase difference is wrapped
     to [0, pi]; angles come from ``cv2.cartToPolar`` (within 2e-4 rad of
     atan2, measured), far faster than numpy's atan2 and well below the phase
@@ -132,35 +155,53 @@ def _whole_spectral_errors(
     Both spectra come from ``cv2.dft`` (real input, OpenCV's packed CCS
     layout, the fastest transform at hand): columns 1..cols/2-1 of the half
     spectrum are Re/Im pairs of each row, read in place as complex numbers and
-    processed a strip of rows at a time; columns 0 and cols/2 are 1-D CCS
-    vectors (:func:`_unpack_ccs_column`).
+    processed a strip of rows at a time (the rows of all planes end to end, so
+    small planes such as the kharrazi-3 tiles are processed many at once);
+    columns 0 and cols/2 are 1-D CCS vectors (:func:`_unpack_ccs_column`).
     """
-    rows, cols = centred.shape
+    n_planes, rows, cols = centred.shape
     n_bins = rows * cols
+    if n_planes > 1 and n_bins > _STRIP_PIXELS:  # large planes: one at a time (memory)
+        parts = [_whole_spectral_errors(centred[p : p + 1], centred_hat[p : p + 1],
+                                        mean_differences[p : p + 1], scratch)
+                 for p in range(n_planes)]
+        return tuple(np.concatenate([part[i] for part in parts]) for i in (0, 1))
     # Unnormalised spectra: sum |Y|^2 = N sum C^2, so the AC RMS of |Y| is
     # sqrt(sum C^2).
-    tolerance = np.float32(PHASE_MAGNITUDE_TOLERANCE * np.sqrt(cv2.norm(centred, cv2.NORM_L2SQR)))
-    spectra = [cv2.dft(image, dst=scratch(f"spectrum{index}", (rows, cols)))
-               for index, image in enumerate((centred, centred_hat))]
+    tolerances = np.array([np.float32(PHASE_MAGNITUDE_TOLERANCE
+                                      * np.sqrt(cv2.norm(plane, cv2.NORM_L2SQR)))
+                           for plane in centred], np.float32)
+    spectra = [scratch(f"spectrum{index}", centred.shape) for index in range(2)]
+    for index, images in enumerate((centred, centred_hat)):
+        for plane in range(n_planes):
+            cv2.dft(images[plane], dst=spectra[index][plane])
     n_inner = (cols - 1) // 2
-    inner = [s[:, 1 : 1 + 2 * n_inner].view(np.complex64) for s in spectra]
-    magnitude_sum = phase_sum = 0.0
-    strip = _strip_rows(rows, cols)
-    for start in range(0, rows, strip):
-        polar = [_polar(s[start : start + strip], str(i), scratch)
-                 for i, s in enumerate(inner)]
-        magnitude_part, phase_part = _bin_error_sums(*polar, tolerance, scratch)
+    inner = [s[:, :, 1 : 1 + 2 * n_inner].view(np.complex64).reshape(n_planes * rows, n_inner)
+             for s in spectra]
+    magnitude_sums, phase_sums = np.zeros(n_planes), np.zeros(n_planes)
+    # Strips of rows within a large plane, of whole planes when they are small.
+    strip = _strip_rows(rows, cols) if n_bins > _STRIP_PIXELS else \
+        max(1, _STRIP_PIXELS // (rows * max(n_inner, 1))) * rows
+    for start in range(0, n_planes * rows, strip):
+        n = min(strip, n_planes * rows - start)
+        polar = [_polar(s[start : start + n], str(i), scratch) for i, s in enumerate(inner)]
+        magnitude_part, phase_part = _bin_error_sums(
+            *polar, tolerances, _plane_segments(start, n, rows), scratch)
         # Each inner column stands for itself and its mirror image.
-        magnitude_sum += 2.0 * magnitude_part
-        phase_sum += 2.0 * phase_part
+        magnitude_sums += 2.0 * magnitude_part
+        phase_sums += 2.0 * phase_part
     edge_columns = [0] + ([cols - 1] if cols % 2 == 0 else [])
-    edges = [np.stack([_unpack_ccs_column(s[:, c]) for c in edge_columns]) for s in spectra]
+    edges = [_unpack_ccs_column(np.moveaxis(s[:, :, edge_columns], 2, 1))
+             .reshape(-1, rows) for s in spectra]  # (planes x edge columns, rows)
     polar = [_polar(e, str(i), scratch) for i, e in enumerate(edges)]
-    magnitude_error, phase_error = _bin_errors(*polar, tolerance, polar[0][0].shape, scratch)
-    magnitude_sum += cv2.sumElems(magnitude_error)[0] - float(magnitude_error[0, 0])
-    phase_sum += cv2.sumElems(phase_error)[0] - float(phase_error[0, 0])
-    magnitude_sum = magnitude_sum / n_bins + n_bins * mean_difference**2
-    return magnitude_sum / n_bins, phase_sum / n_bins
+    view_shape = (n_planes, len(edge_columns), rows)
+    magnitude_error, phase_error = _bin_errors(*polar, tolerances[:, None, None], view_shape,
+                                               scratch)
+    magnitude_sums += (magnitude_error.sum(axis=(1, 2), dtype=np.float64)
+                       - magnitude_error[:, 0, 0])
+    phase_sums += phase_error.sum(axis=(1, 2), dtype=np.float64) - phase_error[:, 0, 0]
+    magnitude_sums = magnitude_sums / n_bins + n_bins * np.square(mean_differences)
+    return magnitude_sums / n_bins, phase_sums / n_bins
 
 
 def _block_spectral_errors(
