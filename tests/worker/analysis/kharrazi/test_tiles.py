@@ -1,6 +1,7 @@
 """Tests of kharrazi-3's tile choice and of the features over tiles."""
 
 from dataclasses import fields
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -12,6 +13,7 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi,
     compute_kharrazi_full_frame,
 )
+from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.kharrazi.color_features import haar_detail_mean_abs_level
 from lensprint.worker.analysis.kharrazi.iqm_features import (
     ImageQualityMeasures,
@@ -26,6 +28,27 @@ from lensprint.worker.analysis.kharrazi.tiles import (
 )
 
 REALDEV = shared_path("realdev", "cameras")
+
+# A real camera original (Sony Mavica FD7, 640x480, CC0; tests/data/LICENSES.md): 6 tiles.
+REAL_PHOTO = Path(__file__).resolve().parents[3] / "data" / "digicam_corpus_Sony_FD7_MVC-004F.JPG"
+
+#: Its kharrazi-3 vector as the per-tile code computed it (main at 62d6950), before
+#: the measures of all tiles were batched into one call: same definition, so the
+#: values may move only by float rounding.
+KHARRAZI_3_FD7 = [
+    74.45154825846353, 68.56291453043619, 52.763425191243485,
+    0.8089421472940965, 0.294505688910724, 0.3406077597979591,
+    68.01468333480355, 60.801816558063074, 50.74974191100562,
+    1.7844646720626665, 0.8708904272477971, 0.48804016178203913,
+    2.37823486328125, 3.1362508138020835, 0.6292012532552084,
+    2.1573944091796875, 3.037053426106771, 0.5914255777994791,
+    2.2797393798828125, 3.034154256184896, 0.6678822835286459,
+    0.660376002493927, 1.6804584904460027, 15.438671912563422,
+    0.9979530426508552, 0.006935287699620402, 1.502406564099698,
+    0.08123536874180336, 0.7918209664207506, 0.5246018072199697,
+    0.08759883032821057, 0.3071930297812896, 0.0016362607129197621,
+    3.523022514590159e-06,
+]
 
 
 def _photo_like(rng: np.random.Generator, rows: int, cols: int) -> np.ndarray:
@@ -139,3 +162,9 @@ def test_a_real_phone_photo_uses_the_budget_at_full_resolution():
     assert choice.n_candidates == 17 * 10  # 4160 x 2340 px
     features = compute_kharrazi(rgb)
     assert np.all(np.isfinite(features.as_vector())) and not features.greyscale
+
+
+def test_batched_tiles_give_the_values_of_the_per_tile_code_on_a_real_photo():
+    rgb = decode_image(REAL_PHOTO.read_bytes()).rgb
+    assert len(select_tiles(rgb).corners) == 6
+    np.testing.assert_allclose(compute_kharrazi(rgb).as_vector(), KHARRAZI_3_FD7, rtol=1e-5)
