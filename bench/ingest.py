@@ -6,16 +6,18 @@ Generates N small JPEGs (seeded), then measures on the same machine in one run:
 - analysis with 1 and with 2 local worker processes (fresh databases each).
 Prints the figures and writes ``bench/results/ingest.json``.
 
-Run: ``python bench/ingest.py [--n 2000] [--analyse-n N] [--size 640x480]
+Run: ``python bench/ingest.py [--n 2000] [--analyse-n N] [--size 640x480] [--real FOLDER]
 [--simulated K]`` (``--analyse-n`` analyses only the first N files: at 640x480
 analysis runs at about 18 files/s per core, so ``--n 10000`` takes about a quarter
 of an hour for both settings).  ``--simulated K`` makes the files with
 ``lensprint simulate`` instead (K distinct photos of a real camera, Canon
 PowerShot A80, at ``--size``, each copied with its own EXIF ImageUniqueID until
 there are N distinct files): the 12 MP row of issue 14 is
-``nice -n 5 python bench/ingest.py --n 100 --size 4032x3024 --simulated 10`` (the
-issue asks for 1,000 photos; 100 keep the run to minutes on the shared 2-core
-machine).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
+``nice -n 5 python bench/ingest.py --n 40 --size 4032x3024 --simulated 10`` (the
+issue asks for 1,000 photos; 40 keep the run to minutes on the shared 2-core
+machine).  ``--real FOLDER`` makes them from the real JPEGs of FOLDER the same way:
+``--n 36 --real ../shared/realdev/cameras/Xiaomi_Redmi_4`` is the real 9.7 MP row
+(4160x2340, keyed ``real Xiaomi_Redmi_4 4160x2340``).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
 
 The 2-vs-1 figure (issue 14: >= 1.9x) is measured so that the others' load on the
 shared machine does not decide it: ``scaling_2_vs_1`` gives, for each setting, the
@@ -87,7 +89,14 @@ def make_simulated(folder: Path, n: int, n_distinct: int, width: int, height: in
     source = folder.parent / "simulated"
     generate_dataset(source, "Canon PowerShot A80", n=n_distinct, seed=seed,
                      size=(width, height))
-    photos = sorted(source.glob("*.jpg"))
+    return distinct_copies(sorted(source.glob("*.jpg")), folder, n)
+
+
+def distinct_copies(photos: list[Path], folder: Path, n: int) -> list[Path]:
+    """``n`` files cycling over ``photos``, each with its own EXIF ImageUniqueID (same
+    pixels, so the same analysis cost, another sha256)."""
+    import piexif
+
     paths = []
     for index in range(n):
         data = photos[index % len(photos)].read_bytes()
@@ -100,6 +109,14 @@ def make_simulated(folder: Path, n: int, n_distinct: int, width: int, height: in
         path.write_bytes(out.getvalue())
         paths.append(path)
     return paths
+
+
+def _jpeg_size(path: Path) -> tuple[int, int]:
+    """(width, height) of a JPEG's raster as stored (EXIF orientation not applied)."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.size
 
 
 def peak_rss_mb(who: int = resource.RUSAGE_SELF) -> float:
@@ -239,6 +256,8 @@ def main() -> None:
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--simulated", type=int, default=None, metavar="K",
                         help="make the files from K simulated photos (see above)")
+    parser.add_argument("--real", default=None, metavar="FOLDER",
+                        help="make the files from the real JPEGs of FOLDER (see above)")
     args = parser.parse_args()
     n_analyse = min(args.n, args.analyse_n or args.n)
     width, height = (int(v) for v in args.size.split("x"))
@@ -247,7 +266,14 @@ def main() -> None:
         root = Path(tmp)
         images = root / "images"
         images.mkdir()
-        if args.simulated:
+        if args.real:
+            real = sorted(p for p in Path(args.real).iterdir() if p.suffix.lower() == ".jpg")
+            if not real:
+                print(f"skipped: no JPEG in {args.real} (this row needs ../shared)")
+                return
+            paths = distinct_copies(real, images, args.n)
+            width, height = _jpeg_size(real[0])
+        elif args.simulated:
             paths = make_simulated(images, args.n, args.simulated, width, height)
         else:
             paths = make_jpegs(images, args.n, width, height)
@@ -317,7 +343,9 @@ def main() -> None:
         rss_after_analysis = peak_rss_mb()
 
     result = {
-        "files": (f"{args.simulated} simulated photos (Canon PowerShot A80), copied with "
+        "files": (f"{len(real)} real photos of {args.real}, copied with distinct EXIF"
+                  if args.real else
+                  f"{args.simulated} simulated photos (Canon PowerShot A80), copied with "
                   "distinct EXIF" if args.simulated else "synthetic line scenes"),
         "n_files": args.n,
         "n_files_analysed": n_analyse,
@@ -349,7 +377,8 @@ def main() -> None:
     rows = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     if "n_files" in rows:  # the single-row format of earlier runs
         rows = {"{}x{}".format(*rows["image_size"]): rows}
-    rows[f"{width}x{height}"] = result
+    rows[f"real {Path(args.real).name} {width}x{height}" if args.real
+         else f"{width}x{height}"] = result
     RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
     for key, value in result.items():
         print(f"{key:38s} {value:.3f}" if isinstance(value, float) else f"{key:38s} {value}")
