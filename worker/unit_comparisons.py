@@ -54,32 +54,46 @@ def current_builds(session: Session) -> list[FingerprintBuild]:
             for row in rows]
 
 
+#: Prepared spectra a worker keeps between photos (a 1536-px crop's takes about
+#: 14 MB): enough for some 35 units of the photos' sizes.  Beyond it a spectrum is
+#: prepared for the photo and dropped, so many enrolled units cost time, not memory.
+CACHE_LIMIT_BYTES = 512 * 2**20
+
+
+def _nbytes(spectrum: FingerprintSpectrum) -> int:
+    return spectrum.spectrum.nbytes + spectrum.power.nbytes
+
+
 class FingerprintCache:
-    """This process's prepared fingerprint spectra, by build id.
+    """This process's prepared fingerprint spectra, by build id, within
+    :data:`CACHE_LIMIT_BYTES`.
 
     A worker analyses photo after photo against the same few builds: each is read
     and transformed once.  Builds no longer current are dropped.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, limit_bytes: int = CACHE_LIMIT_BYTES) -> None:
+        self._limit = limit_bytes
         self._spectra: dict[int, FingerprintSpectrum] = {}
 
-    def spectra(self, factory: sessionmaker[Session],
-                builds: list[FingerprintBuild]) -> dict[int, FingerprintSpectrum]:
-        """build id → spectrum for ``builds``, reading the missing arrays."""
-        wanted = {build.id for build in builds}
+    def keep_only(self, current: list[FingerprintBuild]) -> None:
+        """Drop the spectra of builds that are no longer current."""
+        wanted = {build.id for build in current}
         for stale in set(self._spectra) - wanted:
             del self._spectra[stale]
-        missing = [build for build in builds if build.id not in self._spectra]
-        if missing:
-            with factory() as session:
-                blobs = dict(session.execute(
-                    select(PrnuFingerprint.id, PrnuFingerprint.fingerprint_blob)
-                    .where(PrnuFingerprint.id.in_([build.id for build in missing]))).all())
-            for build in missing:
-                self._spectra[build.id] = FingerprintSpectrum.of(unpack(blobs[build.id]),
-                                                                 build.crop)
-        return {build.id: self._spectra[build.id] for build in builds}
+
+    def spectrum(self, factory: sessionmaker[Session],
+                 build: FingerprintBuild) -> FingerprintSpectrum:
+        """The build's spectrum, read and prepared when it is not kept."""
+        if build.id in self._spectra:
+            return self._spectra[build.id]
+        with factory() as session:
+            blob = session.scalar(select(PrnuFingerprint.fingerprint_blob)
+                                  .where(PrnuFingerprint.id == build.id))
+        spectrum = FingerprintSpectrum.of(unpack(blob), build.crop)
+        if sum(map(_nbytes, self._spectra.values())) + _nbytes(spectrum) <= self._limit:
+            self._spectra[build.id] = spectrum
+        return spectrum
 
 
 _CACHE = FingerprintCache()
@@ -110,17 +124,18 @@ def compare_with_units(factory: sessionmaker[Session], data: bytes, width: int, 
         so the PCE is the one scoring would compute itself.
     """
     with factory() as session:
-        builds = [b for b in current_builds(session) if b.crop.rotations_for(height, width)]
+        current = current_builds(session)
+    _CACHE.keep_only(current)
+    builds = [b for b in current if b.crop.rotations_for(height, width)]
     if not builds:
         return []
-    spectra = _CACHE.spectra(factory, builds)
     rgb = decode_image(data, max_pixels=max_pixels).rgb
     rows = []
     statistics: dict[SensorCrop, TestStatistic] = {}
     for build in builds:
         if build.crop not in statistics:
             statistics[build.crop] = TestStatistic.of(crop_residual(rgb, build.crop), build.crop)
-        result = compare(statistics[build.crop], spectra[build.id])
+        result = compare(statistics[build.crop], _CACHE.spectrum(factory, build))
         rows.append(FingerprintPce(fingerprint_id=build.id, algorithm_version=PRNU_VERSION,
                                    pce=float(result.pce), quarter_turns=int(result.quarter_turns),
                                    exact=bool(result.exact)))
