@@ -6,16 +6,28 @@ Generates N small JPEGs (seeded), then measures on the same machine in one run:
 - analysis with 1 and with 2 local worker processes (fresh databases each).
 Prints the figures and writes ``bench/results/ingest.json``.
 
-Run: ``python bench/ingest.py [--n 2000] [--analyse-n N] [--size 640x480]
+Run: ``python bench/ingest.py [--n 2000] [--analyse-n N] [--size 640x480] [--real FOLDER]
 [--simulated K]`` (``--analyse-n`` analyses only the first N files: at 640x480
 analysis runs at about 18 files/s per core, so ``--n 10000`` takes about a quarter
 of an hour for both settings).  ``--simulated K`` makes the files with
 ``lensprint simulate`` instead (K distinct photos of a real camera, Canon
 PowerShot A80, at ``--size``, each copied with its own EXIF ImageUniqueID until
 there are N distinct files): the 12 MP row of issue 14 is
-``nice -n 5 python bench/ingest.py --n 100 --size 4032x3024 --simulated 10`` (the
-issue asks for 1,000 photos; 100 keep the run to minutes on the shared 2-core
-machine).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
+``nice -n 5 python bench/ingest.py --n 40 --size 4032x3024 --simulated 10`` (the
+issue asks for 1,000 photos; 40 keep the run to minutes on the shared 2-core
+machine).  ``--real FOLDER`` makes them from the real JPEGs of FOLDER the same way:
+``--n 36 --real ../shared/realdev/cameras/Xiaomi_Redmi_4`` is the real 9.7 MP row
+(4160x2340, keyed ``real Xiaomi_Redmi_4 4160x2340``).  Each size is one row of the results file, keyed ``WIDTHxHEIGHT``.
+
+The 2-vs-1 figure (issue 14: >= 1.9x) is measured so that the others' load on the
+shared machine does not decide it: ``scaling_2_vs_1`` gives, for each setting, the
+workers' CPU seconds per photo (from when every worker had finished its first job,
+over the photos finished meanwhile; and with start-up), the wall-clock rate, the
+1-minute load average before and after, and each worker's share of time on a
+core, waiting for a core (the others' load) and asleep (serialisation inside
+lensprint: database locks, waiting for the next job).  ``cpu_bound_speedup_2_vs_1``
+is what 2 processes give over 1 when each has a core: 2 x (CPU per photo with 1)
+/ (CPU per photo with 2).
 """
 
 from __future__ import annotations
@@ -33,6 +45,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from sqlalchemy import select as sa_select
 
 from lensprint.plugin import api
 from lensprint.plugin.ingest import register_paths
@@ -76,7 +89,14 @@ def make_simulated(folder: Path, n: int, n_distinct: int, width: int, height: in
     source = folder.parent / "simulated"
     generate_dataset(source, "Canon PowerShot A80", n=n_distinct, seed=seed,
                      size=(width, height))
-    photos = sorted(source.glob("*.jpg"))
+    return distinct_copies(sorted(source.glob("*.jpg")), folder, n)
+
+
+def distinct_copies(photos: list[Path], folder: Path, n: int) -> list[Path]:
+    """``n`` files cycling over ``photos``, each with its own EXIF ImageUniqueID (same
+    pixels, so the same analysis cost, another sha256)."""
+    import piexif
+
     paths = []
     for index in range(n):
         data = photos[index % len(photos)].read_bytes()
@@ -91,28 +111,47 @@ def make_simulated(folder: Path, n: int, n_distinct: int, width: int, height: in
     return paths
 
 
+def _jpeg_size(path: Path) -> tuple[int, int]:
+    """(width, height) of a JPEG's raster as stored (EXIF orientation not applied)."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.size
+
+
 def peak_rss_mb(who: int = resource.RUSAGE_SELF) -> float:
     """Peak resident set size so far (Linux reports kilobytes)."""
     return resource.getrusage(who).ru_maxrss / 1024
 
 
-class ChildPeakRss:
-    """Largest VmHWM (peak resident set) of this process's children, polled.
+class ChildMonitor:
+    """Peak resident set and scheduler times of this process's worker children, polled.
 
-    ``ru_maxrss`` of RUSAGE_CHILDREN cannot tell a worker's own peak: Linux
-    carries the parent's resident size at the fork over the child's exec, so every
-    spawned worker would report at least the parent's size.  VmHWM belongs to the
-    child's own address space, so it is the worker's peak (sampled twice a second,
-    so a shorter spike between samples could be missed).
+    Peak RSS: ``ru_maxrss`` of RUSAGE_CHILDREN cannot tell a worker's own peak:
+    Linux carries the parent's resident size at the fork over the child's exec,
+    so every spawned worker would report at least the parent's size.  VmHWM
+    belongs to the child's own address space, so it is the worker's peak
+    (sampled twice a second, so a shorter spike between samples could be missed).
+
+    Scheduler times (``/proc/PID/schedstat``: CPU time and time spent runnable
+    but waiting for a core), between the first and the last sample of each
+    worker: the rest of its wall-clock time it slept, i.e. waited for something
+    other than a core (a database lock, the parent's next job, the disk).  That
+    splits a low 2-vs-1 speedup into other engineers' load (waiting for a core)
+    and serialisation inside lensprint (sleeping).  Only the pool's worker
+    processes are followed (``spawn_main`` in their command line), not
+    multiprocessing's resource tracker.
     """
 
     def __init__(self, interval_s: float = 0.5) -> None:
         self.peak_mb: dict[int, float] = {}
+        # pid -> samples (wall-clock time, CPU ns, runqueue wait ns)
+        self._samples: dict[int, list[tuple[float, int, int]]] = {}
         self._interval = interval_s
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
 
-    def __enter__(self) -> ChildPeakRss:
+    def __enter__(self) -> ChildMonitor:
         self._thread.start()
         return self
 
@@ -133,9 +172,14 @@ class ChildPeakRss:
         while not self._stop.wait(self._interval):
             for pid in self._children():
                 try:
+                    if b"spawn_main" not in Path(f"/proc/{pid}/cmdline").read_bytes():
+                        continue
                     status = Path(f"/proc/{pid}/status").read_text()
+                    cpu_ns, wait_ns = (int(v) for v in
+                                       Path(f"/proc/{pid}/schedstat").read_text().split()[:2])
                 except OSError:
                     continue
+                self._samples.setdefault(pid, []).append((time.time(), cpu_ns, wait_ns))
                 for line in status.splitlines():
                     if line.startswith("VmHWM:"):
                         mb = int(line.split()[1]) / 1024
@@ -144,6 +188,60 @@ class ChildPeakRss:
     @property
     def largest_mb(self) -> float | None:
         return max(self.peak_mb.values()) if self.peak_mb else None
+
+    def last_sample_time(self) -> float | None:
+        """Wall-clock time of the last sample every worker still had."""
+        return min(samples[-1][0] for samples in self._samples.values()) \
+            if self._samples else None
+
+    def shares(self, window: tuple[float, float]) -> list[dict[str, float]]:
+        """Per worker, within ``window``: CPU seconds and the fractions of the time
+        on a core, waiting for a core, and asleep."""
+        out = []
+        for samples in self._samples.values():
+            inside = [s for s in samples if window[0] <= s[0] <= window[1]]
+            if len(inside) < 2:
+                continue
+            (t0, cpu0, wait0), (t1, cpu1, wait1) = inside[0], inside[-1]
+            wall = t1 - t0
+            on_core, waiting = (cpu1 - cpu0) / 1e9 / wall, (wait1 - wait0) / 1e9 / wall
+            out.append({"observed_s": round(wall, 1), "cpu_s": round((cpu1 - cpu0) / 1e9, 2),
+                        "on_core": round(on_core, 3), "waiting_for_core": round(waiting, 3),
+                        "asleep": round(max(0.0, 1.0 - on_core - waiting), 3)})
+        return out
+
+
+def _steady_span(url: str, end: float | None) -> tuple[tuple[float, float] | None, int]:
+    """The span from the moment every worker had finished its first job (start-up,
+    imports and first connection behind it) to ``end``, and the jobs finished in it
+    (from the jobs' ``finished_at`` and ``worker`` columns)."""
+    import datetime as dt
+
+    from lensprint.schema.jobs import AnalysisJob
+
+    engine = make_engine(url)
+    with session_factory(engine)() as session:
+        rows = session.execute(sa_select(AnalysisJob.worker, AnalysisJob.finished_at)).all()
+    engine.dispose()
+    finished: dict[str, list[float]] = {}
+    for worker, stamp in rows:
+        finished.setdefault(worker, []).append(
+            stamp.replace(tzinfo=stamp.tzinfo or dt.UTC).timestamp())
+    if end is None or not finished:
+        return None, 0
+    start = max(min(stamps) for stamps in finished.values())
+    count = sum(start < t <= end for stamps in finished.values() for t in stamps)
+    return ((start, end), count) if end > start else (None, 0)
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _self_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
 
 
 def rate(n: int, seconds: float) -> float:
@@ -158,6 +256,8 @@ def main() -> None:
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--simulated", type=int, default=None, metavar="K",
                         help="make the files from K simulated photos (see above)")
+    parser.add_argument("--real", default=None, metavar="FOLDER",
+                        help="make the files from the real JPEGs of FOLDER (see above)")
     args = parser.parse_args()
     n_analyse = min(args.n, args.analyse_n or args.n)
     width, height = (int(v) for v in args.size.split("x"))
@@ -166,7 +266,14 @@ def main() -> None:
         root = Path(tmp)
         images = root / "images"
         images.mkdir()
-        if args.simulated:
+        if args.real:
+            real = sorted(p for p in Path(args.real).iterdir() if p.suffix.lower() == ".jpg")
+            if not real:
+                print(f"skipped: no JPEG in {args.real} (this row needs ../shared)")
+                return
+            paths = distinct_copies(real, images, args.n)
+            width, height = _jpeg_size(real[0])
+        elif args.simulated:
             paths = make_simulated(images, args.n, args.simulated, width, height)
         else:
             paths = make_jpegs(images, args.n, width, height)
@@ -193,22 +300,52 @@ def main() -> None:
 
         analysis: dict[int, float] = {}
         children_rss: dict[int, float] = {}
+        scaling: dict[str, dict] = {}
         for processes in (1, 2):
             url = f"sqlite:///{root / f'analyse{processes}.db'}"
             api.init_database(url)
             engine = make_engine(url)
             register_paths(session_factory(engine), paths[:n_analyse], "bench")
             engine.dispose()
-            with ChildPeakRss() as sampler:
+            load_before = os.getloadavg()
+            workers_cpu, parent_cpu = _children_cpu_s(), _self_cpu_s()
+            with ChildMonitor() as sampler:
                 t0 = time.perf_counter()
                 ran = api.drain_queue(database_url=url, processes=processes)
                 analysis[processes] = time.perf_counter() - t0
             assert ran == n_analyse
             children_rss[processes] = sampler.largest_mb
+            workers_cpu = _children_cpu_s() - workers_cpu
+            window, steady_jobs = _steady_span(url, sampler.last_sample_time())
+            shares = sampler.shares(window) if window else []
+            scaling[f"{processes}_process{'es' if processes > 1 else ''}"] = {
+                "wall_s": round(analysis[processes], 2),
+                "photos_per_s": round(rate(n_analyse, analysis[processes]), 4),
+                "workers_cpu_s_per_photo_with_start_up": round(workers_cpu / n_analyse, 3),
+                # After the workers' start-up (from when each had finished a job):
+                # CPU of all workers over the photos finished in that span.
+                "workers_cpu_s_per_photo": round(sum(w["cpu_s"] for w in shares)
+                                                 / steady_jobs, 3) if steady_jobs else None,
+                "steady_photos": steady_jobs,
+                "parent_cpu_s_per_photo": round((_self_cpu_s() - parent_cpu) / n_analyse, 4),
+                "load_average_1min_before_after": [load_before[0], os.getloadavg()[0]],
+                "worker_time_shares": shares,
+            }
+        one, two = scaling["1_process"], scaling["2_processes"]
+        # What 2 processes give over 1 when each has a core of its own: the CPU per
+        # photo of each setting (the same work, so a rise means contention between
+        # the two: memory bandwidth, caches, locks spun on), and the sleeping share
+        # (serialisation) as measured.
+        if one["workers_cpu_s_per_photo"] and two["workers_cpu_s_per_photo"]:
+            scaling["cpu_bound_speedup_2_vs_1"] = round(
+                2 * one["workers_cpu_s_per_photo"] / two["workers_cpu_s_per_photo"], 3)
+        scaling["asleep_share_2_processes"] = [w["asleep"] for w in two["worker_time_shares"]]
         rss_after_analysis = peak_rss_mb()
 
     result = {
-        "files": (f"{args.simulated} simulated photos (Canon PowerShot A80), copied with "
+        "files": (f"{len(real)} real photos of {args.real}, copied with distinct EXIF"
+                  if args.real else
+                  f"{args.simulated} simulated photos (Canon PowerShot A80), copied with "
                   "distinct EXIF" if args.simulated else "synthetic line scenes"),
         "n_files": args.n,
         "n_files_analysed": n_analyse,
@@ -222,13 +359,16 @@ def main() -> None:
         "analysis_2_processes_files_per_s": rate(n_analyse, analysis[2]),
         "analysis_2_processes_files_per_s_per_core": rate(n_analyse, analysis[2]) / 2,
         "speedup_2_vs_1_processes": analysis[1] / analysis[2],
+        # Independent of the others' load: CPU seconds per photo, the workers'
+        # shares of time on a core / waiting for one / asleep, the load average.
+        "scaling_2_vs_1": scaling,
         "analysis_1_process_vs_bare_decode": decode_s / args.n * n_analyse / analysis[1],
         # Peak RSS of this (parent) process: registration and pool supervision must
         # not grow with N (streamed walk, batched inserts, one job id per child).
         "parent_peak_rss_mb_before_registration": rss_before_register,
         "parent_peak_rss_mb_after_registration": rss_after_register,
         "parent_peak_rss_mb_after_analysis": rss_after_analysis,
-        # ru_maxrss of the children: at least the parent's size (see ChildPeakRss).
+        # ru_maxrss of the children: at least the parent's size (see ChildMonitor).
         "worker_children_peak_rss_mb": peak_rss_mb(resource.RUSAGE_CHILDREN),
         "worker_peak_rss_mb_1_process": children_rss[1],  # VmHWM, largest worker
         "worker_peak_rss_mb_2_processes": children_rss[2],
@@ -237,7 +377,8 @@ def main() -> None:
     rows = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
     if "n_files" in rows:  # the single-row format of earlier runs
         rows = {"{}x{}".format(*rows["image_size"]): rows}
-    rows[f"{width}x{height}"] = result
+    rows[f"real {Path(args.real).name} {width}x{height}" if args.real
+         else f"{width}x{height}"] = result
     RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
     for key, value in result.items():
         print(f"{key:38s} {value:.3f}" if isinstance(value, float) else f"{key:38s} {value}")

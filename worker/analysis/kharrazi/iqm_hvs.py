@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.kharrazi.iqm_denoise import _denoise_dct_gain
-from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_ROWS
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_PIXELS, _STRIP_ROWS
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: The HVS measures keep the DCT coefficients with both indices below this.
@@ -87,8 +87,13 @@ def _folded_basis(length: int, n_coefficients: int) -> tuple[np.ndarray, np.ndar
             np.ascontiguousarray(middle))
 
 
-def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
-    """(sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2) of a channel.
+def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+    """Per plane, (sum |U{C}-U{Ĉ}| / sum |U{C}|, sum |U{C}-U{Ĉ}|^2 / sum |U{C}|^2).
+
+    ``planes`` is a (P, rows, cols) float32 stack (the channels of every
+    tile); returns two float64 arrays of P ratios.  The transforms of all
+    planes run as batched matrix products (a 256-px tile alone makes products
+    too small to keep the processor busy).
 
     DCT(Ĉ) = gain * DCT(C) exactly
     (:func:`~lensprint.worker.analysis.kharrazi.iqm_denoise._denoise_dct_gain`), so the
@@ -100,39 +105,108 @@ def _hvs_ratios(channel: np.ndarray, scratch: _Scratch) -> tuple[float, float]:
     column, odd ones antisymmetric: with P the even-k and Q the odd-k part
     of a row on columns m < M/2, the row holds P + Q at m and P - Q at
     M-1-m, so sum |U| = sum |P - Q| + sum |P + Q| from half-width products
-    (half the multiply-adds).  It runs a strip of rows at a time so that each
-    product is summed while in cache.
+    (half the multiply-adds).  It runs a strip of about _STRIP_PIXELS at a
+    time (the rows of all planes end to end) so that each product is summed
+    while in cache.
     """
-    rows, cols = channel.shape
+    n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
-    row_basis = _dct_basis(rows, weights.shape[0])
-    coefficients = row_basis @ channel @ _dct_basis(cols, weights.shape[1]).T
+    coefficients = _band_dct(_band_dct(planes, weights.shape[0], axis=1), weights.shape[1], axis=2)
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
-    square_ratio = _safe_ratio(
-        float(np.square(filtered_difference, dtype=np.float64).sum()),
-        float(np.square(filtered, dtype=np.float64).sum()),
-    )
+    square_ratio = _safe_ratio(np.square(filtered_difference, dtype=np.float64).sum(axis=(1, 2)),
+                               np.square(filtered, dtype=np.float64).sum(axis=(1, 2)))
     even, odd, middle = _folded_basis(cols, weights.shape[1])
     half = cols // 2
-    p_strip = scratch("hvs_even", (_STRIP_ROWS, half))
-    q_strip = scratch("hvs_odd", (_STRIP_ROWS, half))
+    total_rows = n_planes * rows
+    strip_rows = max(_STRIP_ROWS, _STRIP_PIXELS // max(half, 1))
     norms = []
     for band in (filtered_difference, filtered):
-        left = row_basis.T @ band
-        left_even = np.ascontiguousarray(left[:, 0::2])
-        left_odd = np.ascontiguousarray(left[:, 1::2])
-        total = float(np.abs(left @ middle).sum(dtype=np.float64)) if middle.size else 0.0
-        for start in range(0, rows, _STRIP_ROWS):
-            n = min(_STRIP_ROWS, rows - start)
-            p = np.matmul(left_even[start : start + n], even, out=p_strip[:n])
-            q = np.matmul(left_odd[start : start + n], odd, out=q_strip[:n])
-            total += cv2.norm(p, q, cv2.NORM_L1)
-            total += cv2.norm(p, np.negative(q, out=q), cv2.NORM_L1)
-        norms.append(total)
+        # The inverse down the columns, split by the parity of the column index k.
+        left_even = _band_idct_rows(band[:, :, 0::2], rows).reshape(total_rows, -1)
+        left_odd = _band_idct_rows(band[:, :, 1::2], rows).reshape(total_rows, -1)
+        totals = np.zeros(n_planes)
+        if middle.size:
+            middle_values = left_even @ middle[0::2] + left_odd @ middle[1::2]
+            totals += np.abs(middle_values.reshape(n_planes, rows)).sum(axis=1,
+                                                                        dtype=np.float64)
+        for start in range(0, total_rows, strip_rows):
+            n = min(strip_rows, total_rows - start)
+            p = np.matmul(left_even[start : start + n], even,
+                          out=scratch("hvs_even", (strip_rows, half))[:n])
+            q = np.matmul(left_odd[start : start + n], odd,
+                          out=scratch("hvs_odd", (strip_rows, half))[:n])
+            # cv2.norm forms |p - q| and sums it in one pass (float64 sums),
+            # plane by plane of the strip.
+            segments = [(plane, max(start, plane * rows) - start,
+                         min(start + n, (plane + 1) * rows) - start)
+                        for plane in range(start // rows, (start + n - 1) // rows + 1)]
+            for plane, first, last in segments:
+                totals[plane] += cv2.norm(p[first:last], q[first:last], cv2.NORM_L1)
+            np.negative(q, out=q)
+            for plane, first, last in segments:
+                totals[plane] += cv2.norm(p[first:last], q[first:last], cv2.NORM_L1)
+        norms.append(totals)
     return _safe_ratio(norms[0], norms[1]), square_ratio
 
 
-def _safe_ratio(numerator: float, denominator: float) -> float:
-    """numerator / denominator, 0 when both images are black (nothing to compare)."""
-    return numerator / denominator if denominator > 0.0 else 0.0
+def _band_dct(values: np.ndarray, n_coefficients: int, axis: int) -> np.ndarray:
+    """The first ``n_coefficients`` orthonormal DCT-II coefficients of a
+    (P, rows, cols) float32 stack along ``axis`` (1: down the columns, 2:
+    along the rows), from folded products.
+
+    Rows of the basis with even index k are symmetric about the middle
+    sample and odd ones antisymmetric (:func:`_folded_basis`), so the even
+    coefficients are those of the first half plus the mirrored second half
+    and the odd ones of their difference: half the multiply-adds of the
+    direct product.
+    """
+    length = values.shape[axis]
+    even, odd, middle = _folded_basis(length, n_coefficients)
+    half = length // 2
+    if axis == 1:
+        first, mirrored = values[:, :half], values[:, : length - half - 1 : -1]
+    else:
+        first, mirrored = values[:, :, :half], values[:, :, : length - half - 1 : -1]
+    shape = list(values.shape)
+    shape[axis] = n_coefficients
+    out = np.empty(shape, np.float32)
+    if axis == 1:
+        out[:, 0::2] = np.matmul(even, first + mirrored)
+        out[:, 1::2] = np.matmul(odd, first - mirrored)
+        if middle.size:
+            out += middle[None] * values[:, half : half + 1]
+    else:
+        out[:, :, 0::2] = np.matmul(first + mirrored, even.T)
+        out[:, :, 1::2] = np.matmul(first - mirrored, odd.T)
+        if middle.size:
+            out += values[:, :, half : half + 1] * middle[:, 0]
+    return out
+
+
+def _band_idct_rows(band: np.ndarray, length: int) -> np.ndarray:
+    """A^T band for a (P, n_coefficients, cols) stack of DCT-II coefficients
+    down the columns, A the band-limited basis of :func:`_dct_basis`: the
+    inverse transform down the columns, (P, length, cols) float32.
+
+    Folded as in :func:`_band_dct`: with E from the even-k rows and O from the
+    odd-k rows on the first half of the samples, sample m is E + O and sample
+    length-1-m is E - O.
+    """
+    even, odd, middle = _folded_basis(length, band.shape[1])
+    half = length // 2
+    from_even = np.matmul(even.T, band[:, 0::2])
+    from_odd = np.matmul(odd.T, band[:, 1::2])
+    out = np.empty((band.shape[0], length, band.shape[2]), np.float32)
+    np.add(from_even, from_odd, out=out[:, :half])
+    np.subtract(from_even, from_odd, out=out[:, : length - half - 1 : -1])
+    if middle.size:
+        out[:, half] = np.matmul(middle[:, 0], band)
+    return out
+
+
+def _safe_ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+    """numerator / denominator per plane, 0 where both images are black (nothing
+    to compare)."""
+    positive = denominator > 0.0
+    return np.divide(numerator, denominator, out=np.zeros(numerator.shape), where=positive)
