@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
+from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayout
 from lensprint.worker.evidence_io import open_read_only
 
 
@@ -124,14 +125,17 @@ class EwfMedia:
             raise OSError(str(exc)) from None
         self.size = self.handle.get_media_size()
         self._blocks: OrderedDict[int, bytes] = OrderedDict()
+        self._chunks = _zlib_chunks(self.paths, self.size)
+        # Which reader inflates the media (the bench reports it).
+        self.inflater = "zlib" if self._chunks is not None else "libewf"
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
             self.read_at(max(0, self.size - 512), 512)
         except OSError as exc:
-            self.handle.close()
+            self.close()
             raise EwfIncompleteError(f"the media cannot be read to its end (a segment missing or "
-                          f"truncated?): {_first_line(exc)}") from None
+                                     f"truncated?): {_first_line(exc)}") from None
 
     def read_at(self, offset: int, length: int) -> bytes:
         length = max(0, min(length, self.size - offset))
@@ -159,13 +163,40 @@ class EwfMedia:
         return block
 
     def _read(self, offset: int, length: int) -> bytes:
+        if self._chunks is None:
+            return self._libewf_read(offset, length)
+        size = self._chunks.chunk_size
+        first, last = offset // size, (offset + length - 1) // size
+        parts = []
+        for index in range(first, last + 1):
+            try:
+                data = self._chunks.chunk(index)
+            except OSError:
+                data = None  # a segment read failed: libewf gives the reason
+            parts.append(data if data is not None else
+                         self._libewf_read(index * size, self._chunks.expected_size(index)))
+        start = offset - first * size
+        joined = b"".join(parts)
+        return joined[start:start + length] if start or len(joined) != length else joined
+
+    def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
             return self.handle.read_buffer_at_offset(length, offset)
         except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError
             raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
 
     def close(self) -> None:
+        if self._chunks is not None:
+            self._chunks.close()
         self.handle.close()
+
+
+def _zlib_chunks(paths: Sequence[str], media_size: int) -> EwfChunks | None:
+    """The fast chunk reader for this set, or None where libewf reads alone."""
+    try:
+        return EwfChunks(paths, media_size)
+    except (UnsupportedLayout, OSError):
+        return None
 
 
 def _first_line(exc: BaseException) -> str:

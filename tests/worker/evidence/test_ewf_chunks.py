@@ -1,0 +1,83 @@
+"""EWF media read chunk by chunk with zlib: byte-identical to the acquired disk, and
+a chunk that fails its checksum is libewf's to read."""
+
+from __future__ import annotations
+
+import container_images as media
+import pytest
+
+from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayout
+from lensprint.worker.evidence.sources import EwfMedia
+
+
+def _stream(source, size: int, step: int) -> bytes:
+    return b"".join(source.read_at(offset, min(step, size - offset))
+                    for offset in range(0, size, step))
+
+
+@pytest.mark.parametrize(("compression", "segment_bytes"), [
+    ("deflate:fast", None), ("deflate:best", None), ("none", None), ("none", 1 << 20)])
+def test_the_media_stream_is_the_acquired_disk(tmp_path, compression, segment_bytes):
+    card = media.sd_card(tmp_path / "build")
+    segments = media.ewf(card.disk, tmp_path / "card", compression=compression,
+                         segment_bytes=segment_bytes)
+    assert (len(segments) > 1) == bool(segment_bytes)
+    disk = card.disk.read_bytes()
+    handle = EwfMedia([str(s) for s in segments])
+    try:
+        assert handle.inflater == "zlib"
+        assert handle.size == len(disk)
+        # Long reads (verification, hashing) and TSK's sector-sized ones alike.
+        assert _stream(handle, handle.size, 4 << 20) == disk
+        for offset, length in ((0, 512), (32768 - 7, 20), (len(disk) - 300, 300),
+                               (1 << 20, 70000)):
+            assert handle.read_at(offset, length) == disk[offset:offset + length]
+    finally:
+        handle.close()
+
+
+def test_a_chunk_failing_its_checksum_is_read_by_libewf(tmp_path):
+    card = media.sd_card(tmp_path / "build")
+    e01 = media.ewf(card.disk, tmp_path / "card", compression="none")[0]
+    chunks = EwfChunks([str(e01)], card.disk.stat().st_size)
+    # The first chunk of the first photo: stored uncompressed with its Adler-32.
+    disk = card.disk.read_bytes()
+    photo = next(iter(card.partitions["p1"].live.values()))
+    index = disk.index(photo[:4096]) // chunks.chunk_size
+    stored = chunks.chunk(index)
+    assert stored == disk[index * chunks.chunk_size:(index + 1) * chunks.chunk_size]
+    chunks.close()
+    image = bytearray(e01.read_bytes())
+    at = image.index(stored[:4096]) + 100
+    image[at] ^= 0xFF
+    e01.write_bytes(bytes(image))
+
+    handle = EwfMedia([str(e01)])
+    try:
+        assert handle._chunks.chunk(index) is None
+        span = (index * chunks.chunk_size, chunks.chunk_size)
+        try:
+            expected = handle._libewf_read(*span)
+        except OSError as exc:
+            with pytest.raises(OSError, match="EWF read"):
+                handle.read_at(*span)
+            assert "EWF read" in str(exc)
+        else:
+            assert handle.read_at(*span) == expected
+        # The chunks around it still come from zlib, and are the disk's.
+        before = ((index - 1) * chunks.chunk_size, chunks.chunk_size)
+        assert handle._chunks.chunk(index - 1) == disk[before[0]:before[0] + before[1]]
+    finally:
+        handle.close()
+
+
+def test_a_set_this_reader_cannot_follow_is_left_to_libewf(tmp_path):
+    card = media.sd_card(tmp_path / "build")
+    segments = media.ewf(card.disk, tmp_path / "card", segment_bytes=1 << 20,
+                         compression="none")
+    with pytest.raises(UnsupportedLayout, match="chunks in tables"):
+        EwfChunks([str(segments[0])], card.disk.stat().st_size)  # later segments absent
+    not_ewf = tmp_path / "x.E01"
+    not_ewf.write_bytes(b"EVF2\r\n\x81\x00" + bytes(500))
+    with pytest.raises(UnsupportedLayout, match="not an EWF-E01"):
+        EwfChunks([str(not_ewf)], 1 << 20)

@@ -1,0 +1,219 @@
+"""EWF-E01 media chunks located from the section chain and inflated with Python's zlib.
+
+The libewf-python wheel is built without zlib, so libewf inflates with its own
+fallback decoder: about 5 MB/s on photo data, where CPython's zlib inflates the
+same chunks at hundreds of MB/s (bench/ingest.py --containers). libewf stays the
+reference: it opens and checks the set, gives the metadata and hashes, and reads
+every chunk this reader cannot vouch for.
+
+Layout (libewf's documentation, J. Metz, "Expert Witness Compression Format
+(EWF)", §2–§3): each segment file is a 13-byte file header and a chain of
+sections, each a 76-byte descriptor (type, next offset, size, Adler-32). The
+``volume`` (or ``disk``) section gives chunk count, sectors per chunk and bytes
+per sector; each ``table`` section lists 32-bit chunk offsets (relative to the
+table's 64-bit base offset; the most significant bit marks a zlib-compressed
+chunk). A chunk ends where the next one starts, the table's last one where its
+``sectors`` section (or, in EnCase 1 and SMART files, the table section) ends.
+An uncompressed chunk carries an Adler-32 of its data; a compressed one is a
+zlib stream, whose own Adler-32 zlib checks.
+
+Every chunk is checked (its checksum and its inflated size); one that fails, or
+a table whose entries fail their Adler-32, is handed to libewf, so the bytes
+returned are libewf's whenever the two could differ.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import sys
+import zlib
+from array import array
+from bisect import bisect_right
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from lensprint.worker.evidence_io import open_read_only
+
+_SIGNATURE = b"EVF\x09\x0d\x0a\xff\x00"
+_FILE_HEADER = 13
+_DESCRIPTOR = struct.Struct("<16sQQ40xI")  # type, next, size, (padding), Adler-32
+_TABLE_HEADER = struct.Struct("<I4xQ4xI")  # entries, base offset, Adler-32
+_MAX_SECTIONS = 1 << 20  # per segment: a chain longer than this is a loop
+_CACHED_TABLES = 8  # entry arrays kept (≤ 256 KiB each), so memory stays flat
+_COMPRESSED = 1 << 31
+
+
+class UnsupportedLayout(Exception):
+    """The set is not one this reader locates chunks in (libewf reads all of it)."""
+
+
+@dataclass(frozen=True)
+class _Table:
+    segment: int  # index into the segment files
+    first_chunk: int  # media chunk number of its first entry
+    count: int
+    entries_at: int  # file offset of the entry array
+    base: int  # what entry offsets are relative to
+    data_end: int  # where the table's last chunk ends
+
+
+def _adler(data: bytes) -> int:
+    return zlib.adler32(data) & 0xFFFFFFFF
+
+
+class EwfChunks:
+    """Chunk locations of an EWF-E01 set; ``chunk(i)`` is chunk i's bytes or None.
+
+    Parameters
+    ----------
+    paths : sequence of str
+        The segment files in order (``.E01``, ``.E02`` …), as libewf globbed them.
+    media_size : int
+        libewf's media size; a volume section that disagrees is not trusted.
+
+    Raises
+    ------
+    UnsupportedLayout
+        EWF2 (``.Ex01``), logical (``.L01``) or a chain this reader does not follow.
+    OSError
+        A segment cannot be opened read-only.
+    """
+
+    def __init__(self, paths: Sequence[str], media_size: int) -> None:
+        self._fds: list[int] = []
+        self._entries: OrderedDict[int, array | None] = OrderedDict()
+        try:
+            for path in paths:
+                self._fds.append(open_read_only(Path(path)))
+            self.chunk_size, chunk_count = self._locate(media_size)
+        except BaseException:
+            self.close()
+            raise
+        self._last_size = media_size - (chunk_count - 1) * self.chunk_size
+        self.chunk_count = chunk_count
+
+    def _locate(self, media_size: int) -> tuple[int, int]:
+        volume: tuple[int, int, int] | None = None
+        self._tables: list[_Table] = []
+        for segment, fd in enumerate(self._fds):
+            head = os.pread(fd, _FILE_HEADER, 0)
+            if len(head) < _FILE_HEADER or head[:8] != _SIGNATURE or \
+                    struct.unpack_from("<H", head, 9)[0] != segment + 1:
+                raise UnsupportedLayout(f"segment {segment + 1}: not an EWF-E01 segment header")
+            volume = self._sections(segment, fd, volume)
+        if volume is None:
+            raise UnsupportedLayout("no volume section")
+        chunk_count, chunk_size, sectors_bytes = volume
+        located = sum(t.count for t in self._tables)
+        if chunk_size <= 0 or located != chunk_count or sectors_bytes != media_size or \
+                not (chunk_count - 1) * chunk_size < media_size <= chunk_count * chunk_size:
+            raise UnsupportedLayout(f"{located} chunks in tables, {chunk_count} in the volume "
+                                    f"section of {sectors_bytes} bytes (libewf: {media_size})")
+        self._starts = [t.first_chunk for t in self._tables]
+        return chunk_size, chunk_count
+
+    def _sections(self, segment: int, fd: int,
+                  volume: tuple[int, int, int] | None) -> tuple[int, int, int] | None:
+        offset, sectors_end = _FILE_HEADER, None
+        for _ in range(_MAX_SECTIONS):
+            raw = os.pread(fd, _DESCRIPTOR.size, offset)
+            if len(raw) < _DESCRIPTOR.size:
+                raise UnsupportedLayout(f"segment {segment + 1} ends inside a section descriptor")
+            kind, following, size, checksum = _DESCRIPTOR.unpack(raw)
+            if _adler(raw[:72]) != checksum:
+                raise UnsupportedLayout(f"segment {segment + 1}: section descriptor at {offset} "
+                                        "fails its Adler-32")
+            kind, data_at = kind.rstrip(b"\0"), offset + _DESCRIPTOR.size
+            if kind in (b"volume", b"disk") and volume is None:
+                volume = _volume(os.pread(fd, min(size - _DESCRIPTOR.size, 1052), data_at))
+            elif kind == b"sectors":
+                sectors_end = offset + size
+            elif kind == b"table":
+                self._table(segment, fd, data_at, sectors_end or offset + size)
+            if kind in (b"next", b"done") or following <= offset:
+                return volume
+            offset = following
+        raise UnsupportedLayout(f"segment {segment + 1}: section chain does not end")
+
+    def _table(self, segment: int, fd: int, data_at: int, data_end: int) -> None:
+        raw = os.pread(fd, _TABLE_HEADER.size, data_at)
+        if len(raw) < _TABLE_HEADER.size:
+            raise UnsupportedLayout(f"segment {segment + 1}: table header cut short")
+        count, base, checksum = _TABLE_HEADER.unpack(raw)
+        if _adler(raw[:20]) != checksum:
+            raise UnsupportedLayout(f"segment {segment + 1}: table header fails its Adler-32")
+        first = self._tables[-1].first_chunk + self._tables[-1].count if self._tables else 0
+        self._tables.append(_Table(segment, first, count, data_at + _TABLE_HEADER.size, base,
+                                   data_end))
+
+    def _table_entries(self, index: int) -> array | None:
+        if index in self._entries:
+            self._entries.move_to_end(index)
+            return self._entries[index]
+        table = self._tables[index]
+        raw = os.pread(self._fds[table.segment], 4 * table.count + 4, table.entries_at)
+        entries: array | None = None
+        # The footer checksum guards the offsets; a failed one leaves the table
+        # to libewf, which falls back on the table2 mirror.
+        if len(raw) == 4 * table.count + 4 and \
+                _adler(raw[:-4]) == struct.unpack_from("<I", raw, len(raw) - 4)[0]:
+            entries = array("I")  # 4 bytes on every platform CPython builds for
+            entries.frombytes(raw[:-4])
+            if sys.byteorder == "big":
+                entries.byteswap()
+        self._entries[index] = entries
+        while len(self._entries) > _CACHED_TABLES:
+            self._entries.popitem(last=False)
+        return entries
+
+    def expected_size(self, chunk: int) -> int:
+        """Bytes chunk ``chunk`` holds (the media's last chunk may be short)."""
+        return self._last_size if chunk == self.chunk_count - 1 else self.chunk_size
+
+    def chunk(self, index: int) -> bytes | None:
+        """Chunk ``index``'s media bytes, or None when its stored form fails a check."""
+        table_index = bisect_right(self._starts, index) - 1
+        table = self._tables[table_index]
+        entries = self._table_entries(table_index)
+        if entries is None:
+            return None
+        position = index - table.first_chunk
+        entry = entries[position]
+        start = table.base + (entry & ~_COMPRESSED)
+        end = table.base + (entries[position + 1] & ~_COMPRESSED) \
+            if position + 1 < table.count else table.data_end
+        if not 0 < end - start <= 2 * self.chunk_size + 64:
+            return None  # e.g. EnCase 6.7.1's overflowed 31-bit offsets
+        stored = os.pread(self._fds[table.segment], end - start, start)
+        want = self.expected_size(index)
+        if entry & _COMPRESSED:
+            try:
+                data = zlib.decompress(stored)
+            except zlib.error:
+                return None
+            return data if len(data) == want else None
+        if len(stored) < want + 4:
+            return None
+        data = stored[:want]
+        return data if _adler(data) == struct.unpack_from("<I", stored, want)[0] else None
+
+    def close(self) -> None:
+        for fd in self._fds:
+            os.close(fd)
+        self._fds.clear()
+
+
+def _volume(data: bytes) -> tuple[int, int, int]:
+    """(chunk count, chunk bytes, media bytes) of a volume section's data.
+
+    The EnCase/FTK form is 1052 bytes with a 64-bit sector count at 16; the
+    original specification's 94-byte form (SMART) has a 32-bit one.
+    """
+    if len(data) < 24:
+        raise UnsupportedLayout("volume section cut short")
+    chunks, sectors_per_chunk, bytes_per_sector = struct.unpack_from("<III", data, 4)
+    sectors = struct.unpack_from("<Q" if len(data) >= 1052 else "<I", data, 16)[0]
+    return chunks, sectors_per_chunk * bytes_per_sector, sectors * bytes_per_sector
