@@ -293,55 +293,69 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     image = work / f"{label}.fat32"
     _fat32_image(folder, image)
     # Compressed as FTK Imager and EnCase write them by default, and uncompressed
-    # (ewfacquire's default): libewf's inflate is then the whole difference.
+    # (ewfacquire's default): the inflate is then the whole difference.
     for suffix, compression in (("", "deflate:fast"), ("-none", "none")):
         subprocess.run(["ewfacquire", "-u", "-q", "-c", compression, "-t",
                         str(work / f"{label}{suffix}"), str(image)], check=True,
                        capture_output=True)
-    e01 = work / f"{label}.E01"
+    e01, e01_none = work / f"{label}.E01", work / f"{label}-none.E01"
     t0 = time.perf_counter()
     for path in paths:
         cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
     decode_s = time.perf_counter() - t0
     # Interleaved and repeated (best of REPEATS, fresh database each): the machine is
     # shared, and a burst of load on one side would otherwise decide the ratio.
+    # "_verified" rows also recompute the image's stored MD5 (ingest's default).
+    runs = (("folder", folder, False), ("e01", e01, False),
+            ("e01_uncompressed", e01_none, False), ("raw", image, False),
+            ("e01_verified", e01, True), ("e01_uncompressed_verified", e01_none, True))
     timings: dict[str, float] = {}
+    registered: dict[str, int] = {}
     for repeat in range(_REPEATS):
-        for name, source in (("folder", folder), ("e01", e01),
-                             ("e01_uncompressed", work / f"{label}-none.E01"), ("raw", image)):
+        for name, source, verify in runs:
             url = f"sqlite:///{work / f'{label}-{name}-{repeat}.db'}"
             api.init_database(url)
             engine = make_engine(url)
             t0 = time.perf_counter()
             summary = register_paths(session_factory(engine), [source], "bench",
-                                     verify_containers=False)
+                                     verify_containers=verify)
             timings[name] = min(timings.get(name, float("inf")), time.perf_counter() - t0)
             engine.dispose()
-            if summary.registered != len(paths):
-                raise RuntimeError(f"{label} {name}: {summary.registered} of {len(paths)} "
-                                   "registered")
+            registered[name] = summary.registered
+    if set(registered.values()) != {registered["folder"]}:
+        raise RuntimeError(f"{label}: registered counts differ: {registered}")
     media = EwfMedia([str(e01)])
     t0 = time.perf_counter()
     _, stored = integrity.ewf_acquisition(media)
     outcome = integrity.verify_ewf(media, stored)
     verify_s = time.perf_counter() - t0
+    # The same media through libewf's own inflate (the wheel has no zlib), for scale.
+    t0 = time.perf_counter()
+    for offset in range(0, media.size, 4 << 20):
+        media._libewf_read(offset, min(4 << 20, media.size - offset))
+    libewf_s = time.perf_counter() - t0
     media.close()
-    return {
-        "photos": len(paths),
+    n = registered["folder"]
+    row: dict[str, float | int | str] = {
+        "photos": n,
+        "files": len(paths),
         "megabytes": sum(p.stat().st_size for p in paths) / 1e6,
+        "e01_megabytes": e01.stat().st_size / 1e6,
+        "media_megabytes": media.size / 1e6,
+        "e01_inflater": media.inflater,
         "bare_decode_files_per_s": rate(len(paths), decode_s),
-        "folder_registration_files_per_s": rate(len(paths), timings["folder"]),
-        "e01_registration_files_per_s": rate(len(paths), timings["e01"]),
-        "raw_registration_files_per_s": rate(len(paths), timings["raw"]),
-        "e01_uncompressed_registration_files_per_s": rate(len(paths),
-                                                          timings["e01_uncompressed"]),
-        "e01_vs_folder": timings["folder"] / timings["e01"],
-        "e01_uncompressed_vs_folder": timings["folder"] / timings["e01_uncompressed"],
-        "raw_vs_folder": timings["folder"] / timings["raw"],
+    }
+    for name, _, _ in runs:
+        row[f"{name}_registration_files_per_s"] = rate(n, timings[name])
+    for name, _, _ in runs[1:]:
+        row[f"{name}_vs_folder"] = timings["folder"] / timings[name]
+    row.update({
         "e01_registration_vs_bare_decode": decode_s / timings["e01"],
         "e01_verification_mb_per_s": media.size / 1e6 / verify_s,
+        "e01_libewf_inflate_mb_per_s": media.size / 1e6 / libewf_s,
         "e01_verification": outcome.status,
-    }
+    })
+    return row
 
 
 def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]:
@@ -385,15 +399,29 @@ def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]
             "carving_mb_per_s": image.stat().st_size / 1e6 / carve_s}
 
 
+def _copied(files: list[Path], folder: Path) -> Path:
+    """``files`` copied under short FAT-safe names (100 per folder), suffixes kept."""
+    import shutil
+
+    for index, path in enumerate(files):
+        target = folder / f"d{index // 100:02d}" / f"{index:04d}{path.suffix}"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, target)
+    return folder
+
+
 def container_bench(argv: list[str]) -> None:
     """Registration inside an E01 and a raw FAT32 image against a folder; memory vs N.
 
     Run: ``python bench/ingest.py --containers [--n 2000] [--small-n 100] [--size 640x480]``
     (writes ``bench/results/ingest_containers.json``). Real photos: every JPEG of
-    ``../shared/realdev`` (skipped with a message when absent).
+    ``../shared/realdev``, and every file of ``../shared/corpus`` (each skipped with a
+    message when absent). Each throughput row times registration in a folder, a
+    compressed and an uncompressed E01 and a raw image, without and with the stored
+    hash verification (``_verified``), and the E01's inflate rate by zlib and by
+    libewf alone.
     """
     import os
-    import shutil
     import sys
 
     parser = argparse.ArgumentParser(description=container_bench.__doc__.splitlines()[0])
@@ -421,15 +449,20 @@ def container_bench(argv: list[str]) -> None:
         real_jpegs = sorted(p for p in realdev.rglob("*")
                             if p.suffix.lower() in (".jpg", ".jpeg")) if realdev.is_dir() else []
         if real_jpegs:
-            real = work / "real"
-            for index, path in enumerate(real_jpegs):
-                target = real / f"d{index // 100:02d}" / f"{index:04d}{path.suffix}"
-                target.parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy(path, target)
+            real = _copied(real_jpegs, work / "real")
             result["real_realdev"] = _throughput_row("real", real, work)
             result["carving_real_realdev"] = _carving_row(real, work, "real")
         else:
             result["real_realdev"] = f"skipped: {realdev} not found"
+        # Every corpus file (TIFF, MPO, HEIC, THM, non-images too), as a card would hold.
+        corpus = realdev.parent / "corpus"
+        corpus_files = sorted(p for p in corpus.rglob("*") if p.is_file()) \
+            if corpus.is_dir() else []
+        if corpus_files:
+            result["real_corpus"] = _throughput_row("corpus",
+                                                    _copied(corpus_files, work / "corpus"), work)
+        else:
+            result["real_corpus"] = f"skipped: {corpus} not found"
         # Flat memory: `lensprint ingest --no-wait` of a raw FAT32 image with small-n
         # photos and of a --large-image-mb one (sparse) with the n photos.
         small = work / "small"

@@ -46,7 +46,7 @@ _CACHED_TABLES = 8  # entry arrays kept (≤ 256 KiB each), so memory stays flat
 _COMPRESSED = 1 << 31
 
 
-class UnsupportedLayout(Exception):
+class UnsupportedLayoutError(Exception):
     """The set is not one this reader locates chunks in (libewf reads all of it)."""
 
 
@@ -76,7 +76,7 @@ class EwfChunks:
 
     Raises
     ------
-    UnsupportedLayout
+    UnsupportedLayoutError
         EWF2 (``.Ex01``), logical (``.L01``) or a chain this reader does not follow.
     OSError
         A segment cannot be opened read-only.
@@ -102,15 +102,16 @@ class EwfChunks:
             head = os.pread(fd, _FILE_HEADER, 0)
             if len(head) < _FILE_HEADER or head[:8] != _SIGNATURE or \
                     struct.unpack_from("<H", head, 9)[0] != segment + 1:
-                raise UnsupportedLayout(f"segment {segment + 1}: not an EWF-E01 segment header")
+                raise UnsupportedLayoutError(
+                    f"segment {segment + 1}: not an EWF-E01 segment header")
             volume = self._sections(segment, fd, volume)
         if volume is None:
-            raise UnsupportedLayout("no volume section")
+            raise UnsupportedLayoutError("no volume section")
         chunk_count, chunk_size, sectors_bytes = volume
         located = sum(t.count for t in self._tables)
         if chunk_size <= 0 or located != chunk_count or sectors_bytes != media_size or \
                 not (chunk_count - 1) * chunk_size < media_size <= chunk_count * chunk_size:
-            raise UnsupportedLayout(f"{located} chunks in tables, {chunk_count} in the volume "
+            raise UnsupportedLayoutError(f"{located} chunks in tables, {chunk_count} in the volume "
                                     f"section of {sectors_bytes} bytes (libewf: {media_size})")
         self._starts = [t.first_chunk for t in self._tables]
         return chunk_size, chunk_count
@@ -121,11 +122,12 @@ class EwfChunks:
         for _ in range(_MAX_SECTIONS):
             raw = os.pread(fd, _DESCRIPTOR.size, offset)
             if len(raw) < _DESCRIPTOR.size:
-                raise UnsupportedLayout(f"segment {segment + 1} ends inside a section descriptor")
+                raise UnsupportedLayoutError(
+                    f"segment {segment + 1} ends inside a section descriptor")
             kind, following, size, checksum = _DESCRIPTOR.unpack(raw)
             if _adler(raw[:72]) != checksum:
-                raise UnsupportedLayout(f"segment {segment + 1}: section descriptor at {offset} "
-                                        "fails its Adler-32")
+                raise UnsupportedLayoutError(
+                    f"segment {segment + 1}: section descriptor at {offset} fails its Adler-32")
             kind, data_at = kind.rstrip(b"\0"), offset + _DESCRIPTOR.size
             if kind in (b"volume", b"disk") and volume is None:
                 volume = _volume(os.pread(fd, min(size - _DESCRIPTOR.size, 1052), data_at))
@@ -136,15 +138,15 @@ class EwfChunks:
             if kind in (b"next", b"done") or following <= offset:
                 return volume
             offset = following
-        raise UnsupportedLayout(f"segment {segment + 1}: section chain does not end")
+        raise UnsupportedLayoutError(f"segment {segment + 1}: section chain does not end")
 
     def _table(self, segment: int, fd: int, data_at: int, data_end: int) -> None:
         raw = os.pread(fd, _TABLE_HEADER.size, data_at)
         if len(raw) < _TABLE_HEADER.size:
-            raise UnsupportedLayout(f"segment {segment + 1}: table header cut short")
+            raise UnsupportedLayoutError(f"segment {segment + 1}: table header cut short")
         count, base, checksum = _TABLE_HEADER.unpack(raw)
         if _adler(raw[:20]) != checksum:
-            raise UnsupportedLayout(f"segment {segment + 1}: table header fails its Adler-32")
+            raise UnsupportedLayoutError(f"segment {segment + 1}: table header fails its Adler-32")
         first = self._tables[-1].first_chunk + self._tables[-1].count if self._tables else 0
         self._tables.append(_Table(segment, first, count, data_at + _TABLE_HEADER.size, base,
                                    data_end))
@@ -213,7 +215,7 @@ def _volume(data: bytes) -> tuple[int, int, int]:
     original specification's 94-byte form (SMART) has a 32-bit one.
     """
     if len(data) < 24:
-        raise UnsupportedLayout("volume section cut short")
+        raise UnsupportedLayoutError("volume section cut short")
     chunks, sectors_per_chunk, bytes_per_sector = struct.unpack_from("<III", data, 4)
     sectors = struct.unpack_from("<Q" if len(data) >= 1052 else "<I", data, 16)[0]
     return chunks, sectors_per_chunk * bytes_per_sector, sectors * bytes_per_sector

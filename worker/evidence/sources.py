@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
-from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayout
+from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayoutError
 from lensprint.worker.evidence_io import open_read_only
 
 
@@ -195,7 +195,7 @@ def _zlib_chunks(paths: Sequence[str], media_size: int) -> EwfChunks | None:
     """The fast chunk reader for this set, or None where libewf reads alone."""
     try:
         return EwfChunks(paths, media_size)
-    except (UnsupportedLayout, OSError):
+    except (UnsupportedLayoutError, OSError):
         return None
 
 

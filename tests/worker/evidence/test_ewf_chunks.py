@@ -6,7 +6,7 @@ from __future__ import annotations
 import container_images as media
 import pytest
 
-from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayout
+from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayoutError
 from lensprint.worker.evidence.sources import EwfMedia
 
 
@@ -75,9 +75,9 @@ def test_a_set_this_reader_cannot_follow_is_left_to_libewf(tmp_path):
     card = media.sd_card(tmp_path / "build")
     segments = media.ewf(card.disk, tmp_path / "card", segment_bytes=1 << 20,
                          compression="none")
-    with pytest.raises(UnsupportedLayout, match="chunks in tables"):
+    with pytest.raises(UnsupportedLayoutError, match="chunks in tables"):
         EwfChunks([str(segments[0])], card.disk.stat().st_size)  # later segments absent
     not_ewf = tmp_path / "x.E01"
     not_ewf.write_bytes(b"EVF2\r\n\x81\x00" + bytes(500))
-    with pytest.raises(UnsupportedLayout, match="not an EWF-E01"):
+    with pytest.raises(UnsupportedLayoutError, match="not an EWF-E01"):
         EwfChunks([str(not_ewf)], 1 << 20)
