@@ -20,6 +20,7 @@ from sqlalchemy.orm import Session
 
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.report.case_summary import summarise_case
+from lensprint.plugin.report.containers import container_lines, container_records
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import current_model, load_registry
@@ -41,6 +42,9 @@ class Report:
     fmt: str
     text: str
     provenance: Provenance
+    # The case's disk images and archives (`containers.container_records`): in the
+    # table's header, and in the sidecar of CSV/JSON (whose documents stay rows).
+    containers: tuple[dict, ...] = ()
 
 
 def build_report(session: Session, url: str, case: str, fmt: str,
@@ -72,13 +76,16 @@ def build_report(session: Session, url: str, case: str, fmt: str,
     else:
         model_id, model_version = view.model_id, view.model_version
     provenance = Provenance.build(url, case, model_version, model_id, rows, shown, selection)
+    containers = tuple(container_records(session, find_case(session, case).id)) \
+        if fmt != "html" else ()  # the HTML case summary has its own section
     if fmt == "csv":
         text = to_csv(shown)
     elif fmt == "json":
         text = to_json(shown)
     elif fmt == "table":
         text = to_table(shown, title=f"camera-match report — case {case}",
-                        header=[*provenance.lines(), PROBABILITY_MEANING])
+                        header=[*provenance.lines(), *container_lines(containers),
+                                PROBABILITY_MEANING])
     else:
         # Imported here: its plots need matplotlib, half a second that the
         # other formats (and every `lensprint report` in a script) should not pay.
@@ -86,7 +93,7 @@ def build_report(session: Session, url: str, case: str, fmt: str,
 
         summary = summarise_case(session, find_case(session, case).id, rows)
         text = to_html(shown, provenance, summary, view, PROBABILITY_MEANING)
-    return Report(fmt, text, provenance)
+    return Report(fmt, text, provenance, containers)
 
 
 def write_report(report: Report, out: str | os.PathLike[str]) -> list[Path]:
@@ -102,7 +109,8 @@ def write_report(report: Report, out: str | os.PathLike[str]) -> list[Path]:
     written = [out]
     if report.fmt in ("csv", "json"):
         sidecar = out.with_name(out.name + SIDECAR_SUFFIX)
-        sidecar.write_text(json.dumps(report.provenance.to_json(), indent=1,
+        sidecar.write_text(json.dumps({**report.provenance.to_json(),
+                                       "containers": list(report.containers)}, indent=1,
                                       ensure_ascii=False) + "\n", encoding="utf-8")
         written.append(sidecar)
     return written

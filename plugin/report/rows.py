@@ -19,6 +19,8 @@ from sqlalchemy.orm import Session
 
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.fingerprints.views import UNIT_FIELDS, empty_unit_columns, unit_columns
+from lensprint.plugin.report.containers import containers_of
+from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.evidence import CaseItem, EvidenceFile
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
@@ -34,7 +36,8 @@ REPORT_FIELDS += ("deleted",)
 # Added keys (SPEC allows additions): measurement quality, EXIF context, provenance.
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
-                "model_version", "algorithm_version", "carved", *UNIT_FIELDS)
+                "model_version", "algorithm_version", "carved", *UNIT_FIELDS,
+                "containers")
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -131,6 +134,8 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
     flags = _analysis_flags(session, ids)
     matches = _newest_matches(session, case.id)
     units = unit_columns(session, case.id)  # sensor fingerprints (issue #15)
+    known_containers = set(session.scalars(  # disk images and archives (issue #16)
+        select(ContainerEvidence.path).where(ContainerEvidence.case_id == case.id)))
     rows = []
     for file_id, file_paths in paths.items():
         job, record, estimate = jobs.get(file_id), exifs.get(file_id), estimates.get(file_id)
@@ -172,6 +177,7 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "algorithm_version": job.algorithm_version if job else None,
             "carved": carved[file_id],
             **{name: unit[name] for name in UNIT_FIELDS},
+            "containers": containers_of(file_paths, known_containers),
         })
     return rows
 

@@ -204,3 +204,61 @@ def test_container_rows_on_sqlite_and_postgresql(tmp_path, database_url):
         engine.dispose()
     assert summary.registered == 2 and summary.deleted == 1
     assert again.new_files == 0 and again.already_in_case == 2
+
+
+def test_table_and_json_reports_show_each_container(tmp_path, sqlite_url, monkeypatch):
+    from lensprint.plugin.ingest import register_paths
+
+    card = media.sd_card(tmp_path / "build", seed=61)
+    seized = tmp_path / "seized"
+    seized.mkdir()
+    e01 = media.ewf(card.disk, seized / "card")[0]
+    split = media.ewf(card.disk, tmp_path / "split", segment_bytes=1 << 20, compression="none")
+    (seized / "missing").mkdir()
+    shutil.copy(split[0], seized / "missing" / split[0].name)  # no .E02 and after
+    broken = media.photos(62, ["a.jpg"])
+    media.zip_of(tmp_path / "inner.zip", broken)
+    media.zip_of(seized / "phone.zip", {
+        "DCIM/IMG_0100.JPG": media.photos(63, ["x"])["x"],
+        "backup/inner.zip": (tmp_path / "inner.zip").read_bytes()[:200]})  # cut short
+    api.init_database(sqlite_url)
+    engine = make_engine(sqlite_url)
+    try:
+        register_paths(session_factory(engine), [seized], "report")
+    finally:
+        engine.dispose()
+
+    monkeypatch.setenv("COLUMNS", "200")
+    table = api.report("report", "table", database_url=sqlite_url)
+    lines = table.splitlines()
+    card_line = next(line for line in lines if line.startswith(f"container: {e01}:"))
+    assert f"sha256 {media.sha256(e01.read_bytes())}" in card_line
+    assert f"{e01.stat().st_size} bytes" in card_line and "dos partitions" in card_line
+    assert "stored hash verified (MD5 " in card_line
+    assert "6 files found, 2 deleted, 0 failures" in card_line
+    zip_line = next(line for line in lines if line.startswith(f"container: {seized}/phone.zip:"))
+    assert "zip;" in zip_line and "1 files found, 0 deleted, 1 failures" in zip_line
+    assert f"  failed: {seized}/phone.zip!/backup/inner.zip: corrupt_archive: " in table
+    missing = seized / "missing" / split[0].name
+    assert f"container: {missing} could not be opened" in lines
+    assert f"  failed: {missing}: ewf_incomplete: " in table
+
+    out = tmp_path / "report.json"
+    rows = json.loads(api.report("report", "json", database_url=sqlite_url, out=out))
+    by_path = {row["path"]: row for row in rows}
+    live, deleted = card.expected(e01)
+    assert all(by_path[p]["containers"] == [str(e01)] for p in {**live, **deleted})
+    assert by_path[f"{seized}/phone.zip!/DCIM/IMG_0100.JPG"]["containers"] == \
+        [f"{seized}/phone.zip"]
+    sidecar = json.loads(out.with_name("report.json.provenance.json").read_text())
+    records = {r["path"]: r for r in sidecar["containers"]}
+    assert set(records) == {str(e01), f"{seized}/phone.zip", str(missing)}
+    card_record = records[str(e01)]
+    assert (card_record["kind"], card_record["verification"], card_record["files_found"],
+            card_record["deleted_found"]) == ("ewf", "verified", 6, 2)
+    assert card_record["sha256"] == media.sha256(e01.read_bytes())
+    assert card_record["acquisition"]["case_number"] == "CASE-16"
+    assert [f["code"] for f in records[f"{seized}/phone.zip"]["failures"]] == \
+        ["corrupt_archive"]
+    assert records[str(missing)]["kind"] is None
+    assert records[str(missing)]["failures"][0]["code"] == "ewf_incomplete"

@@ -17,6 +17,12 @@ class ContainerError(Exception):
         self.code = code
 
 
+# The reasons `opening.open_media` gives: the container file itself could not be
+# opened, so no container record exists; the report lists these beside the containers.
+OPEN_MEDIA_CODES = frozenset({"ewf_segments_unreadable", "ewf_incomplete", "ewf_open_failed",
+                              "open_failed"})
+
+
 @dataclass(frozen=True)
 class Member:
     """A file inside a container.

@@ -26,14 +26,14 @@ def _from_csv(record: dict[str, str]) -> dict:
     row = {}
     for key, cell in record.items():
         if cell == "":
-            row[key] = [] if key in ("paths", "flags", "unit_pces") else None
+            row[key] = [] if key in ("paths", "flags", "unit_pces", "containers") else None
         elif key == "unit_pces":  # sensor fingerprints' PCE per unit (issue #15)
             row[key] = [json.loads(v) for v in cell.split(";")]
         elif key in _NUMBERS:
             row[key] = _NUMBERS[key](cell)
         elif key in ("deleted", "carved"):
             row[key] = {"True": True, "False": False}[cell]
-        elif key in ("paths", "flags"):
+        elif key in ("paths", "flags", "containers"):
             row[key] = [csv_text_value(v) for v in cell.split(";")]
         else:
             row[key] = csv_text_value(cell)

@@ -46,9 +46,9 @@ def test_one_query_per_table_not_per_image(report_case):
     finally:
         engine.dispose()
     assert len(rows) == 10
-    # case, items, jobs, EXIF, distortion, flags, matches, unit matches: per-image queries
-    # would be > 10.
-    assert len(statements) == 8, statements
+    # case, items, jobs, EXIF, distortion, flags, matches, unit matches, container paths:
+    # per-image queries would be > 10.
+    assert len(statements) == 9, statements
 
 
 def _names(report_case, rows) -> set[str]:
