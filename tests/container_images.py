@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+import struct
 import subprocess
 import zipfile
 from dataclasses import dataclass, field
@@ -167,3 +168,88 @@ def sd_card(folder: Path, seed: int = 5) -> CardSet:
     fat.image.unlink()
     ext.image.unlink()
     return CardSet(disk, {"p1": fat, "p2": ext})
+
+
+def ntfs(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int = 16) -> Volume:
+    """An NTFS image (mkntfs) with ``files`` in its root (ntfscp); ``delete`` deleted.
+
+    Debian's ntfs-3g ships no tool that deletes without mounting, so the deletion is
+    done on the image's bytes as NTFS itself does it (Carrier 2005, ch. 11–13): the
+    MFT entry's in-use flag is cleared, its bit in $MFT's $BITMAP and its clusters'
+    bits in $Bitmap are cleared, and its entry leaves the directory's $I30 index
+    (the following entries move up; the index record's fixups are redone). TSK only
+    locates the structures (read-only); `ntfsundelete` then lists the file.
+    """
+    require("mkntfs", "ntfscp", "ntfsls")
+    with open(path, "wb") as handle:
+        handle.truncate(size_mib << 20)
+    _run("mkntfs", "-F", "-f", "-q", path)
+    staging = path.with_suffix(".files")
+    staging.mkdir()
+    for name, data in files.items():
+        (staging / name).write_bytes(data)
+        _run("ntfscp", "-q", path, staging / name, f"/{name}")
+    shutil.rmtree(staging)
+    for name in delete:
+        _ntfs_delete(path, name)
+    volume = Volume(path)
+    for name, data in files.items():
+        (volume.deleted if name in delete else volume.live)[name] = data
+    return volume
+
+
+def _ntfs_delete(image: Path, name: str) -> None:
+    import pytsk3
+
+    fs = pytsk3.FS_Info(pytsk3.Img_Info(str(image)))
+    block = fs.info.block_size
+    entry = next(e.info.meta.addr for e in fs.open_dir(path="/")
+                 if e.info.name.name.decode() == name)
+    data = bytearray(image.read_bytes())
+
+    def runs(inode: int, kind: int) -> list[tuple[int, int]]:
+        for attribute in fs.open_meta(inode=inode):
+            if int(attribute.info.type) == kind:
+                return [(int(r.addr), int(r.len)) for r in attribute]
+        raise AssertionError(f"MFT entry {inode} has no attribute {kind:#x}")
+
+    def clear_bit(inode: int, kind: int, bit: int) -> None:
+        start = runs(inode, kind)[0][0] * block  # the bitmaps here are one run
+        data[start + bit // 8] &= ~(1 << (bit % 8)) & 0xFF
+
+    # The MFT entry: in-use flag (offset 22) cleared; record size from the boot sector.
+    size_code = struct.unpack_from("<b", data, 0x40)[0]
+    record = block * size_code if size_code > 0 else 1 << -size_code
+    mft = runs(0, 0x80)[0][0] * block + entry * record
+    assert data[mft:mft + 4] == b"FILE"
+    flags = struct.unpack_from("<H", data, mft + 22)[0]
+    struct.pack_into("<H", data, mft + 22, flags & ~1)
+    clear_bit(0, 0xB0, entry)  # $MFT's $BITMAP
+    for start, count in runs(entry, 0x80):  # the file's clusters in $Bitmap
+        for cluster in range(start, start + count):
+            clear_bit(6, 0x80, cluster)
+    # The root directory's $INDEX_ALLOCATION: one INDX record here.
+    indx = runs(5, 0xA0)[0][0] * block
+    assert data[indx:indx + 4] == b"INDX"
+    usa_at, usa_count = struct.unpack_from("<HH", data, indx + 4)
+    usa = [struct.unpack_from("<H", data, indx + usa_at + 2 * i)[0] for i in range(usa_count)]
+    for i in range(1, usa_count):  # undo the fixups: each sector's last two bytes
+        struct.pack_into("<H", data, indx + i * SECTOR - 2, usa[i])
+    node = indx + 0x18
+    first, used = struct.unpack_from("<II", data, node)
+    at = node + first
+    while True:
+        reference, length = struct.unpack_from("<QH", data, at)
+        if reference & ((1 << 48) - 1) == entry:
+            break
+        assert not data[at + 12] & 2, f"{name} not in the root index"
+        at += length
+    end = node + used
+    data[at:end - length] = data[at + length:end]  # later entries move up; slack stays
+    struct.pack_into("<I", data, node + 4, used - length)
+    for i in range(1, usa_count):  # redo the fixups
+        sector_end = indx + i * SECTOR - 2
+        struct.pack_into("<H", data, indx + usa_at + 2 * i,
+                         struct.unpack_from("<H", data, sector_end)[0])
+        struct.pack_into("<H", data, sector_end, usa[0])
+    image.write_bytes(bytes(data))

@@ -262,3 +262,25 @@ def test_table_and_json_reports_show_each_container(tmp_path, sqlite_url, monkey
         ["corrupt_archive"]
     assert records[str(missing)]["kind"] is None
     assert records[str(missing)]["failures"][0]["code"] == "ewf_incomplete"
+
+
+def test_a_deleted_ntfs_photo_in_a_compressed_e01_is_registered_and_analysed(tmp_path,
+                                                                             sqlite_url):
+    photos = media.photos(71, ["IMG_0001.JPG", "IMG_0002.JPG"], size=(640, 480))
+    volume = media.ntfs(tmp_path / "p1.ntfs", photos, ["IMG_0001.JPG"])
+    disk = tmp_path / "laptop.dd"
+    media.mbr_disk(disk, [(volume.image, "7")])
+    e01 = media.ewf(disk, tmp_path / "laptop")[0]
+    api.init_database(sqlite_url)
+
+    result = api.ingest([e01], "ntfs", database_url=sqlite_url, processes=1)
+
+    assert result.summary.deleted == 1
+    files, items, jobs, containers, problems = _books(sqlite_url)
+    assert problems == [] and containers[str(e01)].verification == "verified"
+    for name, data in photos.items():
+        item = items[f"{e01}!/p1/{name}"]
+        assert files[item.file_id] == media.sha256(data)
+        assert item.deleted == (name == "IMG_0001.JPG") and item.inode >= 64
+        job = jobs[item.file_id]
+        assert job.status == JobStatus.DONE, (name, job.error_code, job.error_reason)

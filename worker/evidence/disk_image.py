@@ -12,6 +12,7 @@ such entries, hence TSK directly.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from itertools import chain
 
 import pytsk3
 
@@ -28,6 +29,8 @@ _MAX_DIRECTORY_DEPTH = 256
 _NTFS_RESERVED_ENTRIES = 16
 # TSK lists a FAT volume label as a file named "<label> (Volume Label Entry)".
 _FAT_LABEL = "(Volume Label Entry)"
+# Where deleted NTFS files whose parent folder is gone are placed (TSK's name).
+_ORPHANS = "$OrphanFiles"
 
 
 class _TskImage(pytsk3.Img_Info):
@@ -87,6 +90,7 @@ class DiskImage:
         self.filesystems: list[tuple[str, pytsk3.FS_Info | None, Problem | None]] = []
         # partition prefix → its bytes (for carving and carved files)
         self._volumes: dict[str, ByteSource] = {}
+        self._unlinked_cache: dict[int, dict[tuple[tuple[int, int], str], list[int]]] = {}
         try:
             volumes = pytsk3.Volume_Info(self._image)
         except OSError:
@@ -131,7 +135,12 @@ class DiskImage:
 
     def _walk_fs(self, prefix: str, fs: pytsk3.FS_Info) -> Iterator[Member | Problem]:
         claimed = bytearray((int(fs.info.block_count) + 7) // 8) if self._carve else None
-        for item in self._walk_files(prefix, fs):
+        folders: dict[tuple[int, int], str] = {}
+        files: set[int] = set()
+        items = self._walk_files(prefix, fs, folders, files)
+        if _is_ntfs(fs):
+            items = chain(items, self._unlinked_members(prefix, fs, folders, files))
+        for item in items:
             if claimed is not None and isinstance(item, Member):
                 _claim_blocks(fs, item.inode, claimed)
             yield item
@@ -150,10 +159,46 @@ class DiskImage:
         except OSError as exc:
             yield Problem(prefix, "carving_failed", f"unallocated space unreadable: {exc}")
 
-    def _walk_files(self, prefix: str, fs: pytsk3.FS_Info) -> Iterator[Member | Problem]:
+    def _unlinked_members(self, prefix: str, fs: pytsk3.FS_Info,
+                          folders: dict[tuple[int, int], str],
+                          files: set[int]) -> Iterator[Member]:
+        """Deleted NTFS files that no directory index lists any more.
+
+        Deleting a file on NTFS removes its entry from the folder's $I30 index; the
+        name may survive in the index slack, but without its MFT reference (the
+        entries that move up overwrite it), so TSK lists it with no metadata. The
+        MFT entry itself keeps its $FILE_NAME (name, parent) and $DATA until reused
+        (Carrier 2005, ch. 12–13; what ntfsundelete reads), so the entries are read
+        here: each unallocated file entry not already found, under its parent's path
+        when the parent is a walked folder of the same sequence number, else under
+        ``$OrphanFiles``.
+        """
+        for (parent, name), entries in sorted(self._unlinked(fs).items(),
+                                              key=lambda pair: pair[0][1]):
+            folder = folders.get(parent)
+            where = folder if folder is not None else _join(prefix, _ORPHANS)
+            for inode in entries:
+                if inode in files:
+                    continue
+                meta = fs.open_meta(inode=inode).info.meta
+                yield _member(fs, _join(where, name), meta, True)
+
+    def _unlinked(self, fs: pytsk3.FS_Info) -> dict[tuple[tuple[int, int], str], list[int]]:
+        """((parent entry, its sequence), name) → unallocated MFT file entries (cached)."""
+        key = id(fs)
+        if key not in self._unlinked_cache:
+            self._unlinked_cache[key] = _ntfs_unlinked_entries(fs)
+        return self._unlinked_cache[key]
+
+    def _walk_files(self, prefix: str, fs: pytsk3.FS_Info,
+                    walked_folders: dict[tuple[int, int], str],
+                    files: set[int]) -> Iterator[Member | Problem]:
+        """The directory tree from the root; fills ``walked_folders`` ((entry,
+        sequence) → path of each live folder) and ``files`` (file entries found)."""
         root = fs.info.root_inum
-        ntfs = bool(int(fs.info.ftype) & int(pytsk3.TSK_FS_TYPE_NTFS_DETECT))
+        ntfs = _is_ntfs(fs)
         seen = {root}
+        walked_folders[(int(root), int(fs.open_meta(inode=root).info.meta.seq))] = prefix
         stack: list[tuple[str, int, bool, int]] = [(prefix, root, False, 0)]
         while stack:
             folder, inode, folder_deleted, depth = stack.pop()
@@ -186,7 +231,10 @@ class DiskImage:
                     else:
                         seen.add(meta.addr)
                         folders.append((path, meta.addr, deleted, depth + 1))
+                        if not deleted:
+                            walked_folders[(int(meta.addr), int(meta.seq))] = path
                 elif meta.type == pytsk3.TSK_FS_META_TYPE_REG:
+                    files.add(int(meta.addr))
                     yield _member(fs, path, meta, deleted)
                 # other types: links, devices, sockets, TSK's virtual files
             stack.extend(reversed(folders))  # walked in name order
@@ -202,6 +250,11 @@ class DiskImage:
         names = parts[1:] if self.volume_system is not None else parts
         if len(names) == 2 and names[0] == CARVED_FOLDER:
             return self._carved_at(prefix, names[1])
+        ntfs = _is_ntfs(fs)
+        if ntfs and len(names) == 2 and names[0] == _ORPHANS:
+            return [_member(fs, inner_path, fs.open_meta(inode=inode).info.meta, True)
+                    for (_, name), entries in self._unlinked(fs).items()
+                    if name == names[1] for inode in entries]
         # Each step keeps every directory of that name: deleted folders may share
         # a name with a live one.
         level: list[tuple[int, bool]] = [(fs.info.root_inum, False)]
@@ -210,6 +263,8 @@ class DiskImage:
             last = depth == len(names) - 1
             next_level = []
             for inode, parent_deleted in level:
+                if last and ntfs:  # a deleted file its folder's index no longer lists
+                    found += self._unlinked_in(fs, inode, name, inner_path)
                 try:
                     entries = [e for e in fs.open_dir(inode=inode)
                                if e.info.meta is not None and _name(e) == name]
@@ -222,8 +277,17 @@ class DiskImage:
                     elif not last and meta.type == pytsk3.TSK_FS_META_TYPE_DIR:
                         next_level.append((meta.addr, deleted))
             level = next_level
-        return sorted(found, key=lambda m: m.deleted)
+        unique = {(m.inode, m.deleted): m for m in found}  # listed and unlinked alike
+        return sorted(unique.values(), key=lambda m: m.deleted)
 
+    def _unlinked_in(self, fs: pytsk3.FS_Info, folder: int, name: str,
+                     inner_path: str) -> list[Member]:
+        try:
+            sequence = int(fs.open_meta(inode=folder).info.meta.seq)
+        except (OSError, RuntimeError):
+            return []
+        return [_member(fs, inner_path, fs.open_meta(inode=inode).info.meta, True)
+                for inode in self._unlinked(fs).get(((int(folder), sequence), name), [])]
 
     def _carved_at(self, prefix: str, name: str) -> list[Member]:
         stem = name.removesuffix(".jpg")
@@ -263,6 +327,50 @@ def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
 def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool) -> Member:
     inode, size = int(meta.addr), int(meta.size)
     return Member(path, size, lambda: _FileSource(fs, inode, size), deleted, inode)
+
+
+def _is_ntfs(fs: pytsk3.FS_Info) -> bool:
+    return bool(int(fs.info.ftype) & int(pytsk3.TSK_FS_TYPE_NTFS_DETECT))
+
+
+def _join(folder: str, name: str) -> str:
+    return f"{folder}/{name}" if folder else name
+
+
+def _ntfs_unlinked_entries(fs: pytsk3.FS_Info) -> dict[tuple[tuple[int, int], str], list[int]]:
+    """Every unallocated file entry of the MFT, by (parent reference, name).
+
+    The name is the entry's $FILE_NAME attribute (its long name: the DOS 8.3 one,
+    namespace 2, only when there is no other), whose first 8 bytes are the parent
+    folder's reference (48-bit entry, 16-bit sequence number).
+    """
+    found: dict[tuple[tuple[int, int], str], list[int]] = {}
+    for inode in range(_NTFS_RESERVED_ENTRIES, int(fs.info.last_inum) + 1):
+        try:
+            entry = fs.open_meta(inode=inode)
+        except (OSError, RuntimeError):
+            continue  # never used, or unreadable
+        meta = entry.info.meta
+        if meta is None or meta.type != pytsk3.TSK_FS_META_TYPE_REG or \
+                not meta.flags & pytsk3.TSK_FS_META_FLAG_UNALLOC:
+            continue
+        names = []
+        try:
+            for attribute in entry:
+                if attribute.info.type == pytsk3.TSK_FS_ATTR_TYPE_NTFS_FNAME:
+                    value = entry.read_random(0, attribute.info.size, attribute.info.type,
+                                              attribute.info.id)
+                    if len(value) >= 66 and len(value) >= 66 + 2 * value[64]:
+                        names.append((value[65] == 2, value))
+        except (OSError, RuntimeError):
+            continue
+        if not names:
+            continue
+        value = min(names, key=lambda pair: pair[0])[1]
+        parent = (int.from_bytes(value[:6], "little"), int.from_bytes(value[6:8], "little"))
+        name = value[66:66 + 2 * value[64]].decode("utf-16-le", "replace")
+        found.setdefault((parent, name), []).append(inode)
+    return found
 
 
 def _tsk_reason(exc: BaseException) -> str:

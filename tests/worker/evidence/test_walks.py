@@ -118,3 +118,25 @@ def test_ntfs_files_carry_their_mft_entry(tmp_path):
         member = found[name]
         assert _content(member) == data and not member.deleted
         assert member.inode >= 64  # NTFS user files start after the reserved MFT entries
+
+
+def test_a_deleted_ntfs_file_is_found_through_its_mft_entry_and_read_again(tmp_path):
+    photos = media.photos(8, ["IMG_0001.JPG", "IMG_0002.JPG", "IMG_0003.JPG"])
+    volume = media.ntfs(tmp_path / "ntfs.img", photos, ["IMG_0002.JPG"])
+    # ntfs-3g's own view: the folder no longer lists it, its MFT entry is recoverable.
+    listed = subprocess.run(["ntfsls", "-f", str(volume.image)], check=True,
+                            capture_output=True, text=True).stdout.split()
+    assert listed == ["IMG_0001.JPG", "IMG_0003.JPG"]
+    undelete = subprocess.run(["ntfsundelete", "-s", str(volume.image)], check=True,
+                              capture_output=True, text=True).stdout
+    assert "IMG_0002.JPG" in undelete and "100%" in undelete
+
+    found = _members(DiskImage(HostFiles([volume.image])))
+    assert sorted(found) == sorted(photos)
+    for name, data in photos.items():
+        assert _content(found[name]) == data
+        assert found[name].deleted == (name == "IMG_0002.JPG")
+    assert found["IMG_0002.JPG"].inode >= 64  # its MFT entry
+    path = f"{volume.image}!/IMG_0002.JPG"
+    assert read_evidence_at(path, expected_sha256=media.sha256(photos["IMG_0002.JPG"]),
+                            max_bytes=MAX, cache=ContainerCache()) == photos["IMG_0002.JPG"]
