@@ -1,8 +1,9 @@
-"""EWF-E01 media chunks located from the section chain and inflated with Python's zlib.
+"""EWF-E01 media chunks located from the section chain and inflated with libdeflate.
 
 The libewf-python wheel is built without zlib, so libewf inflates with its own
-fallback decoder: about 5 MB/s on photo data, where CPython's zlib inflates the
-same chunks at hundreds of MB/s (bench/ingest.py --containers). libewf stays the
+fallback decoder: about 5-15 MB/s on photo data, where libdeflate (E. Biggers,
+through the ``deflate`` package) inflates the same chunks at hundreds of MB/s,
+about 1.6x CPython's zlib (bench/ingest.py --containers). libewf stays the
 reference: it opens and checks the set, gives the metadata and hashes, and reads
 every chunk this reader cannot vouch for.
 
@@ -15,7 +16,7 @@ table's 64-bit base offset; the most significant bit marks a zlib-compressed
 chunk). A chunk ends where the next one starts, the table's last one where its
 ``sectors`` section (or, in EnCase 1 and SMART files, the table section) ends.
 An uncompressed chunk carries an Adler-32 of its data; a compressed one is a
-zlib stream, whose own Adler-32 zlib checks.
+zlib stream, whose own Adler-32 libdeflate checks.
 
 Every chunk is checked (its checksum and its inflated size); one that fails, or
 a table whose entries fail their Adler-32, is handed to libewf, so the bytes
@@ -27,13 +28,14 @@ from __future__ import annotations
 import os
 import struct
 import sys
-import zlib
 from array import array
 from bisect import bisect_right
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+import deflate
 
 from lensprint.worker.evidence_io import open_read_only
 
@@ -61,7 +63,7 @@ class _Table:
 
 
 def _adler(data: bytes) -> int:
-    return zlib.adler32(data) & 0xFFFFFFFF
+    return deflate.adler32(data) & 0xFFFFFFFF
 
 
 class EwfChunks:
@@ -192,9 +194,9 @@ class EwfChunks:
         stored = os.pread(self._fds[table.segment], end - start, start)
         want = self.expected_size(index)
         if entry & _COMPRESSED:
-            try:
-                data = zlib.decompress(stored)
-            except zlib.error:
+            try:  # checks the stream's Adler-32; trailing bytes are ignored
+                data = deflate.zlib_decompress(stored, want)
+            except deflate.DeflateError:
                 return None
             return data if len(data) == want else None
         if len(stored) < want + 4:

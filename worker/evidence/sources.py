@@ -125,9 +125,9 @@ class EwfMedia:
             raise OSError(str(exc)) from None
         self.size = self.handle.get_media_size()
         self._blocks: OrderedDict[int, bytes] = OrderedDict()
-        self._chunks = _zlib_chunks(self.paths, self.size)
+        self._chunks = _chunk_reader(self.paths, self.size)
         # Which reader inflates the media (the bench reports it).
-        self.inflater = "zlib" if self._chunks is not None else "libewf"
+        self.inflater = "libdeflate" if self._chunks is not None else "libewf"
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -191,7 +191,7 @@ class EwfMedia:
         self.handle.close()
 
 
-def _zlib_chunks(paths: Sequence[str], media_size: int) -> EwfChunks | None:
+def _chunk_reader(paths: Sequence[str], media_size: int) -> EwfChunks | None:
     """The fast chunk reader for this set, or None where libewf reads alone."""
     try:
         return EwfChunks(paths, media_size)

@@ -1,4 +1,4 @@
-"""EWF media read chunk by chunk with zlib: byte-identical to the acquired disk, and
+"""EWF media read chunk by chunk with libdeflate: byte-identical to the acquired disk, and
 a chunk that fails its checksum is libewf's to read."""
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def test_the_media_stream_is_the_acquired_disk(tmp_path, compression, segment_by
     disk = card.disk.read_bytes()
     handle = EwfMedia([str(s) for s in segments])
     try:
-        assert handle.inflater == "zlib"
+        assert handle.inflater == "libdeflate"
         assert handle.size == len(disk)
         # Long reads (verification, hashing) and TSK's sector-sized ones alike.
         assert _stream(handle, handle.size, 4 << 20) == disk
@@ -64,7 +64,7 @@ def test_a_chunk_failing_its_checksum_is_read_by_libewf(tmp_path):
             assert "EWF read" in str(exc)
         else:
             assert handle.read_at(*span) == expected
-        # The chunks around it still come from zlib, and are the disk's.
+        # The chunks around it still come from libdeflate, and are the disk's.
         before = ((index - 1) * chunks.chunk_size, chunks.chunk_size)
         assert handle._chunks.chunk(index - 1) == disk[before[0]:before[0] + before[1]]
     finally:
