@@ -48,6 +48,21 @@ class Volume:
     deleted: dict[str, bytes] = field(default_factory=dict)
 
 
+def _blank(path: Path, size_mib: int) -> None:
+    with open(path, "wb") as handle:  # sparse
+        handle.truncate(size_mib << 20)
+
+
+def _copy_in(image: Path, files: dict[str, bytes], command) -> None:
+    """Stage each file on disk and copy it into ``image`` with ``command(staged, name)``."""
+    staging = image.with_suffix(".files")
+    staging.mkdir()
+    for name, data in files.items():
+        (staging / name).write_bytes(data)
+        _run(*command(staging / name, name))
+    shutil.rmtree(staging)
+
+
 def photos(seed: int, names: list[str], size: tuple[int, int] = (320, 240)) -> dict[str, bytes]:
     rng = np.random.default_rng(seed)
     return {name: synthetic_jpeg(rng, *size) for name in names}
@@ -61,16 +76,10 @@ def fat16(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int 
     recoverable as long as its clusters were not reused.
     """
     require("mkfs.fat", "mmd", "mcopy", "mdel")
-    with open(path, "wb") as handle:
-        handle.truncate(size_mib << 20)
+    _blank(path, size_mib)
     _run("mkfs.fat", "-F", "16", "-n", "CARD", path)
     _run("mmd", "-i", path, "::DCIM")
-    staging = path.with_suffix(".files")
-    staging.mkdir()
-    for name, data in files.items():
-        (staging / name).write_bytes(data)
-        _run("mcopy", "-i", path, staging / name, f"::DCIM/{name}")
-    shutil.rmtree(staging)
+    _copy_in(path, files, lambda staged, name: ("mcopy", "-i", path, staged, f"::DCIM/{name}"))
     for name in delete:
         _run("mdel", "-i", path, f"::DCIM/{name}")
     volume = Volume(path)
@@ -181,15 +190,9 @@ def ntfs(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int =
     locates the structures (read-only); `ntfsundelete` then lists the file.
     """
     require("mkntfs", "ntfscp", "ntfsls")
-    with open(path, "wb") as handle:
-        handle.truncate(size_mib << 20)
+    _blank(path, size_mib)
     _run("mkntfs", "-F", "-f", "-q", path)
-    staging = path.with_suffix(".files")
-    staging.mkdir()
-    for name, data in files.items():
-        (staging / name).write_bytes(data)
-        _run("ntfscp", "-q", path, staging / name, f"/{name}")
-    shutil.rmtree(staging)
+    _copy_in(path, files, lambda staged, name: ("ntfscp", "-q", path, staged, f"/{name}"))
     for name in delete:
         _ntfs_delete(path, name)
     volume = Volume(path)

@@ -175,9 +175,13 @@ class EwfMedia:
                 data = None  # a segment read failed: libewf gives the reason
             parts.append(data if data is not None else
                          self._libewf_read(index * size, self._chunks.expected_size(index)))
-        start = offset - first * size
-        joined = b"".join(parts)
-        return joined[start:start + length] if start or len(joined) != length else joined
+        # Trim the end chunks before joining: one copy of the span, not two.
+        end = offset + length - last * size
+        if end < len(parts[-1]):
+            parts[-1] = parts[-1][:end]
+        if offset > first * size:
+            parts[0] = parts[0][offset - first * size:]
+        return b"".join(parts)
 
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
