@@ -324,6 +324,15 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             registered[name] = summary.registered
     if set(registered.values()) != {registered["folder"]}:
         raise RuntimeError(f"{label}: registered counts differ: {registered}")
+    # The container's own sha256 (its whole file, free space included) is part of
+    # each container row; timed alone to show how much of the gap it is.
+    container_hash: dict[str, float] = {}
+    for name, source in (("e01", e01), ("e01_uncompressed", e01_none), ("raw", image)):
+        for _ in range(_REPEATS):
+            t0 = time.perf_counter()
+            hash_file(source)
+            container_hash[name] = min(container_hash.get(name, float("inf")),
+                                       time.perf_counter() - t0)
     media = EwfMedia([str(e01)])
     t0 = time.perf_counter()
     _, stored = integrity.ewf_acquisition(media)
@@ -349,6 +358,10 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         row[f"{name}_registration_files_per_s"] = rate(n, timings[name])
     for name, _, _ in runs[1:]:
         row[f"{name}_vs_folder"] = timings["folder"] / timings[name]
+    for name, seconds in container_hash.items():
+        row[f"{name}_container_sha256_s"] = seconds
+        row[f"{name}_vs_folder_without_container_sha256"] = \
+            timings["folder"] / max(timings[name] - seconds, 1e-9)
     row.update({
         "e01_registration_vs_bare_decode": decode_s / timings["e01"],
         "e01_verification_mb_per_s": media.size / 1e6 / verify_s,
@@ -418,7 +431,8 @@ def container_bench(argv: list[str]) -> None:
     ``../shared/realdev``, and every file of ``../shared/corpus`` (each skipped with a
     message when absent). Each throughput row times registration in a folder, a
     compressed and an uncompressed E01 and a raw image, without and with the stored
-    hash verification (``_verified``), and the E01's inflate rate by zlib and by
+    hash verification (``_verified``), the time of the container's own sha256 alone
+    (and the ratio without it), and the E01's inflate rate by this reader and by
     libewf alone.
     """
     import os
