@@ -130,16 +130,22 @@ def mbr_disk(path: Path, volumes: list[tuple[Path, str]]) -> None:
 
 
 def ewf(source: Path, target: Path, *, segment_bytes: int | None = None,
-        compression: str = "deflate:fast") -> list[Path]:
-    """``source`` acquired as an EWF set at ``target`` (no suffix) with case metadata."""
+        compression: str = "deflate:fast", ewf_format: str | None = None) -> list[Path]:
+    """``source`` acquired as an EWF set at ``target`` (no suffix) with case metadata.
+
+    ``ewf_format``: ewfacquire's ``-f`` (encase1 … encase6, ftk, smart, linen6, ewfx);
+    its default (encase6) when None.
+    """
     require("ewfacquire")
     command = ["ewfacquire", "-u", "-q", "-c", compression, "-d", "sha1", "-C", "CASE-16",
                "-E", "EV-7", "-e", "Test Examiner", "-D", "SD card of the suspect",
                "-N", "built by the test", "-t", str(target)]
     if segment_bytes:
         command += ["-S", str(segment_bytes)]
+    if ewf_format:
+        command += ["-f", ewf_format]
     subprocess.run([*command, str(source)], check=True, capture_output=True)
-    return sorted(target.parent.glob(target.name + ".E*"))
+    return sorted(target.parent.glob(target.name + ".[EeSs][0-9A-Za-z][0-9A-Za-z]"))
 
 
 def zip_of(path: Path, files: dict[str, bytes], stored: bool = False) -> None:

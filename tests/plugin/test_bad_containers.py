@@ -15,6 +15,7 @@ from sqlalchemy import select
 from lensprint.plugin import api
 from lensprint.plugin.container_walk import ContainerLimits
 from lensprint.plugin.ingest import register_paths
+from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem, IngestProblem
 from lensprint.schema.jobs import AnalysisJob
@@ -183,3 +184,23 @@ def test_a_deleted_jpeg_whose_clusters_were_reused_fails_with_a_reason(tmp_path,
                 assert not live.deleted
     finally:
         engine.dispose()
+
+
+def test_a_corrupt_ewf_chunk_fails_the_stored_hash_verification(tmp_path, factory):
+    card = media.sd_card(tmp_path / "build", seed=81)
+    e01 = media.ewf(card.disk, tmp_path / "card", compression="none")[0]
+    photo = next(iter(card.partitions["p1"].live.values()))
+    image = bytearray(e01.read_bytes())
+    image[image.index(photo[1000:1400]) + 200] ^= 0xFF  # inside one stored chunk
+    e01.write_bytes(bytes(image))
+
+    register_paths(factory, [e01], "corrupt")
+
+    with factory() as session:
+        container = session.scalar(select(ContainerEvidence))
+        assert container.verification == "mismatch", container.verification_detail
+    # The walk went on. (The chunk also holds p1's folder entries: libewf reads it
+    # as zeros without an error, so p1's files are not found; only the
+    # verification says the media is not what was acquired. Known gap.)
+    live, deleted = card.expected(e01)
+    assert {p for p in {*live, *deleted} if "!/p2/" in p} <= set(_items(factory))

@@ -1,5 +1,5 @@
-"""EWF media read chunk by chunk with libdeflate: byte-identical to the acquired disk, and
-a chunk that fails its checksum is libewf's to read."""
+"""EWF media read chunk by chunk with libdeflate: byte-identical to the acquired disk in
+every flavour ewfacquire writes, and a chunk that fails its checksum is libewf's to read."""
 
 from __future__ import annotations
 
@@ -36,34 +36,56 @@ def test_the_media_stream_is_the_acquired_disk(tmp_path, compression, segment_by
         handle.close()
 
 
-def test_a_chunk_failing_its_checksum_is_read_by_libewf(tmp_path):
+@pytest.mark.parametrize("ewf_format", ["encase1", "encase2", "encase5", "ftk", "smart",
+                                        "linen6", "ewfx"])
+def test_every_flavour_ewfacquire_writes_is_read_by_the_chunk_reader(tmp_path, ewf_format):
+    # EnCase 1 and SMART keep the chunks inside the table section, SMART has the
+    # 94-byte volume section, the others a sectors section before each table.
     card = media.sd_card(tmp_path / "build")
-    e01 = media.ewf(card.disk, tmp_path / "card", compression="none")[0]
+    segments = media.ewf(card.disk, tmp_path / "card", compression="deflate:best",
+                         ewf_format=ewf_format)
+    handle = EwfMedia([str(s) for s in segments])
+    try:
+        assert handle.inflater == "libdeflate"
+        assert _stream(handle, handle.size, 4 << 20) == card.disk.read_bytes()
+    finally:
+        handle.close()
+
+
+def _stored_span(chunks: EwfChunks, index: int) -> tuple[int, int]:
+    """(file offset, length) of chunk ``index``'s stored bytes in a one-table set."""
+    table = chunks._tables[0]
+    entries = chunks._table_entries(0)
+    start = table.base + (entries[index] & 0x7FFFFFFF)
+    end = table.base + (entries[index + 1] & 0x7FFFFFFF)
+    return start, end - start
+
+
+@pytest.mark.parametrize("compression", ["none", "deflate:best"])
+def test_a_chunk_failing_its_checksum_is_read_by_libewf(tmp_path, compression):
+    card = media.sd_card(tmp_path / "build")
+    e01 = media.ewf(card.disk, tmp_path / "card", compression=compression)[0]
     chunks = EwfChunks([str(e01)], card.disk.stat().st_size)
-    # The first chunk of the first photo: stored uncompressed with its Adler-32.
+    # The first chunk of the first photo (a JPEG chunk: stored uncompressed with its
+    # Adler-32 when compression does not pay, else a zlib stream).
     disk = card.disk.read_bytes()
     photo = next(iter(card.partitions["p1"].live.values()))
     index = disk.index(photo[:4096]) // chunks.chunk_size
-    stored = chunks.chunk(index)
-    assert stored == disk[index * chunks.chunk_size:(index + 1) * chunks.chunk_size]
+    assert chunks.chunk(index) == \
+        disk[index * chunks.chunk_size:(index + 1) * chunks.chunk_size]
+    start, length = _stored_span(chunks, index)
     chunks.close()
     image = bytearray(e01.read_bytes())
-    at = image.index(stored[:4096]) + 100
-    image[at] ^= 0xFF
+    image[start + length // 2] ^= 0xFF
     e01.write_bytes(bytes(image))
 
     handle = EwfMedia([str(e01)])
     try:
         assert handle._chunks.chunk(index) is None
         span = (index * chunks.chunk_size, chunks.chunk_size)
-        try:
-            expected = handle._libewf_read(*span)
-        except OSError as exc:
-            with pytest.raises(OSError, match="EWF read"):
-                handle.read_at(*span)
-            assert "EWF read" in str(exc)
-        else:
-            assert handle.read_at(*span) == expected
+        # What libewf gives there is what is read (today: zeros, without an error;
+        # the stored-hash verification then reports a mismatch).
+        assert handle.read_at(*span) == handle._libewf_read(*span)
         # The chunks around it still come from libdeflate, and are the disk's.
         before = ((index - 1) * chunks.chunk_size, chunks.chunk_size)
         assert handle._chunks.chunk(index - 1) == disk[before[0]:before[0] + before[1]]
