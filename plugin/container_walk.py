@@ -161,8 +161,17 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         record.volume_system = getattr(container, "volume_system", None)
         yield record
         yield from _walk(container, path, 1, _Budget(limits, carve))
+        if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
+            yield FoundPath(path, "corrupt_chunks", _corrupt_chunks_text(corrupt))
     finally:
         media.close()
+
+
+def _corrupt_chunks_text(offsets: list[int]) -> str:
+    shown = ", ".join(map(str, offsets[:20])) + (" …" if len(offsets) > 20 else "")
+    return (f"{len(offsets)} EWF chunk(s) fail their checksum (media offsets {shown}); "
+            "libewf reads them as zeros, so files or folders there may be missing or "
+            "wrong")
 
 
 def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Iterator[Event]:

@@ -199,8 +199,12 @@ def test_a_corrupt_ewf_chunk_fails_the_stored_hash_verification(tmp_path, factor
     with factory() as session:
         container = session.scalar(select(ContainerEvidence))
         assert container.verification == "mismatch", container.verification_detail
-    # The walk went on. (The chunk also holds p1's folder entries: libewf reads it
-    # as zeros without an error, so p1's files are not found; only the
-    # verification says the media is not what was acquired. Known gap.)
+    # The chunk also holds p1's folder entries: libewf reads it as zeros without an
+    # error, so p1's files are not found. That is said, with where, and the walk
+    # went on.
+    chunk_at = card.disk.read_bytes().index(photo[1000:1400]) // 32768 * 32768
+    code, message = _problems(factory)[str(e01)]
+    assert code == "corrupt_chunks", message
+    assert message.startswith(f"1 EWF chunk(s) fail their checksum (media offsets {chunk_at})")
     live, deleted = card.expected(e01)
     assert {p for p in {*live, *deleted} if "!/p2/" in p} <= set(_items(factory))

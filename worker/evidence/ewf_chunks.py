@@ -20,7 +20,9 @@ zlib stream, whose own Adler-32 libdeflate checks.
 
 Every chunk is checked (its checksum and its inflated size); one that fails, or
 a table whose entries fail their Adler-32, is handed to libewf, so the bytes
-returned are libewf's whenever the two could differ.
+returned are libewf's whenever the two could differ. libewf reads a chunk that
+fails its checksum as zeros without an error, so such chunks are also kept in
+``failed_checksums`` for the walk to report.
 """
 
 from __future__ import annotations
@@ -96,6 +98,9 @@ class EwfChunks:
             raise
         self._last_size = media_size - (chunk_count - 1) * self.chunk_size
         self.chunk_count = chunk_count
+        # Chunks whose stored bytes failed their checksum (libewf then reads them,
+        # as zeros and without an error): the walk reports them.
+        self.failed_checksums: set[int] = set()
 
     def _locate(self, media_size: int) -> tuple[int, int]:
         volume: tuple[int, int, int] | None = None
@@ -197,12 +202,16 @@ class EwfChunks:
             try:  # checks the stream's Adler-32; trailing bytes are ignored
                 data = deflate.zlib_decompress(stored, want)
             except deflate.DeflateError:
+                self.failed_checksums.add(index)
                 return None
             return data if len(data) == want else None
         if len(stored) < want + 4:
             return None
         data = stored[:want]
-        return data if _adler(data) == struct.unpack_from("<I", stored, want)[0] else None
+        if _adler(data) != struct.unpack_from("<I", stored, want)[0]:
+            self.failed_checksums.add(index)
+            return None
+        return data
 
     def close(self) -> None:
         for fd in self._fds:

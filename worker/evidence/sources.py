@@ -183,6 +183,13 @@ class EwfMedia:
             parts[0] = parts[0][offset - first * size:]
         return b"".join(parts)
 
+    def corrupt_chunk_offsets(self) -> list[int]:
+        """Media offsets of the chunks read so far whose checksum failed (libewf
+        gave zeros for them)."""
+        if self._chunks is None:
+            return []
+        return sorted(i * self._chunks.chunk_size for i in self._chunks.failed_checksums)
+
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
             return self.handle.read_buffer_at_offset(length, offset)
