@@ -143,11 +143,17 @@ def profiles(as_json: bool) -> None:
                    + (f" (model {camera['model_version']})" if camera["model_version"] else ""))
         if camera.get("fingerprint"):
             _echo_profile_fingerprint(camera["fingerprint"])
+        source = next((i.get("range_source") for i in camera["intervals"]), None)
+        if source:
+            click.echo("  zoom range: " + ("the lens's range in lensfun" if source == "lensfun"
+                                           else "the focal lengths seen at enrollment"))
         for interval in camera["intervals"]:
             focal = (f"{interval['focal_min_mm']:.2f}–{interval['focal_max_mm']:.2f} mm"
                      if interval["focal_min_mm"] is not None else "no focal length")
             k = (f"mean k1={interval['mean_k1']:.4f} k2={interval['mean_k2']:.4f}"
                  if interval["mean_k1"] is not None else "no measured k")
+            if interval.get("pooled"):
+                k = f"too few with k: pooled over the camera's references, {k}"
             click.echo(f"  interval {interval['interval']} ({focal}): {interval['n_images']} "
                        f"images, {interval['n_measured']} with k; {k}")
 

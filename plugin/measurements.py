@@ -45,6 +45,12 @@ def _rows_by_file(session: Session, model, file_ids: Select, version: str) -> di
     return {row.file_id: row for row in session.scalars(query)}
 
 
+def _detail(estimate: DistortionEstimateRow | None, key: str) -> float | None:
+    """A number the estimator reported beside k (its ``details``), or None."""
+    value = (estimate.details or {}).get(key) if estimate is not None else None
+    return float(value) if isinstance(value, int | float) else None
+
+
 def load_analysed(session: Session, file_ids: Select) -> dict[int, StoredImage]:
     """The analysed (done) files among ``file_ids`` (a select of file ids), by file id."""
     done = select(AnalysisJob.file_id).where(
@@ -65,7 +71,9 @@ def load_analysed(session: Session, file_ids: Select) -> dict[int, StoredImage]:
             k1_std=estimate.k1_std if estimate else None,
             k2_std=estimate.k2_std if estimate else None,
             focal_length_mm=record.focal_length_mm if record else None,
-            kharrazi=feature.features if feature else None)
+            kharrazi=feature.features if feature else None,
+            k1_k2_correlation=_detail(estimate, "k1_k2_correlation"),
+            covered_radius=_detail(estimate, "max_radius"))
         tables = None
         if image is not None and image.quantization_tables:
             tables = tuple(tuple(int(v) for v in t) for t in image.quantization_tables)

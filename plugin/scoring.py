@@ -25,6 +25,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.measurements import StoredImage, load_analysed
+from lensprint.plugin.profiles import pooled_intervals
 from lensprint.plugin.registry import consistency
 from lensprint.plugin.registry.camera_model import CameraModel, ModelFormatError
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
@@ -227,6 +228,7 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         label_ids: dict[str, int] = row.summary["label_camera_ids"]
         names = {label: _camera_name(cameras[i]) for label, i in label_ids.items()}
         zooms = _zoom_ranges(session, row.id)
+        pooled = pooled_intervals(session, row.id)  # issue 17z: sparse intervals, said so
         table_sets, reference_signatures = _reference_headers(session)
         case_id, model_id, version = case.id, row.id, row.version
     if not images:
@@ -285,6 +287,8 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
             flags.append("focal_out_of_range")
         zoom = zooms.get(camera_id) if camera_id is not None else None
         interval = zoom.interval_of(image.measurement.focal_length_mm) if zoom else None
+        if (camera_id, interval) in pooled:
+            details["zoom_profile_pooled"] = pooled[(camera_id, interval)]
         flagged_count += bool(flags)
         distance = float(predictions.distance[index])
         matches.append(Match(

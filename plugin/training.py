@@ -19,9 +19,11 @@ from lensprint.plugin.registry.features import (
     build_feature_table,
     default_kharrazi_names,
 )
-from lensprint.plugin.registry.zoom import ZoomRange, distortion_stats_by_interval
+from lensprint.plugin.registry.stabilise import DISTORTION_COORDINATES
+from lensprint.plugin.registry.zoom import ZoomRange, interval_profiles
 from lensprint.schema.database import transaction
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
+from lensprint.worker.analysis.lensfun_model import fixed_lens_focal_range_mm
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION, KHARRAZI_VERSION
 
 DEFAULT_FEATURE_SET = FeatureSet.ALL
@@ -30,6 +32,12 @@ DEFAULT_ZOOM_INTERVALS = 5
 # judged by a camera's tele distortion (Choi et al. 2006 §4.3, zoom profiles).
 DEFAULT_ZOOM_PROFILES = True
 MIN_CAMERAS = 2
+# What a stored model's registry rows mean beyond the classifier's own pickle
+# (`CameraModel.version`): 2 = distortion columns as the lensfun-prior posterior
+# displacement (`stabilise.DISTORTION_COORDINATES`), zoom intervals over lensfun's
+# focal range with pooled statistics for sparse intervals. A model of another
+# format is refused ("re-enroll or retrain").
+REGISTRY_FORMAT = 2
 
 
 def camera_label(camera: Camera) -> str:
@@ -73,28 +81,37 @@ class TrainingOutcome:
     images_per_camera: dict[str, int]
 
 
-def _profiles(refs: ReferenceSet, n_intervals: int) -> list[ZoomProfile]:
+def _lens_ranges(refs: ReferenceSet) -> dict[int, tuple[float, float] | None]:
+    """Each enrolled camera's fixed-lens focal range in lensfun (None: unknown there)."""
+    return {camera_id: fixed_lens_focal_range_mm(camera.make, camera.model)
+            for camera_id, camera in refs.cameras.items()}
+
+
+def _profiles(refs: ReferenceSet, n_intervals: int,
+              lens_ranges: dict[int, tuple[float, float] | None]) -> list[ZoomProfile]:
+    """Each camera's zoom profile rows: its intervals over the lens's real range
+    (lensfun, `lens_ranges`) or the enrolled one, the pooled statistics where an
+    interval is sparse."""
     by_camera: dict[int, list[StoredImage]] = defaultdict(list)
     for image, camera_id in zip(refs.images, refs.camera_ids, strict=True):
         by_camera[camera_id].append(image)
     profiles = []
     for camera_id, images in by_camera.items():
         focals = [i.measurement.focal_length_mm for i in images]
-        zoom = ZoomRange.from_focal_lengths(focals, n_intervals)
-        stats = distortion_stats_by_interval(zoom, focals, [i.measurement.k1 for i in images],
-                                             [i.measurement.k2 for i in images])
-        intervals = zoom.n_intervals if zoom else 1
+        zoom = ZoomRange.for_camera(focals, lens_ranges.get(camera_id), n_intervals)
         edges = zoom.edges_mm() if zoom else None
-        for interval in range(1, intervals + 1):
-            count = sum(1 for f in focals if (zoom.interval_of(f) if zoom else 1) == interval)
-            s = stats.get(interval)
+        for p in interval_profiles(zoom, focals, [i.measurement.k1 for i in images],
+                                   [i.measurement.k2 for i in images]):
+            s = p.stats
             profiles.append(ZoomProfile(
-                camera_id=camera_id, interval=interval, n_intervals=intervals,
-                focal_min_mm=edges[interval - 1] if edges else None,
-                focal_max_mm=edges[interval] if edges else None,
-                n_images=count, n_measured=s.count if s else 0,
+                camera_id=camera_id, interval=p.interval,
+                n_intervals=zoom.n_intervals if zoom else 1,
+                focal_min_mm=edges[p.interval - 1] if edges else None,
+                focal_max_mm=edges[p.interval] if edges else None,
+                n_images=p.n_images, n_measured=p.n_measured,
                 mean_k1=s.mean_k1 if s else None, mean_k2=s.mean_k2 if s else None,
-                covariance=[list(r) for r in s.covariance] if s and s.covariance else None))
+                covariance=[list(r) for r in s.covariance] if s and s.covariance else None,
+                pooled=p.pooled, range_source=zoom.source if zoom else None))
     return profiles
 
 
@@ -127,7 +144,10 @@ def train_registry(factory: sessionmaker[Session], *,
         "n_per_class": dict(model.n_per_class),
         "label_camera_ids": {camera_label(refs.cameras[c]): c for c in set(refs.camera_ids)},
         "seed": seed,
+        "registry_format": REGISTRY_FORMAT,
+        "distortion_coordinates": DISTORTION_COORDINATES,
     }
+    lens_ranges = _lens_ranges(refs)  # lensfun's database, outside the transaction
     with transaction(factory) as session:
         row = CameraModelRow(
             version=_version(session), feature_set=FeatureSet(feature_set).value,
@@ -137,7 +157,7 @@ def train_registry(factory: sessionmaker[Session], *,
             model_blob=model.to_bytes())
         session.add(row)
         session.flush()
-        for profile in _profiles(refs, n_intervals):
+        for profile in _profiles(refs, n_intervals, lens_ranges):
             profile.model_id = row.id
             session.add(profile)
     return TrainingOutcome(row, None, dict(counts))
@@ -149,8 +169,17 @@ def stale_features_reason(row: CameraModelRow) -> str | None:
     A model learns the Kharrazi statistics of the version its reference images
     were analysed with (the row's ``algorithm_version`` joins the parts'
     versions); vectors of another version mean other numbers under the same
-    names, so mixing them would give confident nonsense.
+    names, so mixing them would give confident nonsense.  Likewise a model of
+    another `REGISTRY_FORMAT` saw other distortion coordinates and zoom profiles.
     """
+    summary = row.summary or {}
+    trained_format = summary.get("registry_format", 1)
+    if trained_format != REGISTRY_FORMAT:
+        coordinates = summary.get("distortion_coordinates", "displacement at r = 1, 0.5 of raw k")
+        return (f"model {row.version} has registry format {trained_format} (distortion "
+                f"columns: {coordinates}) and this version uses format {REGISTRY_FORMAT} "
+                f"({DISTORTION_COORDINATES}; zoom intervals over lensfun's focal range): "
+                "re-enroll or retrain (`lensprint enroll` the reference photos again)")
     if FeatureSet(row.feature_set) is FeatureSet.DISTORTION:
         return None
     trained = next((part for part in row.algorithm_version.split("+")

@@ -14,6 +14,7 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
 )
+from sqlalchemy import false as sa_false
 from sqlalchemy.orm import Mapped, mapped_column
 
 from lensprint.schema.base import Base, CreatedAt, IdPk
@@ -88,6 +89,12 @@ class ZoomProfile(Base):
     mean_k2: Mapped[float | None] = mapped_column(Float)
     # 2x2 covariance of (k1, k2) as nested lists, None with fewer than 2 measured images.
     covariance: Mapped[list[Any] | None]
+    # True when the interval has too few measured references of its own and
+    # mean/covariance are the camera's pooled ones (registry.zoom.interval_profiles).
+    pooled: Mapped[bool] = mapped_column(Boolean, default=False, server_default=sa_false())
+    # Where the camera's focal range came from: "lensfun" or "enrollment" (None: no
+    # focal length on any reference).
+    range_source: Mapped[str | None] = mapped_column(String(16))
 
 
 class Match(Base):

@@ -5,8 +5,15 @@ al. 2006 §4, plus the EXIF focal length when zoom profiles are on (distortion
 depends on focal length, and focal length, unlike a zoom interval, means the same
 thing for every camera); ``kharrazi`` = the 34 statistics of Kharrazi et al. 2004;
 ``all`` = both.  Both enter in the classifier coordinates of
-`stabilise` (k1, k2 as relative displacements at two radii, scale statistics
-as logarithms).
+`stabilise` (k1, k2 as relative displacements at two radii of their posterior
+under the lens prior, so that a curve extrapolated beyond the lines is not
+carried as a measurement; scale statistics as logarithms).
+
+Beside the values a table carries what the measurement says of its own
+reliability, for a fusion to weight by: the posterior standard deviation of
+each distortion column (`FeatureTable.column_std`) and, per photo, the stated
+uncertainty of the displacement within the radius its lines cover
+(`FeatureTable.covered_displacement_std`, half-diagonals).
 
 Columns come in groups that are present or absent together: an image whose k
 could not be measured lacks the ``distortion`` group, one without EXIF focal
@@ -24,8 +31,10 @@ import numpy as np
 
 from lensprint.plugin.registry.stabilise import (
     DISPLACEMENT_COLUMNS,
+    covered_displacement_std,
+    displacement_coordinates,
     kharrazi_columns,
-    relative_displacements,
+    measurement_covariance,
     stabilised_kharrazi,
 )
 
@@ -62,6 +71,11 @@ class ImageMeasurement:
         EXIF FocalLength.
     kharrazi : mapping of str to float, or None
         The Kharrazi features by name; None when the image could not be decoded.
+    k1_k2_correlation : float or None
+        Correlation of the k1 and k2 errors (None: not stated, taken as 0).
+    covered_radius : float or None
+        Largest radius the lines reach, half-diagonals (the estimator's
+        ``max_radius``); None when not stated.
     """
 
     k1: float | None = None
@@ -70,6 +84,8 @@ class ImageMeasurement:
     k2_std: float | None = None
     focal_length_mm: float | None = None
     kharrazi: Mapping[str, float] | None = None
+    k1_k2_correlation: float | None = None
+    covered_radius: float | None = None
 
     @property
     def has_distortion(self) -> bool:
@@ -92,11 +108,22 @@ class FeatureTable:
         Column names.
     groups : dict
         Group to the column indices it occupies, in column order.
+    column_std : numpy.ndarray or None
+        (n_images, n_columns) one-sigma uncertainty of each value where the
+        measurement states one (the distortion columns, posterior standard
+        deviation; 0 for k stated without uncertainty), NaN elsewhere.
+    covered_displacement_std : numpy.ndarray or None
+        (n_images,) stated uncertainty of the displacement within the covered
+        radius (`stabilise.covered_displacement_std`, half-diagonals), NaN where
+        k was not measured or no uncertainty was stated: the distortion group's
+        reliability on each photo.
     """
 
     values: np.ndarray
     columns: tuple[str, ...]
     groups: Mapping[FeatureGroup, tuple[int, ...]]
+    column_std: np.ndarray | None = None
+    covered_displacement_std: np.ndarray | None = None
 
     def available(self) -> np.ndarray:
         """(n_images, n_groups) booleans: group present (all its values finite),
@@ -119,7 +146,12 @@ class FeatureTable:
 
     def rows(self, index: np.ndarray | Sequence[int]) -> FeatureTable:
         """A table of a subset of rows."""
-        return FeatureTable(self.values[np.asarray(index, dtype=int)], self.columns, self.groups)
+        index = np.asarray(index, dtype=int)
+        return FeatureTable(
+            self.values[index], self.columns, self.groups,
+            None if self.column_std is None else self.column_std[index],
+            None if self.covered_displacement_std is None
+            else self.covered_displacement_std[index])
 
 
 def default_kharrazi_names() -> tuple[str, ...]:
@@ -187,11 +219,15 @@ def build_feature_table(
         group_index[group] = tuple(range(len(columns), len(columns) + len(names)))
         columns.extend(names)
     values = np.full((len(measurements), len(columns)), np.nan)
+    column_std = np.full_like(values, np.nan)
+    covered_std = np.full(len(measurements), np.nan)
     for row, m in enumerate(measurements):
         if FeatureGroup.DISTORTION in group_index and m.has_distortion:
-            values[row, list(group_index[FeatureGroup.DISTORTION])] = relative_displacements(
-                m.k1, m.k2
-            )
+            covariance = measurement_covariance(m.k1_std, m.k2_std, m.k1_k2_correlation)
+            cols = list(group_index[FeatureGroup.DISTORTION])
+            values[row, cols], column_std[row, cols] = displacement_coordinates(
+                m.k1, m.k2, covariance)
+            covered_std[row] = covered_displacement_std(covariance, m.covered_radius)
         if FeatureGroup.FOCAL in group_index and m.focal_length_mm is not None:
             values[row, group_index[FeatureGroup.FOCAL][0]] = m.focal_length_mm
         if FeatureGroup.KHARRAZI in group_index and m.kharrazi is not None:
@@ -199,7 +235,8 @@ def build_feature_table(
             values[row, list(group_index[FeatureGroup.KHARRAZI])] = stabilised_kharrazi(
                 m.kharrazi, kharrazi_names or ()
             )
-    return FeatureTable(values=values, columns=tuple(columns), groups=group_index)
+    return FeatureTable(values=values, columns=tuple(columns), groups=group_index,
+                        column_std=column_std, covered_displacement_std=covered_std)
 
 
 def scorable_patterns(groups: Sequence[FeatureGroup]) -> tuple[frozenset[FeatureGroup], ...]:

@@ -1,14 +1,22 @@
 """Zoom intervals (SPEC §1) and per-interval distortion statistics.
 
-A camera's focal range, as seen in its enrollment images' EXIF FocalLength, is
-split into N equal intervals; interval 1 is the widest (shortest focal length).
-An interval is never narrower than `MIN_INTERVAL_WIDTH_FRACTION` of the shortest
-focal length: reference shots all taken at one zoom position differ only by EXIF
-rounding and focus breathing (7.816-7.856 mm on one real enrollment), and five
-0.01 mm "intervals" of one or two shots each would be noise, not zoom positions;
-such an enrollment, like a fixed lens, has one interval.
+A camera's focal range is split into N equal intervals; interval 1 is the widest
+(shortest focal length).  The range is the lens's real one where lensfun knows
+the camera's fixed lens (`ZoomRange.for_camera`), else the range of the EXIF
+FocalLength seen in its enrollment images.  An interval is never narrower than
+`MIN_INTERVAL_WIDTH_FRACTION` of the shortest focal length: reference shots all
+taken at one zoom position differ only by EXIF rounding and focus breathing
+(7.816-7.856 mm on one real enrollment), and five 0.01 mm "intervals" of one or
+two shots each would be noise, not zoom positions; such an enrollment, like a
+fixed lens, has one interval.
+
 Radial distortion changes with focal length (Choi et al. 2006, §3), so each
-interval keeps its own mean and covariance of (k1, k2).
+interval keeps its own mean and covariance of (k1, k2) when it has at least
+`MIN_REFERENCES_PER_INTERVAL` measured references; an interval with fewer (a
+zoom position the examiner did not photograph, or did once) carries the
+camera's pooled statistics over all its references instead, marked ``pooled``
+(`interval_profiles`), so that nobody reads one shot's k as that zoom
+position's profile.
 """
 
 from __future__ import annotations
@@ -27,6 +35,13 @@ FOCAL_ROUNDING_TOLERANCE_MM = 0.05
 # Narrowest zoom interval, as a fraction of the shortest enrolled focal length
 # (a 3x zoom from 7.8 mm keeps its 5 intervals of 3.1 mm; 29-30 mm is one interval).
 MIN_INTERVAL_WIDTH_FRACTION = 0.1
+# Measured references an interval needs for statistics of its own: the sample
+# covariance of (k1, k2) from two points has rank 1 (an ellipse collapsed to a
+# line, as the HTML scatter showed), so three is the least that spans both axes.
+MIN_REFERENCES_PER_INTERVAL = 3
+# Where the zoom range came from (`ZoomRange.source`).
+RANGE_FROM_LENSFUN = "lensfun"
+RANGE_FROM_ENROLLMENT = "enrollment"
 
 
 @dataclass(frozen=True)
@@ -39,11 +54,15 @@ class ZoomRange:
         Shortest and longest EXIF focal length seen at enrollment.
     n_intervals : int
         Number of intervals; 1 when the range is a single focal length.
+    source : str
+        `RANGE_FROM_LENSFUN` (the lens's range in lensfun's database) or
+        `RANGE_FROM_ENROLLMENT` (the EXIF focal lengths of the references).
     """
 
     min_focal_mm: float
     max_focal_mm: float
     n_intervals: int
+    source: str = RANGE_FROM_ENROLLMENT
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.min_focal_mm) and np.isfinite(self.max_focal_mm)):
@@ -81,9 +100,63 @@ class ZoomRange:
         if values.size == 0:
             return None
         low, high = float(values.min()), float(values.max())
-        fitting = int(np.floor((high - low) / (MIN_INTERVAL_WIDTH_FRACTION * low) + 1e-9))
-        intervals = max(1, min(n_intervals, fitting))
-        return cls(low, high, intervals)
+        return cls(low, high, _intervals_fitting(low, high, n_intervals))
+
+    @classmethod
+    def for_camera(
+        cls,
+        focal_lengths_mm: Sequence[float | None],
+        lens_range_mm: tuple[float, float] | None,
+        n_intervals: int = DEFAULT_N_INTERVALS,
+    ) -> ZoomRange | None:
+        """A camera's zoom range: its lens's real range when known, else the
+        enrollment's (issue 17).
+
+        Parameters
+        ----------
+        focal_lengths_mm : sequence of float or None
+            EXIF focal lengths of the camera's reference images.
+        lens_range_mm : (float, float) or None
+            The fixed lens's (min, max) focal length from lensfun
+            (`lensprint.worker.analysis.lensfun_model.fixed_lens_focal_range_mm`),
+            None when lensfun does not know the camera (or it takes
+            interchangeable lenses).
+        n_intervals : int
+            Requested number of intervals (fewer when narrower than
+            `MIN_INTERVAL_WIDTH_FRACTION` of the shortest focal length).
+
+        Returns
+        -------
+        ZoomRange or None
+            None when no reference carried a focal length (nothing places an
+            image in an interval then).  One interval over the enrolled focal
+            lengths when they are all one zoom position (a fixed lens, or a zoom
+            photographed at one setting: k is known there only).  Otherwise
+            lensfun's range split into intervals, extended to cover the
+            enrolled focal lengths (EXIF rounding); the enrollment's range when
+            lensfun does not know the lens, or when the references lie outside
+            its range by more than EXIF rounding (then lensfun matched another
+            lens, and the references are what was seen).
+        """
+        enrolled = cls.from_focal_lengths(focal_lengths_mm, n_intervals)
+        if enrolled is None or lens_range_mm is None:
+            return enrolled
+        lens_low, lens_high = (float(v) for v in lens_range_mm)
+        if not (np.isfinite(lens_low) and np.isfinite(lens_high) and 0 < lens_low <= lens_high):
+            return enrolled
+        inside = (lens_low - FOCAL_ROUNDING_TOLERANCE_MM <= enrolled.min_focal_mm
+                  and enrolled.max_focal_mm <= lens_high + FOCAL_ROUNDING_TOLERANCE_MM)
+        if not inside:
+            return enrolled
+        low = min(lens_low, enrolled.min_focal_mm)
+        high = max(lens_high, enrolled.max_focal_mm)
+        if enrolled.n_intervals == 1:
+            # One zoom position enrolled: only a prime lens's own range is known to
+            # be that position; a zoom's other positions have no references at all.
+            if lens_low == lens_high:
+                return cls(low, high, 1, RANGE_FROM_LENSFUN)
+            return enrolled
+        return cls(low, high, _intervals_fitting(low, high, n_intervals), RANGE_FROM_LENSFUN)
 
     @property
     def width_mm(self) -> float:
@@ -140,6 +213,13 @@ class ZoomRange:
         if interval is None:
             return tuple(range(1, self.n_intervals + 1))
         return (interval,)
+
+
+def _intervals_fitting(low: float, high: float, requested: int) -> int:
+    """`requested`, or fewer so that no interval is narrower than
+    `MIN_INTERVAL_WIDTH_FRACTION` of `low`; at least 1."""
+    fitting = int(np.floor((high - low) / (MIN_INTERVAL_WIDTH_FRACTION * low) + 1e-9))
+    return max(1, min(requested, fitting))
 
 
 @dataclass(frozen=True)
@@ -212,3 +292,83 @@ def distortion_stats_by_interval(
             covariance=covariance,
         )
     return stats
+
+
+@dataclass(frozen=True)
+class IntervalProfile:
+    """What one zoom interval of a camera holds, and which statistics describe it.
+
+    Attributes
+    ----------
+    interval : int
+        1-based zoom interval.
+    n_images : int
+        Reference images whose focal length falls in it.
+    n_measured : int
+        Of them, those with measured k1, k2.
+    stats : DistortionStats or None
+        The interval's own statistics, or the camera's pooled statistics (all its
+        measured references) when `pooled`; None when the camera has no
+        measured reference at all.
+    pooled : bool
+        True when the interval has fewer than `MIN_REFERENCES_PER_INTERVAL`
+        measured references, so `stats` are the camera's pooled ones.
+    """
+
+    interval: int
+    n_images: int
+    n_measured: int
+    stats: DistortionStats | None
+    pooled: bool
+
+    @property
+    def pooled_reason(self) -> str | None:
+        """Why the interval uses the pooled profile, in words; None when it does not."""
+        if not self.pooled:
+            return None
+        return (f"interval {self.interval} has {self.n_measured} reference(s) with measured k "
+                f"(fewer than {MIN_REFERENCES_PER_INTERVAL}): the camera's pooled profile "
+                "over all its references is used")
+
+
+def interval_profiles(
+    zoom_range: ZoomRange | None,
+    focal_lengths_mm: Sequence[float | None],
+    k1: Sequence[float | None],
+    k2: Sequence[float | None],
+    min_references: int = MIN_REFERENCES_PER_INTERVAL,
+) -> list[IntervalProfile]:
+    """Every interval of a camera with its statistics, the pooled ones where sparse.
+
+    Parameters
+    ----------
+    zoom_range : ZoomRange or None
+        None (no focal length on any reference) gives one interval.
+    focal_lengths_mm, k1, k2 : sequences of equal length
+        The camera's reference images.
+    min_references : int
+        Measured references an interval needs for statistics of its own.
+
+    Returns
+    -------
+    list of IntervalProfile
+        One per interval, widest first.
+    """
+    own = distortion_stats_by_interval(zoom_range, focal_lengths_mm, k1, k2)
+    pooled = distortion_stats_by_interval(None, focal_lengths_mm, k1, k2).get(1)
+    n = zoom_range.n_intervals if zoom_range is not None else 1
+    placed = [1 if zoom_range is None else zoom_range.interval_of(f) for f in focal_lengths_mm]
+    profiles = []
+    for interval in range(1, n + 1):
+        stats = own.get(interval)
+        measured = stats.count if stats else 0
+        sparse = measured < min_references
+        # With one interval the pooled profile is the interval's own: nothing falls back.
+        fallback = sparse and n > 1
+        if fallback and pooled is not None:
+            stats = DistortionStats(interval, pooled.count, pooled.mean_k1, pooled.mean_k2,
+                                    pooled.covariance)
+        profiles.append(IntervalProfile(
+            interval=interval, n_images=sum(1 for p in placed if p == interval),
+            n_measured=measured, stats=stats, pooled=fallback and pooled is not None))
+    return profiles

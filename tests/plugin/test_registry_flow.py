@@ -13,7 +13,7 @@ from sqlalchemy import func, select
 from lensprint.plugin.simulate import generate_dataset
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.registry import CameraModelRow, Match
-from lensprint.worker.analysis.versions import KHARRAZI_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, KHARRAZI_VERSION
 
 CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX")
 
@@ -67,6 +67,12 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     profiles = json.loads(run_cli("profiles", "--json", env=env).stdout)
     assert [p["camera"] for p in profiles] == sorted(CAMERAS)
     assert all(p["reference_images"] == 8 and p["intervals"] for p in profiles)
+    # Shot at the wide end only: one interval over the enrolled focal length, even
+    # though lensfun knows each of these zoom lenses; nothing pooled.
+    assert all(len(p["intervals"]) == 1 and p["intervals"][0]["range_source"] == "enrollment"
+               and p["intervals"][0]["pooled"] is False for p in profiles)
+    listing = run_cli("profiles", env=env).stdout
+    assert "zoom range: the focal lengths seen at enrollment" in listing
 
     ingest = run_cli("ingest", str(simulated / "case"), "--case", "seized", env=env)
     assert ingest.returncode == 0, ingest.stderr
@@ -116,6 +122,23 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     assert refused.returncode == 1
     assert "kharrazi-2" in refused.stderr and "re-enroll or retrain" in refused.stderr
     assert _count(sqlite_url, Match) == 2 * matches_before
+
+    # So is a model of the registry format before the lensfun-prior distortion
+    # coordinates and pooled zoom intervals (its summary has no format).
+    engine = make_engine(sqlite_url)
+    try:
+        with session_factory(engine)() as session:
+            newest = session.scalars(select(CameraModelRow)
+                                     .order_by(CameraModelRow.id.desc())).first()
+            newest.algorithm_version = ANALYSIS_VERSION
+            newest.summary = {k: v for k, v in newest.summary.items()
+                              if k not in ("registry_format", "distortion_coordinates")}
+            session.commit()
+    finally:
+        engine.dispose()
+    refused = run_cli("score", "--case", "seized", env=env)
+    assert refused.returncode == 1
+    assert "registry format 1" in refused.stderr and "re-enroll or retrain" in refused.stderr
 
 
 def test_evaluate_protocol_json(simulated, sqlite_url):

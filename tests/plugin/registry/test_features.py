@@ -55,3 +55,25 @@ def test_fallback_patterns_never_focal_alone():
     }
     distortion_only = scorable_patterns((FeatureGroup.DISTORTION,))
     assert best_pattern(frozenset({FeatureGroup.KHARRAZI}), distortion_only) is None
+
+
+def test_distortion_reliability_travels_with_the_rows():
+    measurements = [
+        ImageMeasurement(k1=0.05, k2=-0.01, k1_std=0.004, k2_std=0.006, k1_k2_correlation=-0.95,
+                         covered_radius=0.95),
+        ImageMeasurement(k1=0.05, k2=-0.01, k1_std=0.04, k2_std=0.06, k1_k2_correlation=-0.95,
+                         covered_radius=0.62),
+        ImageMeasurement(kharrazi=None),
+        ImageMeasurement(k1=0.05, k2=-0.01),  # no stated uncertainty
+    ]
+    table = build_feature_table(measurements, "distortion")
+    assert table.column_std.shape == table.values.shape
+    # The photo with the shorter lines and larger stated std is the less reliable one.
+    assert table.covered_displacement_std[1] > table.covered_displacement_std[0] > 0
+    assert (table.column_std[1] > table.column_std[0]).all()
+    assert np.isnan(table.covered_displacement_std[2]) and np.isnan(table.column_std[2]).all()
+    assert np.isnan(table.covered_displacement_std[3])
+    assert table.column_std[3].tolist() == [0.0, 0.0]
+    subset = table.rows([1, 3])
+    assert subset.covered_displacement_std[0] == table.covered_displacement_std[1]
+    np.testing.assert_array_equal(subset.column_std, table.column_std[[1, 3]])
