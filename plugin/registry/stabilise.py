@@ -22,9 +22,14 @@ measurements enter in coordinates where that is roughly true:
   is.  `displacement_coordinates` also returns each column's posterior standard
   deviation, and `covered_displacement_std` the stated uncertainty of the
   displacement within the covered radius: data a fusion can weight by.
-  Measured with ``lensprint evaluate --features distortion`` (bench/registry_distortion.py):
-  realdev (5 references per camera) 45.3 % -> 47.8 %.  The zoom profiles and
-  lensfun check keep k1, k2 themselves.
+  Measured against the raw-k displacements (bench/registry_distortion.py, the
+  same splits; no parameter was chosen, the prior is lensfun's): realdev, 5
+  references per camera, ``distortion`` 45.3 % -> 47.8 %, ``all`` 83.0 % ->
+  83.9 % (Kharrazi alone 83.9 %); a simulated zoom set (``--zoom-profiles``, 20
+  references) 48.8 % -> 49.6 % and 64.2 % -> 65.0 %.  On realdev the stated
+  uncertainty tracks how atypical a photo's k is for its camera (Spearman 0.41
+  over 74 photos), so it is worth weighting by.  The zoom profiles and lensfun
+  check keep k1, k2 themselves.
 * **Kharrazi statistics.** Many of them are scale quantities spanning one to
   three orders of magnitude over ordinary photographs (errors, energy ratios,
   wavelet magnitudes) or correlations crowding at 1; standardising them raw

@@ -54,6 +54,18 @@ def _count(url, model):
         engine.dispose()
 
 
+def _edit_newest_model(url, edit) -> None:
+    """Apply ``edit`` to the newest stored model row (an older model, simulated)."""
+    engine = make_engine(url)
+    try:
+        with session_factory(engine)() as session:
+            edit(session.scalars(select(CameraModelRow)
+                                 .order_by(CameraModelRow.id.desc())).first())
+            session.commit()
+    finally:
+        engine.dispose()
+
+
 def test_enroll_score_report_and_retrain(simulated, sqlite_url):
     env = {"LENSPRINT_DATABASE_URL": sqlite_url}
     assert run_cli("init", env=env).returncode == 0
@@ -108,16 +120,9 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
 
     # A model trained on other Kharrazi vectors (kharrazi-2, the full-frame
     # definition) is refused with what to do, never mixed with today's.
-    engine = make_engine(sqlite_url)
-    try:
-        with session_factory(engine)() as session:
-            newest = session.scalars(select(CameraModelRow)
-                                     .order_by(CameraModelRow.id.desc())).first()
-            newest.algorithm_version = newest.algorithm_version.replace(KHARRAZI_VERSION,
-                                                                        "kharrazi-2")
-            session.commit()
-    finally:
-        engine.dispose()
+    _edit_newest_model(sqlite_url, lambda newest: setattr(
+        newest, "algorithm_version",
+        newest.algorithm_version.replace(KHARRAZI_VERSION, "kharrazi-2")))
     refused = run_cli("score", "--case", "seized", env=env)
     assert refused.returncode == 1
     assert "kharrazi-2" in refused.stderr and "re-enroll or retrain" in refused.stderr
@@ -125,17 +130,12 @@ def test_enroll_score_report_and_retrain(simulated, sqlite_url):
 
     # So is a model of the registry format before the lensfun-prior distortion
     # coordinates and pooled zoom intervals (its summary has no format).
-    engine = make_engine(sqlite_url)
-    try:
-        with session_factory(engine)() as session:
-            newest = session.scalars(select(CameraModelRow)
-                                     .order_by(CameraModelRow.id.desc())).first()
-            newest.algorithm_version = ANALYSIS_VERSION
-            newest.summary = {k: v for k, v in newest.summary.items()
-                              if k not in ("registry_format", "distortion_coordinates")}
-            session.commit()
-    finally:
-        engine.dispose()
+    def older_format(newest: CameraModelRow) -> None:
+        newest.algorithm_version = ANALYSIS_VERSION
+        newest.summary = {k: v for k, v in newest.summary.items()
+                          if k not in ("registry_format", "distortion_coordinates")}
+
+    _edit_newest_model(sqlite_url, older_format)
     refused = run_cli("score", "--case", "seized", env=env)
     assert refused.returncode == 1
     assert "registry format 1" in refused.stderr and "re-enroll or retrain" in refused.stderr
