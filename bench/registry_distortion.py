@@ -19,7 +19,8 @@ nothing but lensfunpy.  Every image is analysed once into a SQLite database unde
      as it is),
    beside ``kharrazi`` alone (the bar ``all`` should clear).  Same splits for all;
    ``evaluate_distortion`` is ``lensprint evaluate --features distortion`` itself, which
-   must equal ``distortion/posterior``.
+   must equal ``distortion/posterior``; ``*/paired`` compares the two coordinates
+   split by split (gain, splits better and worse, sign test).
 2. ``reliability``: the stated displacement uncertainty within the covered radius
    (``FeatureTable.covered_displacement_std``, half-diagonals: what a fusion can weight
    by), its median per camera and its rank correlation with the photo's distance from
@@ -89,8 +90,18 @@ def _protocol(measurements, labels, features, train, repeats, zoom, seed) -> dic
                                seed=seed, zoom_profiles=zoom,
                                kharrazi_names=default_kharrazi_names())
     return {k: result[k] for k in ("accuracy", "overall_accuracy", "accuracy_std",
-                                   "per_camera_accuracy", "n_images", "n_unmeasured",
-                                   "repeats", "train_per_camera", "zoom_profiles")}
+                                   "accuracy_per_repeat", "per_camera_accuracy", "n_images",
+                                   "n_unmeasured", "repeats", "train_per_camera",
+                                   "zoom_profiles")}
+
+
+def _paired(after: dict, before: dict) -> dict:
+    """Posterior against raw-k coordinates split by split (the same splits)."""
+    diff = np.asarray(after["accuracy_per_repeat"]) - np.asarray(before["accuracy_per_repeat"])
+    wins, losses = int((diff > 0).sum()), int((diff < 0).sum())
+    sign = stats.binomtest(wins, wins + losses).pvalue if wins + losses else 1.0
+    return {"mean_gain_pp": float(100 * diff.mean()), "wins": wins, "losses": losses,
+            "ties": int((diff == 0).sum()), "sign_test_p": float(sign)}
 
 
 def _coordinates(name, measurements, labels, train, repeats, zoom, seed) -> dict:
@@ -104,6 +115,12 @@ def _coordinates(name, measurements, labels, train, repeats, zoom, seed) -> dict
             print(f"  {name:8s} {features:10s} {variant:11s} "
                   f"{100 * figures[f'{features}/{variant}']['accuracy']:.1f} % "
                   f"({time.time() - start:.0f} s)", flush=True)
+    for features in ("distortion", "all"):
+        figures[f"{features}/paired"] = paired = _paired(figures[f"{features}/posterior"],
+                                                         figures[f"{features}/as_measured"])
+        print(f"  {name:8s} {features:10s} paired: {paired['mean_gain_pp']:+.1f} pp, "
+              f"{paired['wins']} splits better, {paired['losses']} worse "
+              f"(sign test p = {paired['sign_test_p']:.2f})", flush=True)
     figures["kharrazi"] = _protocol(measurements, labels, "kharrazi", train, repeats, zoom, seed)
     print(f"  {name:8s} kharrazi              {100 * figures['kharrazi']['accuracy']:.1f} %",
           flush=True)
