@@ -1,8 +1,8 @@
 """zoom_pooled: zoom profiles say when an interval uses the camera's pooled statistics,
 and where the camera's focal range came from (lensfun or the enrollment)
 
-Revision ID: 0006_zoom_pooled
-Revises: 0005_header_signature
+Revision ID: 0007_zoom_pooled
+Revises: 0006_pces
 Create Date: 2026-12-17
 """
 from collections.abc import Sequence
@@ -10,8 +10,8 @@ from collections.abc import Sequence
 import sqlalchemy as sa
 from alembic import op
 
-revision: str = '0006_zoom_pooled'
-down_revision: str | None = '0005_header_signature'
+revision: str = '0007_zoom_pooled'
+down_revision: str | None = '0006_pces'
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
