@@ -25,10 +25,16 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
 2. ``open_set``: each camera left out in turn (references of the others from the
    first split): share of its photos rejected as ``unknown_camera`` and share of
    the enrolled cameras' test photos rejected; ``*_by_picture`` the same for the
-   picture's own test alone (distortion profile, no header), which is all that
+   picture's own per-group conformal test alone (no header), which is all that
    stands between a stranger and an attribution when its firmware writes the
    same header as an enrolled camera's.  ``--open-set-only`` reruns this part and
    keeps the splits of the results file.
+3. ``picture``: the picture evidence alone on the feature table (`picture_evidence`:
+   no header, no EXIF), with the same references per camera: closed-set accuracy
+   per feature set, reliability diagram and ECE of the stated probability, the
+   open set with each camera left out, and whether ``all`` reaches the best single
+   group.  ``--picture-only`` runs this part alone and keeps the others of the
+   results file.
 """
 
 from __future__ import annotations
@@ -54,6 +60,8 @@ from attribution_cases import (  # noqa: E402
     reliability,
     run_scenario,
 )
+
+from picture_evidence import load_pool, picture_figures  # noqa: E402
 
 from lensprint.plugin import api  # noqa: E402
 from lensprint.plugin.enrollment import parse_camera  # noqa: E402
@@ -179,6 +187,9 @@ def main() -> None:
     parser.add_argument("--no-open-set", action="store_true")
     parser.add_argument("--open-set-only", action="store_true",
                         help="rerun the open-set part only, keeping the splits of the results file")
+    parser.add_argument("--picture-only", action="store_true",
+                        help="run the picture-evidence part only, keeping the others of the "
+                             "results file")
     parser.add_argument("--simulated", type=int, default=0, metavar="N",
                         help="simulated photos per camera instead of realdev")
     parser.add_argument("--out", type=Path, default=None)
@@ -208,6 +219,15 @@ def main() -> None:
         shutil.move(partial, base)
     print(f"analysed {sum(map(len, photos.values()))} photos and {len(forged)} forged copies "
           f"({time.time() - started:.0f} s)", flush=True)
+    previous = json.loads(out.read_text(encoding="utf-8")) if out.exists() else {}
+    print("  picture evidence alone (feature table):", flush=True)
+    picture = picture_figures(*load_pool(base, photos), refs=args.refs, repeats=args.repeats,
+                              seed=args.seed)
+    if args.picture_only:
+        results = previous | {"picture": picture}
+        out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {out}")
+        return
     truth_all = {str(f): _label(c) for c, files in photos.items() for f in files}
     per_set: dict[str, list[dict]] = defaultdict(list)
     for repeat in range(0 if args.open_set_only else args.repeats):
@@ -227,9 +247,9 @@ def main() -> None:
                   f"{100 * figures['picture_only_correct']:.1f} %, genuine flagged "
                   f"{100 * figures['genuine_flagged']:.1f} %, forged flagged "
                   f"{figures['forged_flagged']}", flush=True)
-    results: dict = {"splits": {fs: _pool(v) for fs, v in per_set.items()}}
+    results: dict = {"splits": {fs: _pool(v) for fs, v in per_set.items()}, "picture": picture}
     if args.open_set_only:
-        results["splits"] = json.loads(out.read_text(encoding="utf-8"))["splits"]
+        results["splits"] = previous["splits"]
     if not args.no_open_set:
         train, test = _split(photos, args.refs, args.seed)
         open_set = {}
@@ -244,7 +264,7 @@ def main() -> None:
             open_set[_label(left_out)] = {
                 "strangers_rejected": rate(stranger_rows, ("unknown_camera",)),
                 "known_rejected": rate(known_rows, ("unknown_camera",)),
-                # The picture's own test (distortion profile), without the header:
+                # The picture's own per-group conformal test, without the header:
                 "strangers_rejected_by_picture": _share(stranger_rows, "picture_rejected"),
                 "known_rejected_by_picture": _share(known_rows, "picture_rejected"),
                 "n_strangers": len(stranger_rows), "n_known": len(known_rows),

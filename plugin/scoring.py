@@ -119,8 +119,11 @@ def _attribute(predictions, index: int, picture: dict[str, float],
     unknown = bool(predictions.unknown[index])
     low = bool(predictions.low_confidence[index])
     details["picture_rejected"] = unknown
+    if predictions.group_p[index]:
+        details["open_set_p"] = _finite(predictions.open_set_p[index])
+        details["open_set_group_p"] = predictions.group_p[index]
     if unknown:
-        details["open_set"] = "picture (distortion/Kharrazi profile) fits no enrolled camera"
+        details["open_set"] = f"picture: {predictions.open_set_reason[index]}"
     probabilities = picture
     if picture:
         header = condition_on_header(picture, header_checks)
@@ -136,6 +139,10 @@ def _attribute(predictions, index: int, picture: dict[str, float],
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
     return _Verdict(label, probability, probabilities, unknown, low)
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 def _quantization_check(image: StoredImage, claimed: CameraName | None,
@@ -286,12 +293,11 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         zoom = zooms.get(camera_id) if camera_id is not None else None
         interval = zoom.interval_of(image.measurement.focal_length_mm) if zoom else None
         flagged_count += bool(flags)
-        distance = float(predictions.distance[index])
         matches.append(Match(
             case_id=case_id, file_id=image.file_id, model_id=model_id,
             predicted_camera_id=camera_id, best_label=label, probability=probability,
             probabilities=probabilities, zoom_interval=interval,
-            distance=distance if math.isfinite(distance) else None, flags=flags,
+            distance=None, flags=flags,
             details=details))
     with transaction(factory) as session:
         session.execute(delete(Match).where(Match.case_id == case_id, Match.model_id == model_id))

@@ -6,7 +6,8 @@ calibrated RBF SVM per feature group, fused by the product rule of `fusion`);
 this module is what training produces and scoring loads.  A `CameraModel` holds
 one `SubModel` per pattern of available feature groups (an image whose k could
 not be measured is scored by the sub-model without distortion), each with its
-`GroupClassifier` components and open-set profiles (`openset`).
+`GroupClassifier` components; the model's `openset.OpenSetTest` decides
+``unknown_camera`` per measured feature group against the predicted camera.
 
 Models are stored as pickles with `MODEL_VERSION`; scoring refuses other
 versions and other scikit-learn versions (`CameraModel.from_bytes`).
@@ -21,22 +22,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import sklearn
 from sklearn.calibration import CalibratedClassifierCV
-from sklearn.preprocessing import StandardScaler
 
+from lensprint.plugin.registry.calibration import apply_temperature
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, best_pattern
 from lensprint.plugin.registry.fusion import product_rule
 from lensprint.plugin.registry.openset import (
     DEFAULT_LOW_CONFIDENCE_THRESHOLD,
-    ClassProfile,
+    OpenSetTest,
     low_confidence,
-    rejected_as_unknown,
 )
 
+# /6: per-group conformal open-set test (openset.OpenSetTest) replaces the
+# sub-models' distortion profiles; posterior temperature (calibration).
 # /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/5"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/6"
 
 
 class ModelFormatError(ValueError):
@@ -100,6 +102,12 @@ class SubModelSummary:
         Its group classifiers.
     weights : tuple of float
         Exponent of each component's likelihood ratio in the fused posterior.
+    temperature : float
+        Temperature applied to the (fused) posterior (`calibration`).
+    reliability : dict or None
+        `calibration.reliability_diagram` of the out-of-fold top probabilities
+        after the temperature (slightly optimistic: T was fitted on them); None
+        when no out-of-fold posteriors could be computed.
     """
 
     groups: tuple[str, ...]
@@ -113,6 +121,8 @@ class SubModelSummary:
     fusion: str = "single"
     components: tuple[GroupSummary, ...] = ()
     weights: tuple[float, ...] = (1.0,)
+    temperature: float = 1.0
+    reliability: dict | None = None
 
 
 def class_columns(fitted_classes: Sequence, classes: Sequence[str]) -> list[int]:
@@ -161,16 +171,13 @@ class SubModel:
     ----------
     pattern : frozenset of FeatureGroup
     column_index : tuple of int
-        Columns of all its groups (for the open-set profiles).
+        Columns of all its groups.
     components : tuple of GroupClassifier
         One per evidence group (distortion [+ focal], Kharrazi) in the pattern.
     classes : tuple of str
         Column order of its probabilities and of `profiles`.
     prior : numpy.ndarray
         Class frequencies of its training images (those having all its groups).
-    scaler : StandardScaler
-        Standardises `column_index` for the open-set profiles.
-    profiles : tuple of (ClassProfile or None)
     summary : SubModelSummary
     """
 
@@ -179,13 +186,15 @@ class SubModel:
     components: tuple[GroupClassifier, ...]
     classes: tuple[str, ...]
     prior: np.ndarray
-    scaler: StandardScaler
-    profiles: tuple[ClassProfile | None, ...]
     summary: SubModelSummary
 
     def probabilities(self, values: np.ndarray) -> np.ndarray:
-        """(n, len(classes)) probabilities of full table rows: the single group
-        classifier's (renormalised over `classes`), or the product rule of all."""
+        """(n, len(classes)) calibrated probabilities of full table rows."""
+        return apply_temperature(self.uncalibrated(values), self.summary.temperature)
+
+    def uncalibrated(self, values: np.ndarray) -> np.ndarray:
+        """The posterior before the temperature: the single group classifier's
+        (renormalised over `classes`), or the weighted product rule of all."""
         parts = [c.probabilities(values, self.classes) for c in self.components]
         if len(parts) == 1:
             p = parts[0]
@@ -214,8 +223,12 @@ class Predictions:
         False when no sub-model covers the image's available features.
     unknown : numpy.ndarray of bool
         Open-set rejection (``unknown_camera``).
-    distance : numpy.ndarray
-        Mahalanobis distance to the predicted camera's profile (NaN if none).
+    open_set_p : numpy.ndarray
+        Combined conformal p-value of the predicted camera (NaN: not tested).
+    group_p : tuple of dict
+        Per image, feature group -> its conformal p-value under the predicted camera.
+    open_set_reason : tuple of (str or None)
+        Why a rejected image was rejected (the group and its p-value).
     low_confidence : numpy.ndarray of bool
     groups_used : tuple of (tuple of str or None)
     """
@@ -226,7 +239,9 @@ class Predictions:
     top_probability: np.ndarray
     scorable: np.ndarray
     unknown: np.ndarray
-    distance: np.ndarray
+    open_set_p: np.ndarray
+    group_p: tuple[dict[str, float], ...]
+    open_set_reason: tuple[str | None, ...]
     low_confidence: np.ndarray
     groups_used: tuple[tuple[str, ...] | None, ...]
 
@@ -251,6 +266,8 @@ class CameraModel:
         Training images per class (all images, any pattern).
     submodels : tuple of SubModel
         Largest pattern first.
+    open_set : OpenSetTest
+        Conformal novelty tests of every feature group.
     """
 
     version: str
@@ -259,6 +276,7 @@ class CameraModel:
     classes: tuple[str, ...]
     n_per_class: dict[str, int]
     submodels: tuple[SubModel, ...] = field(repr=False)
+    open_set: OpenSetTest = field(repr=False)
 
     @property
     def summary(self) -> tuple[SubModelSummary, ...]:
@@ -289,7 +307,8 @@ class CameraModel:
         if model.version != MODEL_VERSION or model.sklearn_version != sklearn.__version__:
             raise ModelFormatError(
                 f"model {model.version} / scikit-learn {model.sklearn_version} cannot be "
-                f"used with {MODEL_VERSION} / scikit-learn {sklearn.__version__}: retrain"
+                f"used with {MODEL_VERSION} / scikit-learn {sklearn.__version__}: "
+                "re-enroll or retrain"
             )
         return model
 
@@ -314,8 +333,6 @@ class CameraModel:
             raise ValueError("table: columns differ from the model's feature names")
         n = len(table.values)
         probabilities = np.full((n, len(self.classes)), np.nan)
-        unknown = np.zeros(n, dtype=bool)
-        distance = np.full(n, np.nan)
         groups_used: list[tuple[str, ...] | None] = [None] * n
         patterns = [s.pattern for s in self.submodels]
         chosen = [best_pattern(table.pattern_of(row), patterns) for row in range(n)]
@@ -329,11 +346,6 @@ class CameraModel:
             for j, label in enumerate(sub.classes):
                 full[:, self.classes.index(label)] = sub_probabilities[:, j]
             probabilities[rows] = full
-            top = np.argmax(sub_probabilities, axis=1)
-            x = values[:, list(sub.column_index)]
-            rejected, d = rejected_as_unknown(sub.scaler.transform(x), top, sub.profiles)
-            unknown[rows] = rejected
-            distance[rows] = d
             for i in rows:
                 groups_used[i] = group_names(sub.pattern)
         scorable = np.array([c is not None for c in chosen], dtype=bool)
@@ -345,14 +357,17 @@ class CameraModel:
                 predicted[i] = self.classes[int(np.argmax(probabilities[i]))]
         low = np.zeros(n, dtype=bool)
         low[scorable] = low_confidence(probabilities[scorable], low_confidence_threshold)
+        verdict = self.open_set.evaluate(table.values, predicted)
         return Predictions(
             classes=self.classes,
             probabilities=probabilities,
             predicted=tuple(predicted),
             top_probability=top_probability,
             scorable=scorable,
-            unknown=unknown,
-            distance=distance,
+            unknown=verdict.rejected & scorable,
+            open_set_p=verdict.p_value,
+            group_p=verdict.group_p,
+            open_set_reason=verdict.reason,
             low_confidence=low,
             groups_used=tuple(groups_used),
         )

@@ -26,15 +26,22 @@ Late fusion. With feature set ``all`` an image with both groups is scored by the
 product of the two groups' calibrated probabilities, renormalised (the product
 rule of Kittler et al. 1998, "On combining classifiers", IEEE TPAMI 20(3); see
 `fusion.product_rule`), which is the exact posterior when the groups are
-independent given the camera. The Kharrazi group's log-likelihood ratio is
-weighted by one of `FUSION_WEIGHTS` (a logarithmic opinion pool, Genest & Zidek
-1986), chosen per sub-model on out-of-fold probabilities: the statistics are
-neither independent of k nor well calibrated on 40 images per camera, and weight
-0 falls back to distortion alone where the statistics only add errors. One SVM on
+independent given the camera. One group's log-likelihood ratio is weighted by
+one of `FUSION_WEIGHTS` (a logarithmic opinion pool, Genest & Zidek 1986), the
+other's kept at 1, chosen per sub-model on out-of-fold probabilities
+(`fusion.choose_weights`): the groups are neither independent nor equally
+reliable, and weight 0 falls back to the other group alone where one only adds
+errors (on real photos the measured k, whose spread within a camera is 2-3x
+its stated uncertainty, against the Kharrazi statistics). One SVM on
 the concatenated 36-37 standardised columns (the version before) let the 34 weak
 Kharrazi dimensions dominate the RBF distance over the 2-3 strong distortion
 ones. Measured figures: bench/results/identify.json (``k_measured`` compares
 ``all`` with ``distortion`` on the images whose k was measured).
+
+Calibration. The sub-model's posterior (single or fused) is sharpened or
+flattened by one temperature fitted on the same out-of-fold posteriors that
+choose the fusion weights (`calibration`): with 5-20 references the fold-Platt
+probabilities alone are far too flat.
 
 Images lacking a feature group (k unmeasurable, no EXIF focal length) are scored
 by a sub-model without that group (`features.scorable_patterns`) rather than by
@@ -70,9 +77,14 @@ from lensprint.plugin.registry.camera_model import (
     class_columns,
     group_names,
 )
+from lensprint.plugin.registry.calibration import (
+    apply_temperature,
+    fit_temperature,
+    reliability_diagram,
+)
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
 from lensprint.plugin.registry.fusion import choose_weights
-from lensprint.plugin.registry.openset import DEFAULT_ACCEPT_QUANTILE, fit_class_profiles
+from lensprint.plugin.registry.openset import DEFAULT_ALPHA, fit_open_set
 
 __all__ = [
     "C_GRID", "FUSION_WEIGHTS", "GAMMA_FACTORS", "MAX_CV_FOLDS", "MIN_IMAGES_PER_CLASS",
@@ -90,9 +102,9 @@ MIN_IMAGES_PER_CLASS = 2
 # the benchmark (seed 2024) this grid gained 3 points over (0.1, 1, 10) x (1..1e3).
 C_GRID = (1.0, 10.0, 100.0, 1000.0, 10000.0)
 GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
-# Candidate weights of the Kharrazi group's log-likelihood ratio in the fused
-# posterior (the distortion group's weight is 1); 1 is the plain product rule,
-# 0 ignores the statistics where k is measured. Chosen per sub-model by the
+# Candidate weights of one group's log-likelihood ratio in the fused posterior,
+# the other's being 1 (either way round); 1 is the plain product rule, 0 leaves
+# that group out. Chosen per sub-model by the
 # out-of-fold errors, then log-loss, of the fused prediction (`fusion.choose_weights`).
 FUSION_WEIGHTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
 
@@ -205,7 +217,6 @@ def _train_submodel(
     pattern: frozenset[FeatureGroup],
     groups: dict[frozenset[FeatureGroup], GroupClassifier | None],
     seed: int,
-    accept_quantile: float,
     cross_validated_summary: bool,
 ) -> SubModel | None:
     blocks = _evidence_blocks(pattern)
@@ -231,30 +242,34 @@ def _train_submodel(
         cv_predicted = cross_val_predict(_svm_pipeline(only.C, only.gamma), x, y, cv=folds)
         matrix = confusion_matrix(y, cv_predicted, labels=list(classes))
         cv_confusion = tuple(tuple(int(v) for v in r) for r in matrix)
-    weights: tuple[float, ...] = (1.0,)
-    if not single:
-        # The Kharrazi weight is chosen on out-of-fold probabilities; without them
-        # (a class with too few images) the plain product rule is used.
-        weights = (1.0,) * len(components)
-        oof = _out_of_fold_probabilities(values, y, classes, components, folds, seed)  # type: ignore[arg-type]
-        if oof is not None:
+    # Out-of-fold posteriors choose the fusion weights and the temperature; without
+    # them (a class with too few images) the plain product rule and T = 1 are used.
+    weights: tuple[float, ...] = (1.0,) * len(components)
+    temperature, reliability = 1.0, None
+    oof = _out_of_fold_probabilities(values, y, classes, components, folds, seed)  # type: ignore[arg-type]
+    if not single and len(classes) < max(len(c.summary.classes)  # type: ignore[union-attr]
+                                         for c in components):
+        # A fusion that leaves out a camera whose k was too rarely measured among
+        # its references would force that camera's photos onto others: they are
+        # scored by the sub-model without distortion instead. Measured on realdev
+        # with 5 references (k measured on 1 of 10 Redmi 4 photos): all features
+        # 84.1 % -> 89.3 %, the Kharrazi figure.
+        return None
+    if oof is not None:
+        if single:
+            fused = oof[0][0] / oof[0][0].sum(axis=1, keepdims=True)
+        else:
             weights, fused = choose_weights(*oof, y, classes, FUSION_WEIGHTS)
             if cross_validated_summary:
                 # Slightly optimistic: the weight was chosen on these same folds.
                 predicted = np.asarray(classes)[fused.argmax(axis=1)]
                 matrix = confusion_matrix(y, predicted, labels=list(classes))
                 cv_confusion = tuple(tuple(int(v) for v in r) for r in matrix)
-    scaler = StandardScaler().fit(x)
-    # Open-set profiles on the distortion columns (k1, k2 and focal length) when the
-    # sub-model has them: see the openset module docstring for the measurement.
-    profile_groups = [g for g in (FeatureGroup.DISTORTION, FeatureGroup.FOCAL) if g in pattern]
-    profile_columns = tuple(
-        columns.index(i) for g in profile_groups for i in table.groups[g]
-    ) or None
-    profiles = fit_class_profiles(
-        scaler.transform(x), y, np.asarray(classes), accept_quantile=accept_quantile,
-        seed=seed, profile_columns=profile_columns,
-    )
+        truth = np.array([classes.index(c) for c in y])
+        temperature = fit_temperature(fused, truth)
+        calibrated = apply_temperature(fused, temperature)
+        reliability = reliability_diagram(calibrated.max(axis=1),
+                                          calibrated.argmax(axis=1) == truth)
     counts = np.array([np.sum(y == c) for c in classes], dtype=float)
     summary = SubModelSummary(
         groups=group_names(pattern),
@@ -268,9 +283,11 @@ def _train_submodel(
         fusion="single" if single else "product",
         components=tuple(c.summary for c in components),  # type: ignore[union-attr]
         weights=weights,
+        temperature=temperature,
+        reliability=reliability,
     )
     return SubModel(pattern, columns, components, classes, counts / counts.sum(),  # type: ignore[arg-type]
-                    scaler, profiles, summary)
+                    summary)
 
 
 def train_camera_model(
@@ -278,7 +295,7 @@ def train_camera_model(
     labels: Sequence[str],
     seed: int = 0,
     patterns: Sequence[frozenset[FeatureGroup]] | None = None,
-    accept_quantile: float = DEFAULT_ACCEPT_QUANTILE,
+    alpha: float = DEFAULT_ALPHA,
     cross_validated_summary: bool = True,
 ) -> CameraModel:
     """Train the classifier (and its open-set profiles) on enrollment images.
@@ -294,8 +311,9 @@ def train_camera_model(
     patterns : sequence of frozenset of FeatureGroup, optional
         Sub-models to train; default every pattern of `features.scorable_patterns`.
         The protocol passes only the patterns its test images need.
-    accept_quantile : float
-        Open-set threshold quantile (see `openset.fit_class_profile`).
+    alpha : float
+        Level of the open-set test (`openset`): a photo of an enrolled camera is
+        rejected as ``unknown_camera`` with probability at most this.
     cross_validated_summary : bool
         Also compute the cross-validated confusion matrix for the summary.
 
@@ -315,11 +333,18 @@ def train_camera_model(
     wanted = all_patterns if patterns is None else tuple(p for p in all_patterns if p in patterns)
     submodels = []
     groups: dict[frozenset[FeatureGroup], GroupClassifier | None] = {}
-    for pattern in wanted:
-        sub = _train_submodel(table, y, pattern, groups, seed, accept_quantile,
-                              cross_validated_summary)
+    queue, tried = list(wanted), set()
+    while queue:
+        pattern = queue.pop(0)
+        if pattern in tried:
+            continue
+        tried.add(pattern)
+        sub = _train_submodel(table, y, pattern, groups, seed, cross_validated_summary)
         if sub is not None:
             submodels.append(sub)
+        else:
+            # Its images fall back to the largest smaller pattern (`best_pattern`).
+            queue += [p for p in all_patterns if p < pattern]
     if not submodels:
         raise ValueError(
             f"labels: need at least two cameras with {MIN_IMAGES_PER_CLASS} or more "
@@ -333,4 +358,18 @@ def train_camera_model(
         classes=classes,
         n_per_class={c: int(np.sum(y == c)) for c in classes},
         submodels=tuple(sorted(submodels, key=lambda s: -len(s.pattern))),
+        open_set=fit_open_set(table.values, y, novelty_groups(table), alpha),
     )
+
+
+def novelty_groups(table: FeatureTable) -> list[tuple[str, tuple[int, ...], int | None]]:
+    """The open-set test's feature groups (name, columns, dimensions): the
+    distortion group on its standardised k1, k2 (and focal length), the Kharrazi
+    group on its 34 standardised statistics (see `openset` for why not fewer)."""
+    out: list[tuple[str, tuple[int, ...], int | None]] = []
+    lens = frozenset(g for g in (FeatureGroup.DISTORTION, FeatureGroup.FOCAL) if g in table.groups)
+    if FeatureGroup.DISTORTION in lens:
+        out.append(("distortion", table.columns_of(lens), None))
+    if FeatureGroup.KHARRAZI in table.groups:
+        out.append(("kharrazi", table.columns_of(frozenset({FeatureGroup.KHARRAZI})), None))
+    return out

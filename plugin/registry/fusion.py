@@ -102,10 +102,15 @@ def choose_weights(
 ) -> tuple[tuple[float, ...], np.ndarray]:
     """Pool weights for `product_rule`, chosen on out-of-fold posteriors.
 
-    The first group (distortion) keeps weight 1; every other group gets the same
-    weight from `candidates`, the one whose fused prediction makes the fewest
-    errors, ties broken by the smaller log-loss (Genest & Zidek 1986's pool,
-    fitted as a one-parameter model).
+    Either the first group (distortion) keeps weight 1 and every other group gets
+    the same weight from `candidates`, or the others keep 1 and the first gets it:
+    the pair whose fused prediction makes the fewest out-of-fold errors wins,
+    ties broken by the smaller log-loss, then by the first group at full weight
+    (Genest & Zidek 1986's pool, fitted as a one-parameter model).  Both single
+    groups (weight 0 on the other) are among the candidates when 0 is, so the
+    fused answer is measured against each group alone on the same folds: a group
+    that only adds errors (real k spread 2-3x its stated uncertainty, noisy
+    statistics) is weighted down by its measured reliability.
 
     Parameters
     ----------
@@ -129,8 +134,9 @@ def choose_weights(
     """
     truth = np.array([list(classes).index(c) for c in y])
     best: tuple[tuple[int, float], tuple[float, ...], np.ndarray] | None = None
-    for w in candidates:
-        weights = (1.0, *([float(w)] * (len(parts) - 1)))
+    pairs = [(1.0, *([float(w)] * (len(parts) - 1))) for w in candidates]
+    pairs += [(float(w), *([1.0] * (len(parts) - 1))) for w in candidates if float(w) != 1.0]
+    for weights in pairs:
         fused = product_rule(parts, group_priors=priors, prior=priors[0], weights=weights)
         errors = int(np.sum(fused.argmax(axis=1) != truth))
         loss = float(-np.mean(np.log(np.clip(fused[np.arange(len(y)), truth],

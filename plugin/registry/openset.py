@@ -1,71 +1,71 @@
-"""Open-set rejection: does an image fit any enrolled camera at all?
+"""Open-set rejection: does a photo fit the camera it is attributed to, on every
+feature group that was measured?
 
-A closed-set SVM always names one of the enrolled cameras. Each camera here gets
-a profile, the mean and covariance of its enrollment images in a low-dimensional
-space, and an image is rejected as ``unknown_camera`` when it lies outside the
-acceptance region of *every* profiled camera (SPEC: "no enrolled camera fits").
+A closed-set classifier always names one of the enrolled cameras. Here every
+measured feature group gets its own novelty test against the *predicted* camera,
+calibrated by conformal prediction (Vovk, Gammerman & Shafer 2005, "Algorithmic
+learning in a random world", ch. 2 and 4.5; for open-set camera identification
+Lorch, Schirrmacher, Maier & Riess 2021): a photo is attributed only when none of
+its groups contradicts the predicted camera, otherwise it is ``unknown_camera``
+and the reason names the group and its p-value.
 
-Space. Sub-models that use distortion are profiled on their standardised
-distortion columns (k1, k2, and the focal length with zoom profiles), 2-3
-dimensions that a handful of images estimate; Kharrazi-only sub-models on the
-leading principal components (Pearson 1901) of all enrolled images, at most one
-per `SAMPLES_PER_DIMENSION` images of the smallest camera.
+Non-conformity of one group. The Mahalanobis distance of the photo to the
+predicted camera's mean in the group's standardised columns (distortion: k1, k2
+and the focal length with zoom profiles; Kharrazi: all 34 statistics). Each
+camera's covariance is its sample covariance shrunk towards the pooled
+within-camera covariance of all enrolled cameras, itself a Ledoit-Wolf estimate
+(Ledoit & Wolf 2004, "A well-conditioned estimator for large-dimensional
+covariance matrices", J. Multivariate Anal. 88(2)), as if `PRIOR_IMAGES` more
+images had it: a camera with five shots borrows the spread the others show, and
+Ledoit-Wolf keeps 34 dimensions estimable from 25 references.  A projection on
+principal components (Pearson 1901) is supported (`fit_group_novelty`'s
+``n_dimensions``) but not used: on realdev (leave one camera out, 5 references)
+the strangers' median distance over the enrolled cameras' new photos' was 1.98x
+in all 34 dimensions, 1.84x on 10 components, 1.3-1.5x on 2-5 components (which
+follow the directions that separate the *enrolled* cameras, where a stranger may
+well sit between them); on the simulated wide5 cameras no space separated
+strangers from known photos at all.
 
-Covariance. Each camera's sample covariance is shrunk towards the pooled
-within-camera covariance of all enrolled cameras, as if `DEFAULT_PRIOR_IMAGES`
-more images had it (a camera with ten shots borrows the spread the others show).
+Calibration. Each reference's leave-one-out distance (its camera's mean and
+covariance fitted without it) is a non-conformity score of a photo the model did
+not see.  With 5-20 references per camera one camera's own scores cannot give a
+p-value below 1/(n+1) >= 0.05, so the scores of all enrolled cameras are pooled
+(the distances are in units of each camera's own spread, which is what makes them
+comparable): a photo's p-value of group g is
+``p_g = (1 + #{references with score >= its score}) / (N_g + 1)`` (Vovk et al.,
+eq. 2.20 without randomisation, conservative under ties).
 
-Threshold. For n images of a Gaussian camera in q dimensions, with sample mean m
-and covariance S, a new image x of the same camera satisfies
-``n/(n+1) (x-m)' S⁻¹ (x-m) ~ (n-1)q/(n-q) F(q, n-q)`` (Hotelling's prediction
-region; Chew 1966, "Confidence, prediction and tolerance regions for the
-multivariate normal distribution", JASA 61(315),
-doi:10.1080/01621459.1966.10480892): its quantile widens with few images as the
-estimation error requires, where a chi-square quantile would reject too often.
-Measured features have heavier tails (a bad line fit gives a far k), so the
-threshold is the larger of that bound and the `accept_quantile` quantile of the
-leave-one-out distances of all enrolled images pooled (a few hundred distances
-give a stable quantile where one camera's ten do not).
-
-Why (bench/identify.py --quick --seed 77: five simulated cameras, 800x600,
-leave one camera out; this is the tuning seed, not the reported one). The first
-version profiled each camera in the full standardised space (36-37 dimensions
-with ``all``) with a Ledoit-Wolf covariance, rejected on the predicted camera
-only, with the 0.99 quantile of that camera's own 5-fold held-out distances:
-with 10 reference images per camera it falsely rejected 6.5 % (all features),
-8.0 % (distortion) and 5.5 % (zoom set, all + zoom profiles) of genuine images,
-and rejected only 9.5 % of an unenrolled camera's images with all features (16
-reference images: 3.5 % false, 7.9 % rejected). This version, on the same splits
-of the first seed: 0.6 %, 0.6 % and 0.0 % false rejections with 10 reference
-images, 43 % of an unenrolled camera rejected with all features (16 images:
-0.5 % false, 58 % rejected; 98 % with zoom profiles, where the EXIF focal length
-already tells cameras apart at the wide end). Profiling Kharrazi features as
-well (principal components of all 36 columns) rejected under 2 % of unenrolled
-cameras: on these images the statistics vary more with the scene than between
-cameras, so they are left to the classifier. Zoomed shots are hardly rejected
-(3 %): over a zoom range the (k1, k2, focal) cloud of every camera is wide.
+Combining groups. The photo's statistic is the smallest p_g over its measured
+groups, and that minimum is calibrated once more on the references' own minima
+over the same groups (each reference's p_g taken against the other references):
+``p = (1 + #{references with min p_g <= the photo's}) / (N + 1)``.  Under
+exchangeability of a new photo of an enrolled camera with the references this is
+a valid p-value, so ``p <= alpha`` rejects a known camera's photo with
+probability at most alpha *whatever the number of groups* (Bonferroni's alpha/G
+per group would be as valid but could never reject with 25 pooled references at
+alpha = 0.05, since 1/26 > 0.025).  Pooling across cameras makes exchangeability
+an assumption about the standardised distances, not a theorem: the known false
+rejection rate is therefore measured (bench/identify_real.py, open set).  With
+fewer than ``1/alpha - 1`` pooled references no photo can be rejected; the model
+says so (`OpenSetTest.can_reject`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from sklearn.covariance import LedoitWolf
 
-# Quantile of the prediction bound (and of the held-out distances) an image must
-# stay under: 0.99 accepts all but ~1 % of a camera's own new images.
-DEFAULT_ACCEPT_QUANTILE = 0.99
-# Below this many images no profile is fitted and predictions of that camera are
-# never rejected by distance.
-MIN_IMAGES_FOR_PROFILE = 4
-# Profile dimensions: at most one per this many images of the smallest camera, and
-# at most MAX_PROFILE_DIMENSIONS (see the module docstring for the measurement).
-SAMPLES_PER_DIMENSION = 4
-MAX_PROFILE_DIMENSIONS = 8
-# Each camera's covariance is its own sample covariance shrunk towards the pooled
-# within-camera covariance of all enrolled cameras, weighted as this many images.
-DEFAULT_PRIOR_IMAGES = 10.0
+# Level of the conformal test: a photo of an enrolled camera is rejected with
+# probability at most this (see the module docstring for the assumption).
+DEFAULT_ALPHA = 0.05
+# A camera needs this many references in a group for that group to be tested on
+# it (leave-one-out needs two left to form a mean and a spread).
+MIN_IMAGES_FOR_PROFILE = 3
+# Weight, in images, of the pooled within-camera covariance in each camera's.
+PRIOR_IMAGES = 10.0
 # Top probability below which a prediction is reported as low_confidence. Measured
 # on held-out simulated images (bench/identify.py --quick --seed 77, five cameras,
 # 16 reference images, all features with zoom profiles): below 0.6 fall 19 % of
@@ -74,283 +74,301 @@ DEFAULT_PRIOR_IMAGES = 10.0
 DEFAULT_LOW_CONFIDENCE_THRESHOLD = 0.6
 
 
-@dataclass(frozen=True)
-class ProfileSpace:
-    """A linear projection of the standardised features: ``(x - centre) @ components.T``.
-
-    Attributes
-    ----------
-    centre : numpy.ndarray
-        (n_features,) mean of the images the space was fitted on.
-    components : numpy.ndarray
-        (n_dimensions, n_features) orthonormal principal directions.
-    """
-
-    centre: np.ndarray
-    components: np.ndarray
-
-    def project(self, x: np.ndarray) -> np.ndarray:
-        """Coordinates of rows of `x` in this space."""
-        return (np.atleast_2d(x) - self.centre) @ self.components.T
-
-
-def profile_dimensions(n_features: int, n_smallest: int) -> int:
-    """Profile dimensions for `n_features` features and a smallest camera of
-    `n_smallest` images (at least 1)."""
-    return max(1, min(n_features, MAX_PROFILE_DIMENSIONS, n_smallest // SAMPLES_PER_DIMENSION))
-
-
-def fit_profile_space(x: np.ndarray, n_dimensions: int) -> ProfileSpace:
-    """Leading principal components of the rows of `x`.
-
-    Parameters
-    ----------
-    x : numpy.ndarray
-        (n_images, n_features) standardised features.
-    n_dimensions : int
-        Components to keep (capped by the rank of the centred data).
-
-    Returns
-    -------
-    ProfileSpace
-    """
-    centre = x.mean(axis=0)
-    _, singular, vt = np.linalg.svd(x - centre, full_matrices=False)
-    rank = int(np.sum(singular > singular[0] * 1e-10)) if singular.size else 0
-    keep = max(1, min(n_dimensions, rank))
-    return ProfileSpace(centre=centre, components=vt[:keep])
-
-
-@dataclass(frozen=True)
-class ClassProfile:
-    """One camera's profile.
-
-    Attributes
-    ----------
-    mean : numpy.ndarray
-        (n_dimensions,) mean of its images in the profile space.
-    precision : numpy.ndarray
-        (n_dimensions, n_dimensions) inverse of their sample covariance.
-    threshold_distance : float
-        Mahalanobis distance (unitless, in standard deviations) above which an
-        image is rejected.
-    n_images : int
-    space : ProfileSpace or None
-        Projection applied before the distance; None = the features as given.
-    """
-
-    mean: np.ndarray
-    precision: np.ndarray
-    threshold_distance: float
-    n_images: int
-    space: ProfileSpace | None = None
-
-    def distance(self, x: np.ndarray) -> np.ndarray:
-        """Mahalanobis distances of rows of `x` (standardised features) to this profile."""
-        z = self.space.project(x) if self.space is not None else np.atleast_2d(x)
-        return _mahalanobis(z, self.mean, self.precision)
-
-
 def _mahalanobis(z: np.ndarray, mean: np.ndarray, precision: np.ndarray) -> np.ndarray:
-    d = z - mean
+    d = np.atleast_2d(z) - mean
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", d, precision, d), 0.0))
 
 
-def prediction_bound(n_images: int, n_dimensions: int, accept_quantile: float) -> float:
-    """Hotelling prediction bound on the Mahalanobis distance of a new image.
-
-    Parameters
-    ----------
-    n_images : int
-        Images the mean and sample covariance were estimated from (> `n_dimensions`).
-    n_dimensions : int
-    accept_quantile : float
-        Probability that a new image of the same (Gaussian) camera stays inside.
-
-    Returns
-    -------
-    float
-        ``sqrt((n+1)(n-1)q / (n(n-q)) F⁻¹(accept_quantile; q, n-q))``.
-    """
-    n, q = n_images, n_dimensions
-    if n <= q:
-        raise ValueError("n_images: must exceed n_dimensions")
-    if accept_quantile >= 1:
-        return float("inf")
-    f = stats.f.ppf(accept_quantile, q, n - q)
-    return float(np.sqrt((n + 1) * (n - 1) * q / (n * (n - q)) * f))
-
-
-def _shrunk_precision(z: np.ndarray, pooled: np.ndarray | None,
-                      prior_images: float) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and precision of one camera, its sample covariance shrunk towards the
-    pooled within-camera covariance as if `prior_images` more images had it."""
-    covariance = np.atleast_2d(np.cov(z, rowvar=False))
-    if pooled is not None:
-        dof = len(z) - 1
-        covariance = (dof * covariance + prior_images * pooled) / (dof + prior_images)
-    # A ridge of 1e-6 of the mean variance keeps a degenerate camera (identical
-    # shots) invertible without changing a well-conditioned one.
+def _shrunk(z: np.ndarray, pooled: np.ndarray, prior_images: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and precision of one camera's rows `z`: the sample covariance shrunk
+    towards `pooled` as if `prior_images` more images had it."""
+    dof = len(z) - 1
+    own = np.atleast_2d(np.cov(z, rowvar=False)) if dof > 0 else np.zeros_like(pooled)
+    covariance = (dof * own + prior_images * pooled) / (dof + prior_images)
+    # A ridge of 1e-6 of the mean variance keeps identical shots invertible.
     ridge = 1e-6 * max(float(np.trace(covariance)) / len(covariance), 1e-12)
     return z.mean(axis=0), np.linalg.inv(covariance + ridge * np.eye(len(covariance)))
 
 
-def _held_out_distances(z: np.ndarray, pooled: np.ndarray | None,
-                        prior_images: float) -> np.ndarray:
-    """Leave-one-out distances: each image against the profile of the others."""
-    out = np.empty(len(z))
-    for i in range(len(z)):
-        mean, precision = _shrunk_precision(np.delete(z, i, axis=0), pooled, prior_images)
-        out[i] = _mahalanobis(z[i:i + 1], mean, precision)[0]
-    return out
-
-
-def fit_class_profile(
-    x: np.ndarray,
-    accept_quantile: float = DEFAULT_ACCEPT_QUANTILE,
-    seed: int = 0,
-    space: ProfileSpace | None = None,
-) -> ClassProfile | None:
-    """Fit one camera's profile and its rejection threshold on its own images.
+def tail_p_values(scores: np.ndarray, calibration: np.ndarray) -> np.ndarray:
+    """Conformal p-values ``(1 + #{calibration >= s}) / (len(calibration) + 1)``.
 
     Parameters
     ----------
-    x : numpy.ndarray
-        (n_images, n_features) standardised features of one camera.
-    accept_quantile : float
-        Quantile of the prediction bound and of the held-out distances.
-    seed : int
-        Unused (held-out distances are leave-one-out, deterministic); kept for
-        callers that pass it.
-    space : ProfileSpace, optional
-        Projection; default the camera's own principal components,
-        `profile_dimensions` of them.
-
-    Returns
-    -------
-    ClassProfile or None
-        None with fewer than `MIN_IMAGES_FOR_PROFILE` images.
+    scores : numpy.ndarray
+        Non-conformity scores of new photos (larger = stranger).
+    calibration : numpy.ndarray
+        Scores of the references.
     """
-    del seed
-    if not 0 < accept_quantile <= 1:
-        raise ValueError("accept_quantile: must be in (0, 1]")
-    if len(x) < MIN_IMAGES_FOR_PROFILE:
-        return None
-    if space is None:
-        space = fit_profile_space(x, profile_dimensions(x.shape[1], len(x)))
-    return _fit_profiles_in_space([space.project(x)], space, accept_quantile, 0.0)[0]
+    ordered = np.sort(np.asarray(calibration, dtype=float))
+    above = len(ordered) - np.searchsorted(ordered, np.asarray(scores, dtype=float), "left")
+    return (1.0 + above) / (len(ordered) + 1.0)
 
 
-def _fit_profiles_in_space(zs: list[np.ndarray], space: ProfileSpace, accept_quantile: float,
-                           prior_images: float) -> list[ClassProfile | None]:
-    q = space.components.shape[0]
-    usable = [z for z in zs if len(z) >= max(MIN_IMAGES_FOR_PROFILE, q + 2)]
-    if not usable:
-        return [None for _ in zs]
-    pooled = None
-    if prior_images > 0:
-        centred = np.vstack([z - z.mean(axis=0) for z in usable])
-        pooled = np.atleast_2d(centred.T @ centred / (len(centred) - len(usable)))
-    # Held-out distances of every camera's images, pooled: a 0.99 quantile of a
-    # few hundred distances is stable where one camera's ten are not.
-    held_out = np.concatenate([_held_out_distances(z, pooled, prior_images) for z in usable])
-    empirical = float(np.quantile(held_out, accept_quantile, method="higher"))
-    profiles: list[ClassProfile | None] = []
-    for z in zs:
-        n = len(z)
-        if n < max(MIN_IMAGES_FOR_PROFILE, q + 2):
-            profiles.append(None)
-            continue
-        mean, precision = _shrunk_precision(z, pooled, prior_images)
-        threshold = max(prediction_bound(n, q, accept_quantile), empirical)
-        profiles.append(ClassProfile(mean=mean, precision=precision,
-                                     threshold_distance=threshold, n_images=n, space=space))
-    return profiles
+@dataclass(frozen=True)
+class GroupNovelty:
+    """The novelty test of one feature group on every enrolled camera.
+
+    Attributes
+    ----------
+    name : str
+        Group name for reasons (``distortion``, ``kharrazi``).
+    column_index : tuple of int
+        Its columns in the model's feature table.
+    centre, scale : numpy.ndarray
+        Standardisation of those columns (over all references).
+    components : numpy.ndarray
+        (q, n_columns) projection of the standardised columns.
+    classes : tuple of str
+    means : dict
+        Class -> (q,) mean; classes with too few references are absent (not tested).
+    precisions : dict
+        Class -> (q, q) inverse shrunk covariance.
+    calibration : numpy.ndarray
+        Pooled leave-one-out scores of all references.
+    reference_rows : numpy.ndarray of int
+        Training row of each calibration score (to combine groups per reference).
+    """
+
+    name: str
+    column_index: tuple[int, ...]
+    centre: np.ndarray
+    scale: np.ndarray
+    components: np.ndarray
+    classes: tuple[str, ...]
+    means: dict[str, np.ndarray]
+    precisions: dict[str, np.ndarray]
+    calibration: np.ndarray
+    reference_rows: np.ndarray
+
+    def project(self, values: np.ndarray) -> np.ndarray:
+        """Rows of the full table in this group's space."""
+        x = np.atleast_2d(values)[:, list(self.column_index)]
+        return ((x - self.centre) / self.scale) @ self.components.T
+
+    def scores(self, values: np.ndarray, predicted: Sequence[str]) -> np.ndarray:
+        """Distance of each row to its predicted camera (NaN where the group is not
+        measured on the row or not tested on that camera)."""
+        z = self.project(values)
+        out = np.full(len(z), np.nan)
+        for i, label in enumerate(predicted):
+            if label in self.means and np.isfinite(z[i]).all():
+                out[i] = _mahalanobis(z[i], self.means[label], self.precisions[label])[0]
+        return out
+
+    def p_values(self, values: np.ndarray, predicted: Sequence[str]) -> np.ndarray:
+        """Conformal p-value of each row under its predicted camera (NaN: untested)."""
+        s = self.scores(values, predicted)
+        out = np.full(len(s), np.nan)
+        ok = np.isfinite(s)
+        out[ok] = tail_p_values(s[ok], self.calibration)
+        return out
 
 
-def fit_class_profiles(
-    x: np.ndarray,
+def _space(x: np.ndarray, n_dimensions: int | None) -> np.ndarray:
+    """Leading principal directions of the standardised rows `x` (identity when
+    `n_dimensions` is None)."""
+    if n_dimensions is None:
+        return np.eye(x.shape[1])
+    _, singular, vt = np.linalg.svd(x - x.mean(axis=0), full_matrices=False)
+    rank = int(np.sum(singular > singular[0] * 1e-10)) if singular.size else 0
+    return vt[:max(1, min(n_dimensions, rank))]
+
+
+def fit_group_novelty(
+    values: np.ndarray,
     labels: np.ndarray,
-    classes: np.ndarray,
-    accept_quantile: float = DEFAULT_ACCEPT_QUANTILE,
-    seed: int = 0,
-    profile_columns: tuple[int, ...] | None = None,
-    prior_images: float | None = None,
-) -> tuple[ClassProfile | None, ...]:
-    """Profiles of every class, in the order of `classes`, in one shared space.
+    name: str,
+    column_index: tuple[int, ...],
+    n_dimensions: int | None = None,
+    prior_images: float = PRIOR_IMAGES,
+) -> GroupNovelty | None:
+    """Fit one group's test on the references where the group was measured.
 
     Parameters
     ----------
-    x : numpy.ndarray
-        (n_images, n_features) standardised features.
+    values : numpy.ndarray
+        (n, n_columns) full feature-table rows of the references.
     labels : numpy.ndarray
-        Class of each row.
-    classes : numpy.ndarray
-        Classes to profile, in output order.
-    accept_quantile : float
-    seed : int
-        Unused; kept for callers that pass it.
-    profile_columns : tuple of int, optional
-        Profile on these columns only (the classifier passes the distortion
-        columns, see the module docstring); default the leading principal
-        components of all rows, as many as `profile_dimensions` allows.
-    prior_images : float, optional
-        Weight, in images, of the pooled within-camera covariance in each
-        camera's covariance; default `DEFAULT_PRIOR_IMAGES`.
+        Camera of each row.
+    name : str
+    column_index : tuple of int
+        The group's columns.
+    n_dimensions : int, optional
+        Principal components to keep; None = the standardised columns as they are.
+    prior_images : float
 
     Returns
     -------
-    tuple of ClassProfile or None
+    GroupNovelty or None
+        None when fewer than two cameras have `MIN_IMAGES_FOR_PROFILE` references
+        with the group measured (no pooled spread to borrow).
     """
-    del seed
-    if not 0 < accept_quantile <= 1:
-        raise ValueError("accept_quantile: must be in (0, 1]")
-    prior = DEFAULT_PRIOR_IMAGES if prior_images is None else prior_images
-    counts = [int(np.sum(labels == c)) for c in classes]
-    profiled = [c for c in counts if c >= MIN_IMAGES_FOR_PROFILE]
-    if not profiled:
-        return tuple(None for _ in classes)
-    if profile_columns is not None:
-        space = ProfileSpace(centre=np.zeros(x.shape[1]),
-                             components=np.eye(x.shape[1])[list(profile_columns)])
-    else:
-        space = fit_profile_space(x, profile_dimensions(x.shape[1], min(profiled)))
-    zs = [space.project(x[labels == c]) for c in classes]
-    return tuple(_fit_profiles_in_space(zs, space, accept_quantile, prior))
+    x_all = values[:, list(column_index)]
+    measured = np.isfinite(x_all).all(axis=1)
+    names, counts = np.unique(labels[measured], return_counts=True)
+    tested = [str(c) for c, n in zip(names, counts, strict=True) if n >= MIN_IMAGES_FOR_PROFILE]
+    if len(tested) < 2:
+        return None
+    rows = np.flatnonzero(measured & np.isin(labels, tested))
+    x, y = x_all[rows], labels[rows]
+    centre = x.mean(axis=0)
+    scale = x.std(axis=0)
+    scale[~(scale > 0)] = 1.0
+    components = _space((x - centre) / scale, n_dimensions)
+    z = ((x - centre) / scale) @ components.T
+    pooled = _pooled_within(z, y, tested)
+    means, precisions, calibration, reference_rows = {}, {}, [], []
+    for c in tested:
+        own = np.flatnonzero(y == c)
+        means[c], precisions[c] = _shrunk(z[own], pooled, prior_images)
+        for i in own:
+            # Leave-one-out all the way: the held-out reference is in neither its
+            # camera's mean and covariance nor the pooled covariance; in 34
+            # dimensions an in-sample pooled covariance makes the references look
+            # closer than any new photo (measured: median 3.5 against 4.0 for the
+            # enrolled cameras' new photos on realdev).
+            keep = np.arange(len(y)) != i
+            rest = own[own != i]
+            mean, precision = _shrunk(z[rest], _pooled_within(z[keep], y[keep], tested),
+                                      prior_images)
+            calibration.append(_mahalanobis(z[i], mean, precision)[0])
+            reference_rows.append(rows[i])
+    return GroupNovelty(name, tuple(column_index), centre, scale, components,
+                        tuple(tested), means, precisions, np.asarray(calibration),
+                        np.asarray(reference_rows, dtype=int))
 
 
-def rejected_as_unknown(
-    x: np.ndarray, predicted_index: np.ndarray, profiles: tuple[ClassProfile | None, ...]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Open-set decision for each row.
+def _pooled_within(z: np.ndarray, y: np.ndarray, classes: Sequence[str]) -> np.ndarray:
+    """Ledoit-Wolf estimate of the within-camera covariance from the residuals of
+    every camera about its own mean (degrees of freedom: rows minus cameras)."""
+    residuals = np.vstack([z[y == c] - z[y == c].mean(axis=0) for c in classes])
+    pooled = np.atleast_2d(LedoitWolf(assume_centered=True).fit(residuals).covariance_)
+    return pooled * len(residuals) / max(len(residuals) - len(classes), 1)
+
+
+@dataclass(frozen=True)
+class OpenSetVerdict:
+    """Open-set decisions of a batch of photos.
+
+    Attributes
+    ----------
+    rejected : numpy.ndarray of bool
+        ``unknown_camera``: the combined p-value is at most alpha.
+    p_value : numpy.ndarray
+        Combined conformal p-value (NaN: no group tested).
+    group_p : tuple of dict
+        Per photo, group name -> its own conformal p-value (tested groups only).
+    reason : tuple of (str or None)
+        For rejected photos, the group with the smallest p-value and its p.
+    """
+
+    rejected: np.ndarray
+    p_value: np.ndarray
+    group_p: tuple[dict[str, float], ...]
+    reason: tuple[str | None, ...]
+
+
+@dataclass(frozen=True)
+class OpenSetTest:
+    """Per-group conformal novelty tests combined into one conformal p-value.
+
+    Attributes
+    ----------
+    groups : tuple of GroupNovelty
+    reference_p : numpy.ndarray
+        (n_references, n_groups) each reference's p-value per group against the
+        *other* references' scores (NaN where the group was not tested on it).
+    alpha : float
+    """
+
+    groups: tuple[GroupNovelty, ...]
+    reference_p: np.ndarray
+    alpha: float
+
+    @property
+    def can_reject(self) -> bool:
+        """Whether enough references are pooled for any p-value to reach alpha."""
+        n = int(np.sum(np.isfinite(self.reference_p).any(axis=1)))
+        return n > 0 and 1.0 / (n + 1) <= self.alpha
+
+    def evaluate(self, values: np.ndarray, predicted: Sequence[str | None]) -> OpenSetVerdict:
+        """Test rows of the full table against their predicted cameras.
+
+        Parameters
+        ----------
+        values : numpy.ndarray
+            (n, n_columns) feature-table rows.
+        predicted : sequence of (str or None)
+            Predicted camera of each row; None rows are not tested.
+        """
+        n = len(values)
+        labels = [p if p is not None else "" for p in predicted]
+        per_group = (np.column_stack([g.p_values(values, labels) for g in self.groups])
+                     if self.groups else np.full((n, 0), np.nan))
+        p_value = np.full(n, np.nan)
+        rejected = np.zeros(n, dtype=bool)
+        group_p, reasons = [], []
+        for i in range(n):
+            tested = np.flatnonzero(np.isfinite(per_group[i]))
+            group_p.append({self.groups[g].name: float(per_group[i, g]) for g in tested})
+            reason = None
+            if tested.size:
+                p_value[i] = self._combined(per_group[i, tested].min(), tested)
+                rejected[i] = p_value[i] <= self.alpha
+                if rejected[i]:
+                    worst = tested[int(np.argmin(per_group[i, tested]))]
+                    reason = (f"{self.groups[worst].name} does not fit {predicted[i]}: "
+                              f"p = {per_group[i, worst]:.3f} ({self.groups[worst].name}), "
+                              f"combined p = {p_value[i]:.3f} <= alpha {self.alpha:g}")
+            reasons.append(reason)
+        return OpenSetVerdict(rejected, p_value, tuple(group_p), tuple(reasons))
+
+    def _combined(self, smallest: float, tested: np.ndarray) -> float:
+        """Conformal p-value of a photo's smallest group p-value, against the
+        references on which all of `tested` were tested."""
+        block = self.reference_p[:, tested]
+        usable = np.isfinite(block).all(axis=1)
+        if not usable.any():
+            return float("nan")
+        minima = block[usable].min(axis=1)
+        return float((1.0 + np.sum(minima <= smallest)) / (usable.sum() + 1.0))
+
+
+def fit_open_set(
+    values: np.ndarray,
+    labels: Sequence[str],
+    groups: Sequence[tuple[str, tuple[int, ...], int | None]],
+    alpha: float = DEFAULT_ALPHA,
+) -> OpenSetTest:
+    """Fit the per-group tests and their combination on the references.
 
     Parameters
     ----------
-    x : numpy.ndarray
-        (n, n_features) standardised features.
-    predicted_index : numpy.ndarray
-        (n,) index into `profiles` of the predicted class.
-    profiles : tuple of ClassProfile or None
+    values : numpy.ndarray
+        (n, n_columns) feature-table rows of the references.
+    labels : sequence of str
+    groups : sequence of (name, column_index, n_dimensions)
+        The feature groups; n_dimensions None = standardised columns as they are.
+    alpha : float
+        Test level in (0, 1).
 
     Returns
     -------
-    rejected : numpy.ndarray of bool
-        True where the image is farther from its predicted camera than that
-        camera's threshold.
-    distance : numpy.ndarray of float
-        The Mahalanobis distance; NaN where the class has no profile.
+    OpenSetTest
     """
-    distance = np.full(len(x), np.nan)
-    fits_any = np.zeros(len(x), dtype=bool)
-    for k, profile in enumerate(profiles):
-        if profile is None:
-            fits_any[predicted_index == k] = True  # no profile: never rejected
-            continue
-        d = profile.distance(x) if len(x) else np.empty(0)
-        fits_any |= d <= profile.threshold_distance
-        rows = predicted_index == k
-        distance[rows] = d[rows]
-    return ~fits_any, distance
+    if not 0 < alpha < 1:
+        raise ValueError("alpha: must be in (0, 1)")
+    y = np.asarray([str(c) for c in labels])
+    fitted = [g for g in (fit_group_novelty(values, y, *spec) for spec in groups)
+              if g is not None]
+    reference_p = np.full((len(y), len(fitted)), np.nan)
+    for k, g in enumerate(fitted):
+        for s, row in zip(g.calibration, g.reference_rows, strict=True):
+            others = g.calibration[g.reference_rows != row]
+            reference_p[row, k] = tail_p_values([s], others)[0]
+    return OpenSetTest(tuple(fitted), reference_p, alpha)
 
 
 def low_confidence(

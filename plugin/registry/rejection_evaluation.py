@@ -16,7 +16,7 @@ import numpy as np
 
 from lensprint.plugin.registry.classifier import train_camera_model
 from lensprint.plugin.registry.features import FeatureTable
-from lensprint.plugin.registry.openset import DEFAULT_ACCEPT_QUANTILE
+from lensprint.plugin.registry.openset import DEFAULT_ALPHA
 from lensprint.plugin.registry.protocol import split_per_camera
 
 
@@ -52,7 +52,7 @@ def leave_one_camera_out(
     labels: Sequence[str],
     train_per_camera: int,
     seed: int = 0,
-    accept_quantile: float = DEFAULT_ACCEPT_QUANTILE,
+    alpha: float = DEFAULT_ALPHA,
 ) -> RejectionResult:
     """Rejection rate of unenrolled cameras and false rejection rate of enrolled ones.
 
@@ -65,8 +65,8 @@ def leave_one_camera_out(
     train_per_camera : int
         Training images per enrolled camera; the rest test false rejection.
     seed : int
-    accept_quantile : float
-        Open-set threshold quantile passed to the classifier.
+    alpha : float
+        Level of the open-set test passed to the classifier.
 
     Returns
     -------
@@ -87,7 +87,7 @@ def leave_one_camera_out(
             table.rows(train),
             y[train],
             seed=seed,
-            accept_quantile=accept_quantile,
+            alpha=alpha,
             cross_validated_summary=False,
         )
         unknown_rows = model.predict(table.rows(np.flatnonzero(y == left_out)))

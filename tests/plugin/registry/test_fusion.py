@@ -127,4 +127,4 @@ def test_fused_submodel_records_its_weights(clusters, kharrazi_names):
     table = build_feature_table(measurements, "all", kharrazi_names)
     summary = train_camera_model(table, labels, seed=0).summary[0]
     assert summary.fusion == "product"
-    assert summary.weights[0] == 1.0 and summary.weights[1] in FUSION_WEIGHTS
+    assert 1.0 in summary.weights and set(summary.weights) <= set(FUSION_WEIGHTS)

@@ -4,35 +4,91 @@ import pytest
 from lensprint.plugin.registry.classifier import train_camera_model
 from lensprint.plugin.registry.features import ImageMeasurement, build_feature_table
 from lensprint.plugin.registry.openset import (
-    fit_class_profile,
+    fit_group_novelty,
+    fit_open_set,
     low_confidence,
-    rejected_as_unknown,
+    tail_p_values,
 )
 from lensprint.plugin.registry.rejection_evaluation import leave_one_camera_out
 
 
-def test_profile_accepts_own_and_rejects_far_points():
-    rng = np.random.default_rng(0)
-    own = rng.normal(size=(60, 4))
-    profile = fit_class_profile(own, seed=0)
-    fresh_own = rng.normal(size=(200, 4))
-    far = rng.normal(loc=8.0, size=(50, 4))
-    rejected_own, _ = rejected_as_unknown(fresh_own, np.zeros(200, int), (profile,))
-    rejected_far, distance = rejected_as_unknown(far, np.zeros(50, int), (profile,))
-    assert rejected_own.mean() < 0.1
-    assert rejected_far.all()
-    assert (distance > profile.threshold_distance).all()
+def _gaussian_cameras(rng, n_cameras, n_per_camera, n_columns, spread=6.0):
+    centres = rng.normal(scale=spread, size=(n_cameras, n_columns))
+    values = np.vstack([c + rng.normal(size=(n_per_camera, n_columns)) for c in centres])
+    labels = np.repeat([f"cam{i}" for i in range(n_cameras)], n_per_camera)
+    return centres, values, labels
 
 
-def test_too_few_images_give_no_profile_and_no_rejection():
-    assert fit_class_profile(np.zeros((2, 3))) is None
-    rejected, distance = rejected_as_unknown(np.ones((4, 3)), np.zeros(4, int), (None,))
-    assert not rejected.any() and np.isnan(distance).all()
+def test_tail_p_values_count_references_at_least_as_strange():
+    calibration = np.array([1.0, 2.0, 3.0, 4.0])
+    p = tail_p_values(np.array([0.5, 3.0, 9.0]), calibration)
+    assert p.tolist() == [5 / 5, 3 / 5, 1 / 5]
 
 
-def test_accept_quantile_validated():
-    with pytest.raises(ValueError, match="accept_quantile"):
-        fit_class_profile(np.zeros((5, 2)), accept_quantile=0.0)
+def test_group_test_false_rejection_near_alpha_and_far_points_rejected():
+    rng = np.random.default_rng(3)
+    centres, values, labels = _gaussian_cameras(rng, 4, 30, 3)
+    test = fit_open_set(values, labels, [("lens", (0, 1, 2), None)], alpha=0.05)
+    fresh = np.vstack([c + rng.normal(size=(250, 3)) for c in centres])
+    predicted = list(np.repeat([f"cam{i}" for i in range(4)], 250))
+    own = test.evaluate(fresh, predicted)
+    # Conformal: about alpha of an enrolled camera's new photos are rejected,
+    # neither none (a test that cannot fail) nor many.
+    assert 0.01 < own.rejected.mean() < 0.10
+    far = test.evaluate(centres[0] + 12.0 + rng.normal(size=(40, 3)), ["cam0"] * 40)
+    assert far.rejected.all()
+    assert all(r.startswith("lens does not fit cam0") for r in far.reason)
+
+
+def test_two_groups_keep_false_rejection_at_alpha_not_twice():
+    rng = np.random.default_rng(5)
+    centres, values, labels = _gaussian_cameras(rng, 4, 40, 6)
+    groups = [("distortion", (0, 1), None), ("kharrazi", (2, 3, 4, 5), 2)]
+    test = fit_open_set(values, labels, groups, alpha=0.05)
+    fresh = np.vstack([c + rng.normal(size=(300, 6)) for c in centres])
+    predicted = list(np.repeat([f"cam{i}" for i in range(4)], 300))
+    rate = test.evaluate(fresh, predicted).rejected.mean()
+    assert 0.01 < rate < 0.085
+
+
+def test_reason_names_the_group_that_does_not_fit():
+    rng = np.random.default_rng(9)
+    centres, values, labels = _gaussian_cameras(rng, 3, 20, 6)
+    groups = [("distortion", (0, 1), None), ("kharrazi", (2, 3, 4, 5), 2)]
+    test = fit_open_set(values, labels, groups)
+    odd = centres[1] + rng.normal(size=(10, 6)) * 0.3
+    odd[:, :2] += 15.0  # the lens is wrong, the statistics fit
+    verdict = test.evaluate(odd, ["cam1"] * 10)
+    assert verdict.rejected.all()
+    assert all(r.startswith("distortion does not fit cam1") for r in verdict.reason)
+    assert all(p["kharrazi"] > 0.05 for p in verdict.group_p)
+
+
+def test_unmeasured_group_is_not_tested():
+    rng = np.random.default_rng(1)
+    _, values, labels = _gaussian_cameras(rng, 3, 20, 4)
+    test = fit_open_set(values, labels, [("distortion", (0, 1), None), ("kharrazi", (2, 3), None)])
+    row = values[:1].copy()
+    row[0, :2] = np.nan
+    verdict = test.evaluate(row, ["cam0"])
+    assert set(verdict.group_p[0]) == {"kharrazi"}
+    untested = test.evaluate(values[:1], [None])
+    assert untested.group_p[0] == {} and np.isnan(untested.p_value[0])
+
+
+def test_too_few_references_cannot_reject():
+    rng = np.random.default_rng(2)
+    _, values, labels = _gaussian_cameras(rng, 3, 5, 2)
+    test = fit_open_set(values, labels, [("lens", (0, 1), None)])
+    assert not test.can_reject  # 15 pooled references: p >= 1/16 > 0.05
+    far = test.evaluate(np.full((3, 2), 100.0), ["cam0"] * 3)
+    assert not far.rejected.any()
+    assert fit_group_novelty(values[:4], labels[:4], "lens", (0, 1)) is None
+
+
+def test_alpha_validated():
+    with pytest.raises(ValueError, match="alpha"):
+        fit_open_set(np.zeros((6, 2)), ["a"] * 3 + ["b"] * 3, [("lens", (0, 1), None)], alpha=0)
 
 
 def test_low_confidence():
@@ -41,7 +97,7 @@ def test_low_confidence():
 
 
 def test_classifier_rejects_held_out_far_cluster(clusters, kharrazi_names):
-    # Kharrazi features only: profiled on the leading principal components.
+    # Kharrazi features only: tested on the leading principal components.
     measurements, labels = clusters(4, 40, seed=21)
     labels = np.asarray(labels)
     table = build_feature_table(measurements, "kharrazi", kharrazi_names)
@@ -51,9 +107,11 @@ def test_classifier_rejects_held_out_far_cluster(clusters, kharrazi_names):
     assert model.predict(table.rows(own_test)).unknown.mean() < 0.15
     stranger = model.predict(table.rows(np.flatnonzero(labels == "camera_3")))
     assert stranger.unknown.mean() > 0.9
+    assert all(r is not None and r.startswith("kharrazi")
+               for r, u in zip(stranger.open_set_reason, stranger.unknown, strict=True) if u)
 
 
-def test_unknown_distortion_far_from_every_profile():
+def test_unknown_distortion_far_from_its_predicted_camera():
     rng = np.random.default_rng(8)
     centres = [(0.05, -0.01), (-0.03, 0.004), (0.0, 0.0)]
     measurements, labels = [], []
@@ -64,7 +122,9 @@ def test_unknown_distortion_far_from_every_profile():
     table = build_feature_table(measurements, "distortion")
     model = train_camera_model(table, labels, seed=0)
     odd = build_feature_table([ImageMeasurement(k1=0.15, k2=-0.05)], "distortion")
-    assert model.predict(odd).unknown.tolist() == [True]
+    predictions = model.predict(odd)
+    assert predictions.unknown.tolist() == [True]
+    assert predictions.open_set_reason[0].startswith("distortion does not fit")
 
 
 def test_leave_one_camera_out_rates(clusters, kharrazi_names):
