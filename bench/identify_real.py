@@ -51,7 +51,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from attribution_cases import (  # noqa: E402
+from attribution_cases import (
     FORGED_FLAGS,
     GENUINE_FLAGS,
     Row,
@@ -60,12 +60,11 @@ from attribution_cases import (  # noqa: E402
     reliability,
     run_scenario,
 )
+from picture_evidence import load_pool, picture_figures
 
-from picture_evidence import load_pool, picture_figures  # noqa: E402
-
-from lensprint.plugin import api  # noqa: E402
-from lensprint.plugin.enrollment import parse_camera  # noqa: E402
-from lensprint.plugin.simulate import generate_dataset  # noqa: E402
+from lensprint.plugin import api
+from lensprint.plugin.enrollment import parse_camera
+from lensprint.plugin.simulate import generate_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 REALDEV = ROOT.parent / "shared" / "realdev"

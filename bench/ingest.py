@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
 import json
+import os
 import platform
 import resource
 import tempfile
@@ -82,7 +82,6 @@ def make_simulated(folder: Path, n: int, n_distinct: int, width: int, height: in
                    seed: int = 0) -> list[Path]:
     """``n`` distinct files from ``n_distinct`` simulated photos: copies whose EXIF
     ImageUniqueID differs (same pixels, so the same analysis cost, other sha256)."""
-    import piexif
 
     from lensprint.plugin.simulate import generate_dataset
 

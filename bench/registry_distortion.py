@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy import stats
+
 from lensprint.plugin import api
 from lensprint.plugin.datasets import read_dataset
 from lensprint.plugin.evaluation import analysed_measurements

@@ -18,10 +18,10 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.schema.base import utc_now
 from lensprint.schema.database import transaction
+from lensprint.schema.fingerprints import FingerprintPce
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.header_signature import header_signature
-from lensprint.schema.fingerprints import FingerprintPce
 from lensprint.worker.analysis.image_analysis import ImageAnalysis, Note, analyze_bytes
 from lensprint.worker.config import WorkerLimits
 from lensprint.worker.evidence.reader import read_evidence_at

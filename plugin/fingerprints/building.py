@@ -22,13 +22,13 @@ from sqlalchemy.orm import Session, sessionmaker, undefer
 
 from lensprint.plugin.enrollment import camera_name_key
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD, WEAK_REFERENCE_COUNT
-from lensprint.worker.analysis.prnu.blobs import pack, unpack
 from lensprint.plugin.fingerprints.references import file_residual
 from lensprint.plugin.registry.names import CameraName
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import EvidenceFile
 from lensprint.schema.fingerprints import PrnuFingerprint, PrnuReference
 from lensprint.schema.registry import Camera, ReferenceImage
+from lensprint.worker.analysis.prnu.blobs import pack, unpack
 from lensprint.worker.analysis.prnu.fingerprint import (
     OrientedResidual,
     estimate_fingerprint,

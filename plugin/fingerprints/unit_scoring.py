@@ -22,7 +22,6 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.fingerprints import MATCH_THRESHOLD
-from lensprint.worker.analysis.prnu.blobs import unpack
 from lensprint.plugin.fingerprints.references import file_residual
 from lensprint.plugin.fingerprints.stored import newest_fingerprints
 from lensprint.plugin.measurements import load_analysed
@@ -31,6 +30,7 @@ from lensprint.schema.database import transaction
 from lensprint.schema.evidence import CaseItem
 from lensprint.schema.fingerprints import FingerprintPce, UnitMatch
 from lensprint.schema.registry import Camera
+from lensprint.worker.analysis.prnu.blobs import unpack
 from lensprint.worker.analysis.prnu.geometry import SensorCrop
 from lensprint.worker.analysis.prnu.pce import (
     FingerprintSpectrum,

@@ -16,6 +16,8 @@ lucky folds.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.optimize import minimize_scalar
 
@@ -92,11 +94,11 @@ def reliability_diagram(top_probability: np.ndarray, correct: np.ndarray) -> dic
     p = np.asarray(top_probability, dtype=float)
     hit = np.asarray(correct, dtype=float)
     bins, ece = [], 0.0
-    for low, high in zip(RELIABILITY_EDGES[:-1], RELIABILITY_EDGES[1:], strict=True):
+    for low, high in itertools.pairwise(RELIABILITY_EDGES):
         inside = (p >= low) & (p < high)
         if inside.any():
             stated, accuracy = float(p[inside].mean()), float(hit[inside].mean())
             bins.append({"bin": [low, min(high, 1.0)], "n": int(inside.sum()),
                          "mean_probability": stated, "accuracy": accuracy})
             ece += float(inside.sum()) / len(p) * abs(stated - accuracy)
-    return {"bins": bins, "ece": float(ece), "n": int(len(p))}
+    return {"bins": bins, "ece": float(ece), "n": len(p)}

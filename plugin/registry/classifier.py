@@ -63,6 +63,12 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from lensprint.plugin.registry.calibration import (
+    apply_temperature,
+    fit_temperature,
+    reliability_diagram,
+)
+
 # The model classes are re-exported here: models pickled before they moved to
 # `camera_model` name this module, and must still load.
 from lensprint.plugin.registry.camera_model import (
@@ -76,11 +82,6 @@ from lensprint.plugin.registry.camera_model import (
     SubModelSummary,
     class_columns,
     group_names,
-)
-from lensprint.plugin.registry.calibration import (
-    apply_temperature,
-    fit_temperature,
-    reliability_diagram,
 )
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
 from lensprint.plugin.registry.fusion import choose_weights

@@ -13,9 +13,8 @@ from lensprint.plugin import api
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.render import csv_text_value
-from lensprint.worker.analysis.versions import DISTORTION_VERSION
 from lensprint.plugin.report.rows import ALL_FIELDS
-from lensprint.worker.analysis.versions import ANALYSIS_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, DISTORTION_VERSION
 
 _NUMBERS = {"focal_length_mm": float, "probability": float, "zoom_interval": int, "k1": float,
             "k2": float, "k1_std": float, "k2_std": float, "n_lines": int, "residual_px": float,

@@ -212,7 +212,8 @@ def select_tiles(image: np.ndarray, budget: int = DEFAULT_TILE_BUDGET,
     corners = [(r, c) for r in row_starts for c in _axis_starts(cols, tile_cols)]
     if len(corners) == 1:
         return TileChoice(tuple(corners), tile_rows, tile_cols, 1, 1)
-    clipped, flat, focus = _Screening(image, row_starts, tile_rows).statistics(corners, tile_rows, tile_cols)
+    screening = _Screening(image, row_starts, tile_rows)
+    clipped, flat, focus = screening.statistics(corners, tile_rows, tile_cols)
     usable = np.flatnonzero(~(clipped | flat)).tolist()
     median_focus = float(np.median(focus[usable])) if usable else 0.0
     eligible = [i for i in usable if focus[i] >= MIN_FOCUS_RATIO * median_focus]

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from shared_data import shared_path
 
+from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.kharrazi import (
     FEATURE_NAMES,
     compute_kharrazi,
     compute_kharrazi_full_frame,
 )
-from lensprint.worker.analysis.imagefile import decode_image
 from lensprint.worker.analysis.kharrazi.color_features import haar_detail_mean_abs_level
 from lensprint.worker.analysis.kharrazi.iqm_features import (
     ImageQualityMeasures,
