@@ -147,6 +147,18 @@ def _plots(view: RegistryView, summary: CaseSummary, rows: Sequence[dict[str, An
                           "Cross-validated confusion of the current model on its enrollment "
                           f"images ({confusion.title}): row = actual camera, column = "
                           "predicted; colour = percent of the row."))
+    if not view.reliabilities:
+        parts.append('<p class="notice" id="no-reliability">The current model stores no '
+                     "reliability diagram (it was trained before calibration, or had too "
+                     "few images for out-of-fold probabilities).</p>")
+    for index, reliability in enumerate(view.reliabilities):
+        parts.append(_img(f"plot-reliability-{index + 1}", plots.reliability_png(reliability),
+                          f"reliability diagram, {reliability.title}",
+                          "How often the current model was right against the probability "
+                          "it stated, on its own enrollment images predicted out of fold "
+                          f"({reliability.title}; ECE {reliability.ece:.3f}). Slightly "
+                          "optimistic: the temperature was fitted on the same predictions. "
+                          "p is among the enrolled cameras only."))
     return "".join([*parts, "</section>"])
 
 

@@ -20,7 +20,12 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 from matplotlib.ticker import MaxNLocator
 
-from lensprint.plugin.report.registry_view import Confusion, Profile, ReferencePoint
+from lensprint.plugin.report.registry_view import (
+    Confusion,
+    Profile,
+    ReferencePoint,
+    Reliability,
+)
 
 DPI = 100
 FIGURE_WIDTH_IN = 13.0  # 1300 px: fits a 1400 px window and an A4 page at print scale
@@ -177,4 +182,38 @@ def confusion_png(confusion: Confusion) -> bytes:
                     va="center", fontsize=9, color="white" if percent[i, j] > 60 else "black")
     figure.colorbar(image, ax=ax, label="% of the actual camera's images")
     ax.set_title(f"cross-validated confusion\n{confusion.title}")
+    return _png(figure)
+
+
+def reliability_png(reliability: Reliability) -> bytes:
+    """A reliability diagram (DeGroot & Fienberg 1983): stated probability against
+    how often the answer was right, per probability bin.
+
+    Parameters
+    ----------
+    reliability : Reliability
+        Per bin the mean stated probability, the accuracy and the image count.
+
+    Returns
+    -------
+    bytes
+        PNG; points on the diagonal mean what they say, points below it are
+        overconfident; each point is annotated with its image count.
+    """
+    stated = [b[0] for b in reliability.bins]
+    accuracy = [b[1] for b in reliability.bins]
+    counts = [b[2] for b in reliability.bins]
+    figure = Figure(figsize=(5.5, 5.0), layout="constrained")
+    ax = figure.subplots()
+    ax.plot([0, 1], [0, 1], color="0.6", linestyle="--", label="stated = observed")
+    ax.plot(stated, accuracy, marker="o", color="tab:blue", label="this model")
+    for x, y, n in zip(stated, accuracy, counts, strict=True):
+        ax.annotate(f"n={n}", (x, y), textcoords="offset points", xytext=(4, -12), fontsize=8)
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("stated probability of the predicted camera")
+    ax.set_ylabel("share of those predictions that were right")
+    ax.set_title(f"reliability, {reliability.title}\nECE {reliability.ece:.3f} "
+                 f"over {reliability.n} images")
+    ax.legend(loc="upper left")
     return _png(figure)

@@ -56,6 +56,28 @@ class Confusion:
 
 
 @dataclass(frozen=True)
+class Reliability:
+    """A stored reliability diagram (`registry.calibration.reliability_diagram`).
+
+    Attributes
+    ----------
+    title : str
+        The sub-model's feature groups.
+    bins : tuple of (float, float, int)
+        Per non-empty bin: mean stated probability, accuracy, number of images.
+    ece : float
+        Expected calibration error.
+    n : int
+        Images the diagram was measured on.
+    """
+
+    title: str
+    bins: tuple[tuple[float, float, int], ...]
+    ece: float
+    n: int
+
+
+@dataclass(frozen=True)
 class RegistryView:
     """What the report shows of the registry; ``model_id`` None when nothing is trained."""
 
@@ -68,6 +90,12 @@ class RegistryView:
     profiles: tuple[Profile, ...]
     references: tuple[ReferencePoint, ...]
     confusions: tuple[Confusion, ...]
+    reliabilities: tuple[Reliability, ...] = ()
+
+
+def _entry_title(entry: Mapping, fallback_title: str) -> str:
+    groups = entry.get("groups")
+    return ("features: " + " + ".join(map(str, groups))) if groups else fallback_title
 
 
 def _as_confusion(entry: Any, fallback_title: str) -> Confusion | None:
@@ -76,10 +104,32 @@ def _as_confusion(entry: Any, fallback_title: str) -> Confusion | None:
     counts, classes = entry.get("cv_confusion"), entry.get("classes")
     if not counts or not classes or len(counts) != len(classes):
         return None
-    groups = entry.get("groups")
-    title = ("features: " + " + ".join(map(str, groups))) if groups else fallback_title
-    return Confusion(title, tuple(map(str, classes)),
+    return Confusion(_entry_title(entry, fallback_title), tuple(map(str, classes)),
                      tuple(tuple(int(v) for v in row) for row in counts))
+
+
+def _as_reliability(entry: Any, fallback_title: str) -> Reliability | None:
+    if not isinstance(entry, Mapping) or not isinstance(entry.get("reliability"), Mapping):
+        return None
+    stored = entry["reliability"]
+    try:
+        bins = tuple((float(b["mean_probability"]), float(b["accuracy"]), int(b["n"]))
+                     for b in stored.get("bins") or ())
+        ece, n = float(stored["ece"]), int(stored["n"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not bins:
+        return None
+    return Reliability(_entry_title(entry, fallback_title), bins, ece, n)
+
+
+def _summary_entries(summary: Any) -> list:
+    """The sub-model entries of a stored model summary, whatever its layout."""
+    if isinstance(summary, Mapping) and "submodels" in summary:
+        return list(summary["submodels"] or [])
+    if isinstance(summary, Sequence) and not isinstance(summary, str):
+        return list(summary)
+    return [summary]
 
 
 def confusions_from_summary(summary: Any) -> tuple[Confusion, ...]:
@@ -100,14 +150,20 @@ def confusions_from_summary(summary: Any) -> tuple[Confusion, ...]:
     tuple of Confusion
         Largest feature set first, as the model stores them.
     """
-    if isinstance(summary, Mapping) and "submodels" in summary:
-        entries = summary["submodels"]
-    elif isinstance(summary, Sequence) and not isinstance(summary, str):
-        entries = summary
-    else:
-        entries = [summary]
-    found = (_as_confusion(e, f"sub-model {i + 1}") for i, e in enumerate(entries or []))
+    found = (_as_confusion(e, f"sub-model {i + 1}")
+             for i, e in enumerate(_summary_entries(summary)))
     return tuple(c for c in found if c is not None)
+
+
+def reliabilities_from_summary(summary: Any) -> tuple[Reliability, ...]:
+    """Reliability diagrams stored in a model summary (`SubModelSummary.reliability`).
+
+    Same layouts as `confusions_from_summary`; sub-models without a diagram (no
+    out-of-fold posteriors, or a model trained before calibration) are left out.
+    """
+    found = (_as_reliability(e, f"sub-model {i + 1}")
+             for i, e in enumerate(_summary_entries(summary)))
+    return tuple(r for r in found if r is not None)
 
 
 def _pair(value: Any) -> tuple[tuple[float, float], tuple[float, float]] | None:
@@ -220,4 +276,5 @@ def load_registry(session: Session) -> RegistryView:
         profiles=profiles,
         references=_references(session, profiles),
         confusions=confusions_from_summary(model.summary) if model else (),
+        reliabilities=reliabilities_from_summary(model.summary) if model else (),
     )

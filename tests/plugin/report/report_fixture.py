@@ -45,6 +45,13 @@ CAMERAS = {
     "Ricoh Caplio GX": ("Ricoh", "Caplio GX", {1: (5.0, 5.0, 0.070, -0.030)}),
 }
 CONFUSION = [[22, 2, 0], [1, 23, 0], [0, 0, 12]]
+# As `calibration.reliability_diagram` stores it: 60 out-of-fold predictions.
+RELIABILITY = {"bins": [{"bin": [0.4, 0.6], "n": 6, "mean_probability": 0.52, "accuracy": 0.5},
+                        {"bin": [0.8, 0.9], "n": 14, "mean_probability": 0.86,
+                         "accuracy": 0.857},
+                        {"bin": [0.9, 1.0], "n": 40, "mean_probability": 0.97,
+                         "accuracy": 0.95}],
+               "ece": 0.021, "n": 60}
 NEW_MODEL, OLD_MODEL = "registry-svm-rbf-sigmoid/1@2", "registry-svm-rbf-sigmoid/1@1"
 
 
@@ -123,7 +130,8 @@ def build_report_case(url: str, root: Path, seed: int = 3, scored: bool = True) 
                     algorithm_version=ANALYSIS_VERSION, n_images=60,
                     summary={"submodels": [{"groups": ["distortion", "focal", "kharrazi"],
                                             "classes": list(CAMERAS),
-                                            "cv_confusion": CONFUSION},
+                                            "cv_confusion": CONFUSION,
+                                            "reliability": RELIABILITY},
                                            {"groups": ["kharrazi"], "classes": list(CAMERAS),
                                             "cv_confusion": None}]},
                     model_blob=b"new")

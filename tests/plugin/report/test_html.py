@@ -17,7 +17,7 @@ from report_fixture import CASE, HOSTILE_MAKE, HOSTILE_NAME, build_report_case
 from lensprint.plugin import api
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
-PLOT_IDS = {"plot-k-scatter", "plot-cameras", "plot-confusion-1"}
+PLOT_IDS = {"plot-k-scatter", "plot-cameras", "plot-confusion-1", "plot-reliability-1"}
 
 
 class _Document(HTMLParser):
@@ -65,7 +65,8 @@ def test_html_is_escaped_self_contained_and_complete(report_case, tmp_path):
     assert sorted(document.row_sha256) == sorted(report_case.expected)
     for needle in ("decode_failed", "permission_denied", "Permission denied", "insufficient_lines",
                    "registry-svm-rbf-sigmoid/1@2", ANALYSIS_VERSION,
-                   report_case.url, "locked.jpg", "probability among the enrolled cameras"):
+                   report_case.url, "locked.jpg", "probability among the enrolled cameras",
+                   "ECE 0.021"):
         assert needle in words, needle
 
 
@@ -103,10 +104,10 @@ def test_html_renders_in_chromium(report_case, tmp_path):
     text = api.report(CASE, "html", database_url=report_case.url, out=out)
     shot = tmp_path / "report.png"
     result = _browser(chromium, out.as_uri(), tmp_path, f"--screenshot={shot}",
-                      "--window-size=1400,3000")
+                      "--window-size=1400,4000")
     assert shot.is_file(), result.stderr
     screen = cv2.imread(str(shot), cv2.IMREAD_GRAYSCALE)
-    assert screen.shape == (3000, 1400)
+    assert screen.shape == (4000, 1400)
     for plot_id, img in _parse(text).images.items():
         png = base64.b64decode(img["src"].split(",", 1)[1])
         plot = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
