@@ -48,3 +48,48 @@ def explain_flags(row: dict[str, Any]) -> list[str]:
                        "among the enrolled cameras)")
         sentences.append(f"{flag}: {meaning}")
     return sentences
+
+
+# The Match.details key (plugin.scoring) that holds the reason for each flag it raises.
+_REASON_OF_FLAG = {
+    "exif_model_mismatch": "exif_model_check",
+    "quantization_mismatch": "quantization_check",
+    "header_mismatch": "header_check",
+    "focal_out_of_range": "predicted_focal_check",
+}
+
+
+def attribution_reasons(flags: list[str], details: dict[str, Any] | None) -> list[str]:
+    """Why a match reads as it does, in the words scoring stored with it.
+
+    Parameters
+    ----------
+    flags : list of str
+        The match's flags.
+    details : dict or None
+        ``Match.details`` as `plugin.scoring` writes it.
+
+    Returns
+    -------
+    list of str
+        In order: why nothing could be scored; the open-set verdict (the group
+        that rejected the photo, or the conformal p with which the picture fits the
+        predicted camera); the evidence behind each mismatch flag raised; a zoom
+        interval scored with the camera's pooled profile. Empty when nothing was
+        stored (a match of an older scoring).
+    """
+    details = details or {}
+    reasons = []
+    if details.get("reason"):
+        reasons.append(str(details["reason"]))
+    p = details.get("open_set_p")
+    if details.get("open_set"):
+        reasons.append(f"unknown_camera: {details['open_set']}")
+    elif isinstance(p, int | float) and "unknown_camera" not in flags:
+        reasons.append(f"open set: the picture fits the predicted camera (p = {p:.3g})")
+    for flag, key in _REASON_OF_FLAG.items():
+        if flag in flags and details.get(key):
+            reasons.append(f"{flag}: {details[key]}")
+    if details.get("zoom_profile_pooled"):
+        reasons.append(f"zoom profile: {details['zoom_profile_pooled']}")
+    return reasons

@@ -186,7 +186,9 @@ def _image_row(index: int, row: dict[str, Any]) -> str:
         _e(row["probability"], 3), _e(row["zoom_interval"]), _e(row["k1"], 5),
         _e(row["k2"], 5), _e(row["k1_std"], 2), _e(row["k2_std"], 2), _e(row["n_lines"]),
         _e(row["residual_px"], 3), _e(distortion),
-        "<br>".join(f'<span class="flag">{_e(f)}</span>' for f in row["flags"]) or "—",
+        "<br>".join([*(f'<span class="flag">{_e(f)}</span>' for f in row["flags"]),
+                     *(f'<small class="reason">{_e(r)}</small>'
+                       for r in row["attribution_reasons"])]) or "—",
         _e(row["error"]), _e(row["model_version"]), _e(row["algorithm_version"])]
     return (f'<tr data-sha256="{_e(row["sha256"])}">'
             + "".join(f'<td class="num">{c}</td>' if i in _NUMERIC else f"<td>{c}</td>"

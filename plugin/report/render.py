@@ -31,6 +31,9 @@ _FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
 _QUOTE = "'"
 
 
+_JSON_CELLS = frozenset({"attribution_reasons"})
+
+
 def _csv_cell(value: Any) -> str:
     if value is None:
         return ""
@@ -51,12 +54,16 @@ def to_csv(rows: Sequence[dict[str, Any]]) -> str:
     """CSV with SPEC §2's report fields, then the added ones, as columns.
 
     Lists (``paths``, ``flags``) are joined with ``;``; empty cells are null.
+    ``attribution_reasons``, sentences that may hold ``;`` themselves, is one JSON
+    array.
     """
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(ALL_FIELDS)
     for row in rows:
-        writer.writerow([_csv_cell(row.get(name)) for name in ALL_FIELDS])
+        writer.writerow([_csv_cell(json.dumps(row[name], ensure_ascii=False)
+                                   if name in _JSON_CELLS and row.get(name) else row.get(name))
+                         for name in ALL_FIELDS])
     return out.getvalue()
 
 

@@ -20,6 +20,7 @@ from sqlalchemy.orm import Session
 from lensprint.plugin.cases import find_case
 from lensprint.plugin.fingerprints.views import UNIT_FIELDS, empty_unit_columns, unit_columns
 from lensprint.plugin.report.containers import containers_of
+from lensprint.plugin.report.flag_text import attribution_reasons
 from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.evidence import CaseItem, EvidenceFile
 from lensprint.schema.jobs import AnalysisJob, AnalysisWarning, JobStatus
@@ -37,7 +38,7 @@ REPORT_FIELDS += ("deleted",)
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
                 "model_version", "algorithm_version", "carved", *UNIT_FIELDS,
-                "containers")
+                "containers", "attribution_reasons")
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -59,7 +60,7 @@ def _newest_matches(session: Session, case_id: int) -> dict[int, Any]:
     """file id → its match (with camera display and model version), newest model per file."""
     found: dict[int, Any] = {}
     query = (select(Match.file_id, Match.probability, Match.zoom_interval, Match.flags,
-                    Camera.display, CameraModelRow.version)
+                    Match.details, Camera.display, CameraModelRow.version)
              .join(CameraModelRow, CameraModelRow.id == Match.model_id)
              .outerjoin(Camera, Camera.id == Match.predicted_camera_id)
              .where(Match.case_id == case_id).order_by(Match.model_id))
@@ -178,6 +179,8 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "carved": carved[file_id],
             **{name: unit[name] for name in UNIT_FIELDS},
             "containers": containers_of(file_paths, known_containers),
+            "attribution_reasons": attribution_reasons(match.flags, match.details)
+            if match else [],
         })
     return rows
 

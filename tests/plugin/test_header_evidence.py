@@ -63,6 +63,10 @@ def test_forged_claim_and_stranger_are_told_apart_by_the_header(tmp_path, sqlite
     assert forged["exif_model"] == "SM-G980F"
     assert forged["predicted_camera"] == "Panasonic DMC-LC80"
     assert {"exif_model_mismatch", "header_mismatch"} <= set(forged["flags"]), forged
+    # The report states the evidence behind each flag, as scoring recorded it.
+    said = {reason.split(":", 1)[0] for reason in forged["attribution_reasons"]}
+    assert {"exif_model_mismatch", "header_mismatch"} <= said, forged["attribution_reasons"]
     for name in strangers:
         assert "unknown_camera" in rows[name]["flags"], rows[name]
         assert rows[name]["predicted_camera"] is None
+        assert any(r.startswith("unknown_camera: ") for r in rows[name]["attribution_reasons"])

@@ -45,6 +45,23 @@ CAMERAS = {
     "Ricoh Caplio GX": ("Ricoh", "Caplio GX", {1: (5.0, 5.0, 0.070, -0.030)}),
 }
 CONFUSION = [[22, 2, 0], [1, 23, 0], [0, 0, 12]]
+# Match.details as plugin.scoring writes them, and the reasons the report reads from
+# them (sentences that hold ";", which the CSV must keep whole).
+MATCH_DETAILS = {
+    "R0000004.JPG": {"open_set_p": 0.41, "exif_model_check":
+                     "EXIF says Canon PowerShot A80, picture says Ricoh Caplio GX "
+                     "(p=0.97; Canon PowerShot A80 p=0.010)"},
+    "stranger.jpg": {"open_set_p": 0.004, "open_set":
+                     "picture: kharrazi does not fit Casio EX-Z4 (p = 0.004; "
+                     "combined p = 0.012 < alpha 0.05)"},
+}
+MATCH_REASONS = {
+    "R0000004.JPG": ["open set: the picture fits the predicted camera (p = 0.41)",
+                     "exif_model_mismatch: EXIF says Canon PowerShot A80, picture says "
+                     "Ricoh Caplio GX (p=0.97; Canon PowerShot A80 p=0.010)"],
+    "stranger.jpg": ["unknown_camera: picture: kharrazi does not fit Casio EX-Z4 "
+                     "(p = 0.004; combined p = 0.012 < alpha 0.05)"],
+}
 # As `calibration.reliability_diagram` stores it: 60 out-of-fold predictions.
 RELIABILITY = {"bins": [{"bin": [0.4, 0.6], "n": 6, "mean_probability": 0.52, "accuracy": 0.5},
                         {"bin": [0.8, 0.9], "n": 14, "mean_probability": 0.86,
@@ -208,7 +225,8 @@ def build_report_case(url: str, root: Path, seed: int = 3, scored: bool = True) 
                                       model_id=models[which].id,
                                       predicted_camera_id=cameras[camera].id if camera else None,
                                       best_label=camera, probability=p, probabilities={},
-                                      zoom_interval=interval, flags=match_flags, details={}))
+                                      zoom_interval=interval, flags=match_flags,
+                                      details=MATCH_DETAILS.get(name, {})))
                 merged = list(dict.fromkeys([*flags, *match_flags]))
                 built.expected[file.sha256] = {
                     "path": str(path), "exif_make": make, "exif_model": model_name,
@@ -217,7 +235,8 @@ def build_report_case(url: str, root: Path, seed: int = 3, scored: bool = True) 
                     "zoom_interval": interval, "flags": merged, "error": None,
                     "distortion_status": "ok" if k else "insufficient_lines",
                     "model_version": ({"new": NEW_MODEL, "old": OLD_MODEL}[match[4]]
-                                      if match and scored else None)}
+                                      if match and scored else None),
+                    "attribution_reasons": MATCH_REASONS.get(name, []) if scored else []}
                 if name == "IMG_0001.JPG":  # the same bytes found again
                     copy = root / "seized" / "copy of IMG_0001.JPG"
                     copy.write_bytes(path.read_bytes())

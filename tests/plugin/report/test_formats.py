@@ -25,7 +25,10 @@ def _from_csv(record: dict[str, str]) -> dict:
     row = {}
     for key, cell in record.items():
         if cell == "":
-            row[key] = [] if key in ("paths", "flags", "unit_pces", "containers") else None
+            row[key] = [] if key in ("paths", "flags", "unit_pces", "containers",
+                                     "attribution_reasons") else None
+        elif key == "attribution_reasons":  # one JSON array: its sentences hold ";"
+            row[key] = json.loads(cell)
         elif key == "unit_pces":  # sensor fingerprints' PCE per unit (issue #15)
             row[key] = [json.loads(v) for v in cell.split(";")]
         elif key in _NUMBERS:
