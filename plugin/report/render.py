@@ -144,7 +144,10 @@ def _table_cells(row: dict[str, Any], with_units: bool = False) -> tuple[str, ..
                                    f"[error: {row['error']}]" if row["error"] else "")))
     cells = (short_path(row["path"]), row["sha256"][:12],
              claimed_camera(row) or "—",
-             _fmt(row["predicted_camera"]), _fmt(row["probability"], 2),
+             # p belongs to a named camera: beside "—" (unknown_camera, nothing
+             # scorable) a number would read as confidence in no camera.
+             _fmt(row["predicted_camera"]),
+             _fmt(row["probability"] if row["predicted_camera"] else None, 2),
              _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]),
              *((unit_cell(row),) if with_units else ()), flags or "—")
     return tuple(printable(cell) for cell in cells)

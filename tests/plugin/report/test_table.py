@@ -94,3 +94,12 @@ def test_unit_column_fits_at_80_columns():
     assert "unit (PCE)"[:8] in table and "SN-00417" in table
     wide = render.to_table(rows, "t", width=200)
     assert "SN-00417 (812)" in wide and "no comparable size" in wide
+
+
+def test_no_probability_beside_no_camera():
+    rejected = _row(2, predicted_camera=None, probability=0.9961, flags=["unknown_camera"])
+    for table in (render.to_table([_row(1), rejected], "t"),
+                  render._plain_table([_row(1), rejected], "t", [])):
+        line = next(x for x in table.splitlines() if "IMG_00002" in x)
+        assert "1.00" not in line and "0.99" not in line and "unknown_camera" in line
+        assert "0.97" in next(x for x in table.splitlines() if "IMG_00001" in x)
