@@ -12,7 +12,7 @@ from typing import Any
 FLAG_MEANINGS = {
     "exif_missing": "the file has no EXIF camera make/model, so nothing is claimed",
     "exif_model_mismatch": "the EXIF names one camera, the picture's own evidence another",
-    "unknown_camera": "the picture fits none of the enrolled cameras",
+    "unknown_camera": "none of the enrolled cameras fits this file",
     "low_confidence": "the enrolled cameras cannot be told apart with confidence here",
     "edited_software": "the EXIF Software tag names an image editor",
     "datetime_inconsistent": "the EXIF dates contradict each other",
@@ -46,6 +46,10 @@ def explain_flags(row: dict[str, Any]) -> list[str]:
             meaning = (f"the EXIF claims {claimed_camera(row) or 'a camera'}, but the picture "
                        f"points to {row['predicted_camera']} (p = {row['probability']:.2f} "
                        "among the enrolled cameras)")
+        stated = [r.removeprefix(f"{flag}: ") for r in row.get("attribution_reasons") or ()
+                  if r.startswith(f"{flag}: ")]
+        if flag == "unknown_camera" and stated:  # which evidence rejected it
+            meaning = f"{meaning} ({stated[0]})"
         sentences.append(f"{flag}: {meaning}")
     return sentences
 
