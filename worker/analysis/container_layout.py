@@ -355,7 +355,12 @@ def jpeg_quantization_tables(data: bytes) -> tuple[tuple[int, ...], ...] | None:
     """
     if sniff_format(data[:32]) != "jpeg":
         return None
-    segments, complete = jpeg_header_segments(data)
+    return quantization_tables_of(*jpeg_header_segments(data))
+
+
+def quantization_tables_of(segments: list[tuple[int, bytes]], complete: bool
+                           ) -> tuple[tuple[int, ...], ...] | None:
+    """`jpeg_quantization_tables` from segments `jpeg_header_segments` already walked."""
     if not complete:
         return None
     tables: dict[int, tuple[int, ...]] = {}

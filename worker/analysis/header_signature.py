@@ -37,6 +37,7 @@ from lensprint.worker.analysis.container_layout import (
     JPEG_FRAME_MARKERS,
     jpeg_header_segments,
     jpeg_quantization_tables,
+    quantization_tables_of,
     read_dimensions,
     sniff_format,
 )
@@ -218,7 +219,7 @@ def header_signature(data: bytes) -> dict[str, str] | None:
     """
     if sniff_format(data[:32]) != "jpeg":
         return None
-    segments, _complete = jpeg_header_segments(data)
+    segments, complete = jpeg_header_segments(data)
     signature: dict[str, str] = {
         "markers": ",".join(_MARKER_NAMES.get(m, f"0x{m:02X}") for m, _ in segments)}
     for marker, payload in segments:
@@ -227,7 +228,7 @@ def header_signature(data: bytes) -> dict[str, str] | None:
             if frame is not None:
                 signature["frame"] = frame
             break
-    tables = jpeg_quantization_tables(data)
+    tables = quantization_tables_of(segments, complete)
     if tables is not None:
         signature["quantization"] = _digest(repr(tables).encode())
     huffman = _huffman([p for m, p in segments if m == _DHT])
