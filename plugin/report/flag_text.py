@@ -46,10 +46,11 @@ def explain_flags(row: dict[str, Any]) -> list[str]:
             meaning = (f"the EXIF claims {claimed_camera(row) or 'a camera'}, but the picture "
                        f"points to {row['predicted_camera']} (p = {row['probability']:.2f} "
                        "among the enrolled cameras)")
-        stated = [r.removeprefix(f"{flag}: ") for r in row.get("attribution_reasons") or ()
-                  if r.startswith(f"{flag}: ")]
-        if flag == "unknown_camera" and stated:  # which evidence rejected it
-            meaning = f"{meaning} ({stated[0]})"
+        if flag == "unknown_camera":  # which evidence rejected it, when scoring said
+            stated = next((r.removeprefix("unknown_camera: ")
+                           for r in row.get("attribution_reasons") or ()
+                           if r.startswith("unknown_camera: ")), None)
+            meaning = f"{meaning} ({stated})" if stated else meaning
         sentences.append(f"{flag}: {meaning}")
     return sentences
 

@@ -20,7 +20,7 @@ from lensprint.plugin.report.case_summary import CaseSummary
 from lensprint.plugin.report.containers import container_section
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import RegistryView
-from lensprint.plugin.report.rows import flagged_first
+from lensprint.plugin.report.rows import flagged_first, shown_probability
 
 CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'"
 STYLE = """
@@ -183,7 +183,7 @@ def _image_row(index: int, row: dict[str, Any]) -> str:
         f'<span class="mono">{_e(row["sha256"])}</span>', _e(exif_name),
         _e(row["focal_length_mm"], 4), _e(row["exif_software"]),
         _e(row["exif_datetime_original"]), _e(row["predicted_camera"]),
-        _e(row["probability"] if row["predicted_camera"] else None, 3),
+        _e(shown_probability(row), 3),
         _e(row["zoom_interval"]), _e(row["k1"], 5),
         _e(row["k2"], 5), _e(row["k1_std"], 2), _e(row["k2_std"], 2), _e(row["n_lines"]),
         _e(row["residual_px"], 3), _e(distortion),

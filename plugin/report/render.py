@@ -21,7 +21,7 @@ from rich.text import Text
 
 from lensprint.plugin.fingerprints.views import unit_cell
 from lensprint.plugin.report.flag_text import claimed_camera
-from lensprint.plugin.report.rows import ALL_FIELDS, flagged_first
+from lensprint.plugin.report.rows import ALL_FIELDS, flagged_first, shown_probability
 
 # A spreadsheet runs a cell that starts with one of these as a formula; EXIF text
 # and file names are attacker-controlled, so such cells are quoted (OWASP CSV injection).
@@ -144,10 +144,7 @@ def _table_cells(row: dict[str, Any], with_units: bool = False) -> tuple[str, ..
                                    f"[error: {row['error']}]" if row["error"] else "")))
     cells = (short_path(row["path"]), row["sha256"][:12],
              claimed_camera(row) or "—",
-             # p belongs to a named camera: beside "—" (unknown_camera, nothing
-             # scorable) a number would read as confidence in no camera.
-             _fmt(row["predicted_camera"]),
-             _fmt(row["probability"] if row["predicted_camera"] else None, 2),
+             _fmt(row["predicted_camera"]), _fmt(shown_probability(row), 2),
              _fmt(row["zoom_interval"]), _fmt(row["k1"]), _fmt(row["k2"]),
              *((unit_cell(row),) if with_units else ()), flags or "—")
     return tuple(printable(cell) for cell in cells)

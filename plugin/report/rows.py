@@ -185,6 +185,13 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
     return rows
 
 
+def shown_probability(row: dict[str, Any]) -> float | None:
+    """The p a person is shown: only beside a named camera. Beside none
+    (``unknown_camera``, nothing scorable) a number would read as confidence in no
+    camera; the JSON row keeps the picture's top p."""
+    return row["probability"] if row["predicted_camera"] else None
+
+
 def flagged_first(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows with flags or errors first (what an examiner reads first), then by path."""
     return sorted(rows, key=lambda r: (not r["flags"] and not r["error"], r["path"]))
