@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from evidence_folder import synthetic_jpeg
@@ -84,13 +85,18 @@ class ClaimHold:
     """Makes worker processes keep the jobs they claim while engaged (test-only hook).
 
     ``engage_until_held()`` before a kill guarantees that the kill finds a job
-    running (claimed and not finishable); ``release()`` lets work go on.
+    running (claimed and not finishable); ``release()`` lets work go on. With
+    ``at="store"`` the job is held inside the transaction that stores its results,
+    with its database connection in use.
     """
 
-    def __init__(self, folder: Path) -> None:
+    _VARIABLES: ClassVar[dict[str, str]] = {"claim": "LENSPRINT_TEST_CLAIM_HOLD",
+                                            "store": "LENSPRINT_TEST_STORE_HOLD"}
+
+    def __init__(self, folder: Path, at: str = "claim") -> None:
         self.folder = folder
         folder.mkdir(parents=True, exist_ok=True)
-        self.env = _with_hooks(LENSPRINT_TEST_CLAIM_HOLD=str(folder))
+        self.env = _with_hooks(**{self._VARIABLES[at]: str(folder)})
 
     def _held(self) -> int:
         return len(list(self.folder.glob("held-*")))

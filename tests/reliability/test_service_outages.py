@@ -12,7 +12,15 @@ import time
 import psycopg
 import pytest
 from cli_runner import run_cli
-from faults import LensprintProcess, cli_env, job_counts, make_photos, read_books, wait_until
+from faults import (
+    ClaimHold,
+    LensprintProcess,
+    cli_env,
+    job_counts,
+    make_photos,
+    read_books,
+    wait_until,
+)
 from services import RedisServer
 
 pytestmark = [pytest.mark.services, pytest.mark.slow]
@@ -68,10 +76,13 @@ def _terminate_backends(port: int, database: str) -> int:
 def test_postgres_connections_dropped_mid_batch(tmp_path, postgres_server, postgres_url):
     database = postgres_url.rsplit("/", 1)[1]
     root = tmp_path / "seized"
-    # Photos that take a while to analyse, so the connection drops hit running tasks.
     photos = make_photos(root, 30, seed=32, size=(1280, 960))
+    # Workers hold jobs inside their storing transaction while the connections drop, so
+    # the drops are sure to hit running tasks (idle pooled ones are replaced unseen).
+    hold = ClaimHold(tmp_path / "hold", at="store")
     redis = RedisServer.start()
-    env = cli_env(LENSPRINT_DATABASE_URL=postgres_url, LENSPRINT_BROKER_URL=redis.url, **FAST)
+    env = cli_env(LENSPRINT_DATABASE_URL=postgres_url, LENSPRINT_BROKER_URL=redis.url, **FAST,
+                  **hold.env)
     try:
         assert run_cli("init", env=env).returncode == 0
         worker = LensprintProcess(["worker", "--processes", "2"], env, tmp_path / "worker.log")
@@ -79,11 +90,13 @@ def test_postgres_connections_dropped_mid_batch(tmp_path, postgres_server, postg
                                   tmp_path / "ingest.log")
         try:
             wait_until(lambda: _finished(postgres_url) >= 5, 120, "the batch to start", 0.05)
+            hold.engage_until_held()
             dropped_at = _finished(postgres_url)
             terminated = 0
             for _ in range(12):  # drop every connection of the database, again and again
                 terminated += _terminate_backends(postgres_server.port, database)
                 time.sleep(0.25)
+            hold.release()
             code = ingest.wait(180)
             assert code == 0, ingest.output() + worker.output()
         finally:

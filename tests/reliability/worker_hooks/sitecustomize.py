@@ -16,6 +16,11 @@ one, made first; nothing here changes what a job does.
     While ``<folder>/hold`` exists, a process that claims a job writes
     ``<folder>/held-<pid>-<n>`` and keeps the job (running) until the file is gone,
     so a kill is sure to find jobs running.
+``LENSPRINT_TEST_STORE_HOLD=<folder>``
+    The same, at the start of the transaction that stores a job's results (its row
+    locked, its connection checked out), so connections dropped meanwhile are sure
+    to break a running task's transaction and not only idle pooled connections,
+    which the engine's pre-ping replaces unseen.
 
 Each wait gives up after ``_TIMEOUT_S``; the test's own assertions then report.
 """
@@ -30,6 +35,7 @@ from pathlib import Path
 _TIMEOUT_S = 180.0
 _barrier = os.environ.get("LENSPRINT_TEST_CLAIM_BARRIER")
 _hold = os.environ.get("LENSPRINT_TEST_CLAIM_HOLD")
+_store_hold = os.environ.get("LENSPRINT_TEST_STORE_HOLD")
 
 
 def _wait(done) -> None:
@@ -38,12 +44,21 @@ def _wait(done) -> None:
         time.sleep(0.05)
 
 
+_held = itertools.count()
+
+
+def _hold_while_engaged(folder_text: str) -> None:
+    folder = Path(folder_text)
+    if (folder / "hold").exists():
+        (folder / f"held-{os.getpid()}-{next(_held)}").touch()
+        _wait(lambda: not (folder / "hold").exists())
+
+
 if _barrier or _hold:
     import lensprint.worker.jobs as _jobs
 
     _real_claim = _jobs.claim_job
     _arrived: set[int] = set()
-    _held = itertools.count()
 
     def _claim_with_hooks(*args, **kwargs):
         claimed = _real_claim(*args, **kwargs)
@@ -56,9 +71,20 @@ if _barrier or _hold:
             _arrived.add(pid)
             (folder / str(pid)).touch()
             _wait(lambda: len(list(folder.iterdir())) >= int(count_text))
-        if _hold and (Path(_hold) / "hold").exists():
-            (Path(_hold) / f"held-{pid}-{next(_held)}").touch()
-            _wait(lambda: not (Path(_hold) / "hold").exists())
+        if _hold:
+            _hold_while_engaged(_hold)
         return claimed
 
     _jobs.claim_job = _claim_with_hooks
+
+if _store_hold:
+    import lensprint.worker.jobs as _jobs
+
+    _real_lock = _jobs._lock_unfinished
+
+    def _lock_with_hold(*args, **kwargs):
+        locked = _real_lock(*args, **kwargs)
+        _hold_while_engaged(_store_hold)
+        return locked
+
+    _jobs._lock_unfinished = _lock_with_hold
