@@ -28,6 +28,7 @@ from lensprint.plugin.measurements import StoredImage, load_analysed
 from lensprint.plugin.profiles import pooled_intervals
 from lensprint.plugin.registry import consistency
 from lensprint.plugin.registry.camera_model import CameraModel, ModelFormatError
+from lensprint.plugin.registry.exif_claim import EnrolledNames, unenrolled_claim
 from lensprint.plugin.registry.features import build_feature_table, default_kharrazi_names
 from lensprint.plugin.registry.header_profiles import (
     HeaderProfile,
@@ -84,16 +85,22 @@ def _zoom_ranges(session: Session, model_id: int) -> dict[int, ZoomRange]:
 
 
 def _reference_headers(session: Session) -> tuple[dict[int, set[tuple[tuple[int, ...], ...]]],
-                                                   dict[int, list[dict[str, str] | None]]]:
-    """Quantisation table sets and header signatures of each camera's references."""
+                                                   dict[int, list[dict[str, str] | None]],
+                                                   list[CameraName]]:
+    """Quantisation table sets and header signatures of each camera's references, and
+    the EXIF camera names the references carry."""
     refs = load_reference_set(session)
     sets: dict[int, set[tuple[tuple[int, ...], ...]]] = defaultdict(set)
     signatures: dict[int, list[dict[str, str] | None]] = defaultdict(list)
+    exif_names = []
     for image, camera_id in zip(refs.images, refs.camera_ids, strict=True):
         if image.quantization_tables:
             sets[camera_id].add(image.quantization_tables)
         signatures[camera_id].append(image.header_signature)
-    return sets, signatures
+        name = _exif_camera(image)
+        if name is not None:
+            exif_names.append(name)
+    return sets, signatures, exif_names
 
 
 @dataclass(frozen=True)
@@ -109,11 +116,12 @@ class _Verdict:
 
 def _attribute(predictions, index: int, picture: dict[str, float],
                header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
-               details: dict) -> _Verdict:
+               details: dict, unenrolled: str | None = None) -> _Verdict:
     """The picture's closed-set answer conditioned on the header signature: cameras
     whose header profile the file contradicts get probability 0; a file whose
-    header fits no enrolled camera is ``unknown_camera`` (the reason, in
-    ``details["open_set"]``, names the group that rejected it)."""
+    header fits no enrolled camera, or whose EXIF names a camera that is not
+    enrolled (``unenrolled``, the reason; see `exif_claim`), is ``unknown_camera``
+    (the reasons, in ``details["open_set"]``, name the evidence that rejected it)."""
     label = predictions.predicted[index]
     probability = float(predictions.top_probability[index])
     probability = probability if math.isfinite(probability) else None
@@ -139,6 +147,12 @@ def _attribute(predictions, index: int, picture: dict[str, float],
             label = max(probabilities, key=probabilities.get)
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
+    if picture and unenrolled is not None:
+        details["exif_claim"] = unenrolled
+        details.setdefault("picture_only", {"camera": label, "probability": probability})
+        details["open_set"] = "; ".join(filter(None, (details.get("open_set") if unknown
+                                                      else None, unenrolled)))
+        unknown = True
     return _Verdict(label, probability, probabilities, unknown, low)
 
 
@@ -236,7 +250,7 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         names = {label: _camera_name(cameras[i]) for label, i in label_ids.items()}
         zooms = _zoom_ranges(session, row.id)
         pooled = pooled_intervals(session, row.id)  # issue 17z: sparse intervals, said so
-        table_sets, reference_signatures = _reference_headers(session)
+        table_sets, reference_signatures, reference_names = _reference_headers(session)
         case_id, model_id, version = case.id, row.id, row.version
     if not images:
         return ScoreSummary(version, 0, 0, 0, "no analysed files in the case")
@@ -248,6 +262,7 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
     predictions = model.predict(table)
     header_profiles = {label: learn_header_profile(reference_signatures.get(i, []))
                        for label, i in label_ids.items()}
+    enrolled_names = EnrolledNames([*names.values(), *reference_names])
     matches = []
     unknown_count = flagged_count = 0
     for index, image in enumerate(images):
@@ -258,7 +273,9 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
                                         strict=True)}
         header_checks = {c: header_check(image.header_signature, header_profiles.get(c),
                                          names[c].display) for c in names}
-        verdict = _attribute(predictions, index, picture, header_checks, details)
+        claimed = _exif_camera(image)
+        verdict = _attribute(predictions, index, picture, header_checks, details,
+                             unenrolled_claim(claimed, enrolled_names))
         label, probability = verdict.label, verdict.probability
         probabilities = verdict.probabilities
         camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None
@@ -269,7 +286,6 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
             unknown_count += 1
         elif verdict.low_confidence:
             flags.append("low_confidence")
-        claimed = _exif_camera(image)
         claimed_labels = [] if claimed is None else [
             c for c, name in names.items() if same_camera(claimed, name)]
         claim_checks = _claim_checks(

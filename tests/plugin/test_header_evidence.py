@@ -4,7 +4,9 @@ Two real cameras of ``../shared/realdev`` are enrolled with five photos each
 (Panasonic DMC-LC80, Samsung SM-G980F; 640x480). The case holds held-out
 genuine photos of both, a Panasonic photo whose Make/Model were rewritten in
 place to claim the Samsung (its structure untouched: only the claim changes), and
-photos of a Canon PowerShot A10, which is not enrolled.
+photos of a Canon PowerShot A10, which is not enrolled. A Panasonic photo renamed in
+place to a sibling model that nobody enrolled stands for a stranger of the same
+firmware family: its header and picture fit the enrolled Panasonic, its EXIF does not.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ def test_forged_claim_and_stranger_are_told_apart_by_the_header(tmp_path, sqlite
         for photo in _photos(folder)[5:7]:
             shutil.copyfile(photo, seized / photo.name)
     assert forge_in_place(_photos(PANASONIC)[9], seized / "forged.jpg", "samsung", "SM-G980F")
+    assert forge_in_place(_photos(PANASONIC)[8], seized / "sibling.jpg", "Panasonic", "DMC-LC70")
     strangers = [p.name for p in _photos(CANON)[:2]]
     for photo in _photos(CANON)[:2]:
         shutil.copyfile(photo, seized / photo.name)
@@ -66,6 +69,11 @@ def test_forged_claim_and_stranger_are_told_apart_by_the_header(tmp_path, sqlite
     # The report states the evidence behind each flag, as scoring recorded it.
     said = {reason.split(":", 1)[0] for reason in forged["attribution_reasons"]}
     assert {"exif_model_mismatch", "header_mismatch"} <= said, forged["attribution_reasons"]
+    # The nearest enrolled camera is not named for a file that names another camera.
+    sibling = rows["sibling.jpg"]
+    assert "unknown_camera" in sibling["flags"] and sibling["predicted_camera"] is None, sibling
+    assert ("unknown_camera: EXIF names Panasonic DMC-LC70, which is not enrolled"
+            in sibling["attribution_reasons"]), sibling["attribution_reasons"]
     for name in strangers:
         assert "unknown_camera" in rows[name]["flags"], rows[name]
         assert rows[name]["predicted_camera"] is None
