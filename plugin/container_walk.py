@@ -21,7 +21,7 @@ from lensprint.worker.evidence.members import Container, ContainerError, Member,
 from lensprint.worker.evidence.opening import open_container, open_media
 from lensprint.worker.evidence.paths import inside
 from lensprint.worker.evidence.reader import open_nested
-from lensprint.worker.evidence.sources import EwfMedia
+from lensprint.worker.evidence.sources import EwfMedia, corrupt_chunks_under
 
 _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 
@@ -95,9 +95,13 @@ class _Budget:
     archive_bytes: int = 0
     files: int = 0
     exceeded: str | None = None
+    # Files whose bytes lie (partly) in EWF chunks read as zeros.
+    over_corrupt_chunks: list[str] = field(default_factory=list)
 
 
-def _hash_member(member: Member) -> tuple[str, bytes]:
+def _hash_member(member: Member) -> tuple[str, bytes, list[int]]:
+    """(sha256 of the bytes as read, their head, media offsets of corrupt EWF chunks
+    under them)."""
     digest = hashlib.sha256()
     source = member.open()
     head, offset = b"", 0
@@ -109,7 +113,7 @@ def _hash_member(member: Member) -> tuple[str, bytes]:
             head = chunk[:sniff.HEAD_BYTES]
         digest.update(chunk)
         offset += len(chunk)
-    return digest.hexdigest(), head
+    return digest.hexdigest(), head, corrupt_chunks_under(source, 0, member.size)
 
 
 def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
@@ -160,18 +164,27 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
             return
         record.volume_system = getattr(container, "volume_system", None)
         yield record
-        yield from _walk(container, path, 1, _Budget(limits, carve))
+        budget = _Budget(limits, carve)
+        yield from _walk(container, path, 1, budget)
         if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
-            yield FoundPath(path, "corrupt_chunks", _corrupt_chunks_text(corrupt))
+            yield FoundPath(path, "corrupt_chunks",
+                            _corrupt_chunks_text(corrupt, budget.over_corrupt_chunks))
     finally:
         media.close()
 
 
-def _corrupt_chunks_text(offsets: list[int]) -> str:
-    shown = ", ".join(map(str, offsets[:20])) + (" …" if len(offsets) > 20 else "")
-    return (f"{len(offsets)} EWF chunk(s) fail their checksum (media offsets {shown}); "
-            "libewf reads them as zeros, so files or folders there may be missing or "
-            "wrong")
+def _listed(items: list, most: int) -> str:
+    return ", ".join(map(str, items[:most])) + (" …" if len(items) > most else "")
+
+
+def _corrupt_chunks_text(offsets: list[int], files: list[str]) -> str:
+    text = (f"{len(offsets)} EWF chunk(s) fail their checksum (media offsets "
+            f"{_listed(offsets, 20)}); libewf reads them as zeros, so files or folders "
+            "there may be missing or wrong")
+    if files:
+        text += (f"; {len(files)} file(s) lie in them, registered with the hash of "
+                 f"their bytes as read and failed as corrupt_chunks: {_listed(files, 20)}")
+    return text
 
 
 def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Iterator[Event]:
@@ -200,11 +213,13 @@ def _member_events(member: Member, prefix: str, depth: int,
                    budget: _Budget) -> Iterator[Event]:
     path = inside(prefix, member.inner_path)
     try:
-        sha256, head = _hash_member(member)
+        sha256, head, corrupt = _hash_member(member)
     except (OSError, ContainerError) as exc:
         code = "deleted_unreadable" if member.deleted else "read_failed"
         yield FoundPath(path, code, f"cannot read inside its container: {exc}")
         return
+    if corrupt:
+        budget.over_corrupt_chunks.append(path)
     image_format = sniff_format(head[:64])
     kind = None if image_format else sniff.container_kind(head)
     if kind is not None:

@@ -19,6 +19,7 @@ from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem, IngestProblem
 from lensprint.schema.jobs import AnalysisJob
+from lensprint.worker.evidence.ewf_chunks import EwfChunks
 
 
 @pytest.fixture
@@ -208,3 +209,54 @@ def test_a_corrupt_ewf_chunk_fails_the_stored_hash_verification(tmp_path, factor
     assert message.startswith(f"1 EWF chunk(s) fail their checksum (media offsets {chunk_at})")
     live, deleted = card.expected(e01)
     assert {p for p in {*live, *deleted} if "!/p2/" in p} <= set(_items(factory))
+
+
+@pytest.mark.parametrize("compression", ["none", "deflate:fast"])
+def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_the_reason(
+        tmp_path, sqlite_url, compression):
+    files = media.photos(83, ["IMG_0000.JPG"], size=(1600, 1200))
+    files.update(media.photos(84, ["IMG_0001.JPG"]))
+    volume = media.fat16(tmp_path / "card.fat", files, [])
+    disk = volume.image.read_bytes()
+    big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
+    assert len(big) > 4 * 32768
+    at = disk.index(big)
+    chunk_at = (at + len(big) // 2) // 32768 * 32768  # well inside the big photo
+    e01 = media.ewf(volume.image, tmp_path / "card", compression=compression)[0]
+    chunks = EwfChunks([str(e01)], len(disk))
+    try:
+        segment, start, end, compressed = chunks.stored_span(chunk_at // 32768)
+    finally:
+        chunks.close()
+    assert segment == 0 and compressed == (compression != "none")
+    image = bytearray(e01.read_bytes())
+    if not compressed:  # stored as is, followed by its Adler-32
+        assert image[start:end - 4] == disk[chunk_at:chunk_at + 32768]
+    image[(start + end) // 2] ^= 0xFF
+    e01.write_bytes(bytes(image))
+    read = disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(big)]
+    api.init_database(sqlite_url)
+
+    api.ingest([e01], "corrupt", database_url=sqlite_url, processes=1)
+
+    engine = make_engine(sqlite_url)
+    try:
+        factory = session_factory(engine)
+        code, message = _problems(factory)[str(e01)]
+        assert code == "corrupt_chunks" and f"media offsets {chunk_at})" in message, message
+        assert "1 file(s) lie in them" in message and "IMG_0000.JPG" in message, message
+        items = _items(factory)
+        with factory() as session:
+            jobs = {path: session.scalar(select(AnalysisJob).where(
+                AnalysisJob.file_id == item.file_id)) for path, item in items.items()}
+            bad = jobs[f"{e01}!/DCIM/IMG_0000.JPG"]
+            # Registered with the hash of the bytes as read (zeros where the chunk is).
+            assert bad.file.sha256 == media.sha256(read) != media.sha256(big)
+            assert bad.status.value == "failed" and bad.error_code == "corrupt_chunks", \
+                (bad.error_code, bad.error_reason)
+            assert str(chunk_at) in bad.error_reason and media.sha256(read) in bad.error_reason
+            good = jobs[f"{e01}!/DCIM/IMG_0001.JPG"]
+            assert good.file.sha256 == media.sha256(small)
+            assert good.error_code != "corrupt_chunks", good.error_reason
+    finally:
+        engine.dispose()

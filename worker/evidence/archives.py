@@ -52,17 +52,20 @@ class ZipArchive:
                 if info.filename == inner_path and not info.is_dir()]
 
     def _member(self, info: zipfile.ZipInfo) -> Member:
+        def stored() -> Slice:
+            """The member's bytes as stored (compressed or not) in the archive."""
+            header = self._source.read_at(info.header_offset, _ZIP_LOCAL_HEADER)
+            if len(header) < _ZIP_LOCAL_HEADER or not header.startswith(b"PK\x03\x04"):
+                raise OSError(f"bad local header of ZIP member {info.filename}")
+            name_length, extra_length = struct.unpack_from("<HH", header, 26)
+            start = info.header_offset + _ZIP_LOCAL_HEADER + name_length + extra_length
+            return Slice(self._source, start, info.compress_size)
+
         if info.compress_type == zipfile.ZIP_STORED:
-            def opener() -> ByteSource:
-                header = self._source.read_at(info.header_offset, _ZIP_LOCAL_HEADER)
-                if len(header) < _ZIP_LOCAL_HEADER or not header.startswith(b"PK\x03\x04"):
-                    raise OSError(f"bad local header of ZIP member {info.filename}")
-                name_length, extra_length = struct.unpack_from("<HH", header, 26)
-                start = info.header_offset + _ZIP_LOCAL_HEADER + name_length + extra_length
-                return Slice(self._source, start, info.file_size)
+            opener = stored
         else:
             def opener() -> ByteSource:
-                return StreamSource(lambda: self._zip.open(info), info.file_size)
+                return StreamSource(lambda: self._zip.open(info), info.file_size, stored())
         return Member(info.filename, info.file_size, opener)
 
 

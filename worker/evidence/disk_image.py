@@ -18,7 +18,7 @@ import pytsk3
 
 from lensprint.worker.evidence.carving import CARVED_FOLDER, carve_jpegs, jpeg_length
 from lensprint.worker.evidence.members import ContainerError, Member, Problem
-from lensprint.worker.evidence.sources import ByteSource, Slice
+from lensprint.worker.evidence.sources import ByteSource, Slice, corrupt_chunks_under
 
 # TSK's virtual entries: files it makes up ($MBR, $FAT1) and the orphan folder,
 # whose listing scans every inode of the file system (deleted files with a name
@@ -50,12 +50,55 @@ class _TskImage(pytsk3.Img_Info):
         pass
 
 
-class _FileSource:
-    """The content of one TSK file, read with ``read_random``."""
+# The attributes ``read_random`` reads by default: a file's unnamed data.
+_DATA_TYPES = frozenset({int(pytsk3.TSK_FS_ATTR_TYPE_DEFAULT),
+                         int(pytsk3.TSK_FS_ATTR_TYPE_NTFS_DATA),
+                         int(pytsk3.TSK_FS_ATTR_TYPE_HFS_DATA)})
+_NO_BLOCKS = int(pytsk3.TSK_FS_ATTR_RUN_FLAG_SPARSE) | int(pytsk3.TSK_FS_ATTR_RUN_FLAG_FILLER)
 
-    def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int) -> None:
+
+class _FileSource:
+    """The content of one TSK file, read with ``read_random``.
+
+    ``volume`` holds the file system's bytes, so that the file's data runs (its
+    blocks) can be placed in it.
+    """
+
+    def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int, volume: ByteSource) -> None:
         self._file = fs.open_meta(inode=inode)
         self.size = size
+        self._volume, self._block = volume, int(fs.info.block_size)
+        self._runs: list[tuple[int, int, int]] | None = None
+
+    def corrupt_between(self, start: int, end: int) -> list[int]:
+        """Corrupt media chunks under the blocks holding bytes [start, end).
+
+        Resident content (small NTFS files inside their MFT entry, ext4 inline
+        data) has no runs and is not placed: such files are under a kilobyte.
+        """
+        found: set[int] = set()
+        for first, addr, count in self._data_runs():
+            low, high = max(start, first), min(end, first + count)
+            if low < high:
+                at = addr + (low - first)
+                found.update(corrupt_chunks_under(self._volume, at, at + high - low))
+        return sorted(found)
+
+    def _data_runs(self) -> list[tuple[int, int, int]]:
+        """(byte offset in the file, byte offset in the file system, bytes) per run."""
+        if self._runs is None:
+            self._runs = []
+            block = self._block
+            try:
+                for attribute in self._file:
+                    if int(attribute.info.type) not in _DATA_TYPES or attribute.info.name:
+                        continue
+                    self._runs += [(int(run.offset) * block, int(run.addr) * block,
+                                    int(run.len) * block)
+                                   for run in attribute if not int(run.flags) & _NO_BLOCKS]
+            except (OSError, RuntimeError):
+                pass  # runs TSK cannot list: the content's reads already failed
+        return self._runs
 
     def read_at(self, offset: int, length: int) -> bytes:
         length = max(0, min(length, self.size - offset))
@@ -126,6 +169,11 @@ class DiskImage:
             raise ContainerError(f"{self.volume_system} partition table with no partition",
                                  "no_partition")
 
+    def _volume_of(self, fs: pytsk3.FS_Info) -> ByteSource:
+        """The bytes of the partition ``fs`` is in."""
+        return next(self._volumes[prefix] for prefix, known, _ in self.filesystems
+                    if known is fs)
+
     def walk(self) -> Iterator[Member | Problem]:
         for prefix, fs, problem in self.filesystems:
             if fs is None:
@@ -180,8 +228,7 @@ class DiskImage:
             for inode in entries:
                 if inode in files:
                     continue
-                meta = fs.open_meta(inode=inode).info.meta
-                yield _member(fs, _join(where, name), meta, True)
+                yield self._deleted_entry(fs, _join(where, name), inode)
 
     def _unlinked(self, fs: pytsk3.FS_Info) -> dict[tuple[tuple[int, int], str], list[int]]:
         """((parent entry, its sequence), name) → unallocated MFT file entries (cached)."""
@@ -235,7 +282,7 @@ class DiskImage:
                             walked_folders[(int(meta.addr), int(meta.seq))] = path
                 elif meta.type == pytsk3.TSK_FS_META_TYPE_REG:
                     files.add(int(meta.addr))
-                    yield _member(fs, path, meta, deleted)
+                    yield _member(fs, path, meta, deleted, self._volume_of(fs))
                 # other types: links, devices, sockets, TSK's virtual files
             stack.extend(reversed(folders))  # walked in name order
 
@@ -252,7 +299,7 @@ class DiskImage:
             return self._carved_at(prefix, names[1])
         ntfs = _is_ntfs(fs)
         if ntfs and len(names) == 2 and names[0] == _ORPHANS:
-            return [_member(fs, inner_path, fs.open_meta(inode=inode).info.meta, True)
+            return [self._deleted_entry(fs, inner_path, inode)
                     for (_, name), entries in self._unlinked(fs).items()
                     if name == names[1] for inode in entries]
         # Each step keeps every directory of that name: deleted folders may share
@@ -273,7 +320,7 @@ class DiskImage:
                 for entry in entries:
                     meta, deleted = entry.info.meta, parent_deleted or _is_deleted(entry)
                     if last and meta.type == pytsk3.TSK_FS_META_TYPE_REG:
-                        found.append(_member(fs, inner_path, meta, deleted))
+                        found.append(_member(fs, inner_path, meta, deleted, self._volume_of(fs)))
                     elif not last and meta.type == pytsk3.TSK_FS_META_TYPE_DIR:
                         next_level.append((meta.addr, deleted))
             level = next_level
@@ -286,8 +333,12 @@ class DiskImage:
             sequence = int(fs.open_meta(inode=folder).info.meta.seq)
         except (OSError, RuntimeError):
             return []
-        return [_member(fs, inner_path, fs.open_meta(inode=inode).info.meta, True)
+        return [self._deleted_entry(fs, inner_path, inode)
                 for inode in self._unlinked(fs).get(((int(folder), sequence), name), [])]
+
+    def _deleted_entry(self, fs: pytsk3.FS_Info, inner_path: str, inode: int) -> Member:
+        return _member(fs, inner_path, fs.open_meta(inode=inode).info.meta, True,
+                       self._volume_of(fs))
 
     def _carved_at(self, prefix: str, name: str) -> list[Member]:
         stem = name.removesuffix(".jpg")
@@ -324,9 +375,9 @@ def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
                 claimed[block >> 3] |= 1 << (block & 7)
 
 
-def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool) -> Member:
+def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource) -> Member:
     inode, size = int(meta.addr), int(meta.size)
-    return Member(path, size, lambda: _FileSource(fs, inode, size), deleted, inode)
+    return Member(path, size, lambda: _FileSource(fs, inode, size, volume), deleted, inode)
 
 
 def _is_ntfs(fs: pytsk3.FS_Info) -> bool:

@@ -182,8 +182,9 @@ class EwfChunks:
         """Bytes chunk ``chunk`` holds (the media's last chunk may be short)."""
         return self._last_size if chunk == self.chunk_count - 1 else self.chunk_size
 
-    def chunk(self, index: int) -> bytes | None:
-        """Chunk ``index``'s media bytes, or None when its stored form fails a check."""
+    def stored_span(self, index: int) -> tuple[int, int, int, bool] | None:
+        """Where chunk ``index`` is stored: (segment index, start, end, compressed),
+        or None when its table fails its checksum or the span is implausible."""
         table_index = bisect_right(self._starts, index) - 1
         table = self._tables[table_index]
         entries = self._table_entries(table_index)
@@ -196,9 +197,17 @@ class EwfChunks:
             if position + 1 < table.count else table.data_end
         if not 0 < end - start <= 2 * self.chunk_size + 64:
             return None  # e.g. EnCase 6.7.1's overflowed 31-bit offsets
-        stored = os.pread(self._fds[table.segment], end - start, start)
+        return table.segment, start, end, bool(entry & _COMPRESSED)
+
+    def chunk(self, index: int) -> bytes | None:
+        """Chunk ``index``'s media bytes, or None when its stored form fails a check."""
+        span = self.stored_span(index)
+        if span is None:
+            return None
+        segment, start, end, compressed = span
+        stored = os.pread(self._fds[segment], end - start, start)
         want = self.expected_size(index)
-        if entry & _COMPRESSED:
+        if compressed:
             try:  # checks the stream's Adler-32; trailing bytes are ignored
                 data = deflate.zlib_decompress(stored, want)
             except deflate.DeflateError:

@@ -18,6 +18,7 @@ from lensprint.worker.evidence import sniff
 from lensprint.worker.evidence.members import Container, ContainerError, Member
 from lensprint.worker.evidence.opening import open_container, open_media
 from lensprint.worker.evidence.paths import SEPARATOR, split_host
+from lensprint.worker.evidence.sources import corrupt_chunks_under
 from lensprint.worker.evidence_io import open_read_only, read_evidence
 
 _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
@@ -130,8 +131,9 @@ def process_cache() -> ContainerCache:
     return _CACHE
 
 
-def read_member(member: Member, max_bytes: int) -> bytes:
-    """All bytes of ``member``, streamed in chunks.
+def read_member(member: Member, max_bytes: int) -> tuple[bytes, list[int]]:
+    """All bytes of ``member``, streamed in chunks, and the media offsets of the
+    EWF chunks under them that failed their checksum (libewf read them as zeros).
 
     Raises
     ------
@@ -156,7 +158,7 @@ def read_member(member: Member, max_bytes: int) -> bytes:
     if offset < member.size:
         raise AnalysisError(f"{member.inner_path}: only {offset} of {member.size} bytes "
                             "readable in its container", code="read_failed")
-    return b"".join(chunks)
+    return b"".join(chunks), corrupt_chunks_under(source, 0, member.size)
 
 
 def read_evidence_at(path: str, *, expected_sha256: str | None, max_bytes: int,
@@ -169,8 +171,10 @@ def read_evidence_at(path: str, *, expected_sha256: str | None, max_bytes: int,
     Raises
     ------
     AnalysisError
-        ``file_missing``, ``container_unreadable``, ``too_large``, ``read_failed``
-        or ``hash_changed``.
+        ``file_missing``, ``container_unreadable``, ``too_large``, ``read_failed``,
+        ``hash_changed``, or ``corrupt_chunks`` (the bytes match the ingest digest,
+        but part of them came from EWF chunks that fail their checksum, read as
+        zeros: analysing them would attribute bytes the camera never wrote).
     """
     if split_host(path) is None:
         return read_evidence(path, expected_sha256=expected_sha256, max_bytes=max_bytes)
@@ -191,11 +195,18 @@ def read_evidence_at(path: str, *, expected_sha256: str | None, max_bytes: int,
     first_error: AnalysisError | None = None
     for member in members:
         try:
-            data = read_member(member, max_bytes)
+            data, corrupt = read_member(member, max_bytes)
         except AnalysisError as exc:
             first_error = first_error or exc
             continue
         if expected_sha256 is None or hashlib.sha256(data).hexdigest() == expected_sha256:
+            if corrupt:
+                raise AnalysisError(
+                    f"{len(corrupt)} EWF chunk(s) under this file's bytes fail their "
+                    f"checksum (media offsets {', '.join(map(str, corrupt[:20]))}); libewf "
+                    "reads them as zeros, so the bytes (sha256 as read "
+                    f"{hashlib.sha256(data).hexdigest()}) are not what was acquired",
+                    code="corrupt_chunks")
             return data
         first = first if first is not None else data
     if first is None:

@@ -28,6 +28,19 @@ class ByteSource(Protocol):
         """Up to ``length`` bytes at ``offset`` (fewer only at the end)."""
 
 
+def corrupt_chunks_under(source: ByteSource, start: int = 0, end: int | None = None) -> list[int]:
+    """Media offsets of the EWF chunks that failed their checksum under bytes
+    [start, end) of ``source``, as far as they have been read.
+
+    libewf reads such a chunk as zeros without an error; a layer that knows where
+    its bytes come from offers ``corrupt_between(start, end)`` (a partition, a
+    file's data runs, an archive member), a layer without checksums does not.
+    """
+    end = source.size if end is None else min(end, source.size)
+    probe = getattr(source, "corrupt_between", None)
+    return probe(start, end) if probe is not None and end > start else []
+
+
 class HostFiles:
     """One file, or split raw segments read as one stream, opened read-only.
 
@@ -190,6 +203,17 @@ class EwfMedia:
             return []
         return sorted(i * self._chunks.chunk_size for i in self._chunks.failed_checksums)
 
+    def corrupt_between(self, start: int, end: int) -> list[int]:
+        """:func:`corrupt_chunks_under` for media bytes [start, end)."""
+        if self._chunks is None or not self._chunks.failed_checksums:
+            return []
+        size = self._chunks.chunk_size
+        failed = self._chunks.failed_checksums
+        first, last = start // size, (end - 1) // size
+        if last - first > len(failed):
+            return sorted(i * size for i in failed if first <= i <= last)
+        return [i * size for i in range(first, last + 1) if i in failed]
+
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
             return self.handle.read_buffer_at_offset(length, offset)
@@ -226,6 +250,9 @@ class Slice:
         length = max(0, min(length, self.size - offset))
         return self.parent.read_at(self.start + offset, length) if length else b""
 
+    def corrupt_between(self, start: int, end: int) -> list[int]:
+        return corrupt_chunks_under(self.parent, self.start + start, self.start + end)
+
 
 class SourceReader(io.RawIOBase):
     """A seekable read-only file object over a :class:`ByteSource` (for zipfile/tarfile)."""
@@ -258,12 +285,16 @@ class StreamSource:
     """A member only readable as a stream (a compressed ZIP or TAR member).
 
     Positioned reads reopen the stream when they go backwards; reading forwards,
-    as hashing and analysis do, reads it once.
+    as hashing and analysis do, reads it once. ``stored`` is the span of the
+    enclosing source the stream is decoded from: any of its bytes may change all.
     """
 
-    def __init__(self, opener, size: int) -> None:
-        self._opener, self.size = opener, size
+    def __init__(self, opener, size: int, stored: ByteSource | None = None) -> None:
+        self._opener, self.size, self._stored = opener, size, stored
         self._stream, self._position = None, 0
+
+    def corrupt_between(self, start: int, end: int) -> list[int]:
+        return corrupt_chunks_under(self._stored) if self._stored is not None else []
 
     def read_at(self, offset: int, length: int) -> bytes:
         if self._stream is None or offset < self._position:
