@@ -1,9 +1,10 @@
 """Forensic test media built with the real tools: FAT16 (mkfs.fat, mtools), ext4
-(mke2fs -d, debugfs), an MBR disk with two partitions (sfdisk), EWF sets (ewfacquire)
-and ZIP archives, each with simulated JPEGs in DCIM/ and one of them deleted.
+(mke2fs -d, debugfs), NTFS (mkntfs, ntfscp, wimlib-imagex), an MBR disk with two
+partitions (sfdisk), EWF sets (ewfacquire) and ZIP archives, each with simulated
+JPEGs in DCIM/ and one of them deleted.
 
-The tools come from Debian's dosfstools, mtools, e2fsprogs, fdisk and ewf-tools
-(installed by .ci/run); a test whose tool is missing skips with the reason.
+The tools come from Debian's dosfstools, mtools, e2fsprogs, fdisk, ewf-tools, ntfs-3g
+and wimtools (installed by .ci/run); a test whose tool is missing skips with the reason.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def require(*tools: str) -> None:
     missing = [tool for tool in tools if shutil.which(tool) is None]
     if missing:
         pytest.skip(f"needs {', '.join(missing)} (Debian: dosfstools, mtools, e2fsprogs, "
-                    "fdisk, ewf-tools, ntfs-3g; .ci/run installs them)")
+                    "fdisk, ewf-tools, ntfs-3g, wimtools; .ci/run installs them)")
 
 
 def _run(*command: str | Path) -> None:
@@ -207,20 +208,68 @@ def ntfs(path: Path, files: dict[str, bytes], delete: list[str], size_mib: int =
     return volume
 
 
-def _ntfs_delete(image: Path, name: str) -> None:
+def ntfs_folder_gone(path: Path, kept: dict[str, bytes], gone: dict[str, bytes],
+                     size_mib: int = 16) -> Volume:
+    """An NTFS image whose folder ``GONE`` (holding ``gone``) was deleted with its files,
+    and whose MFT entry was then reused by a new small file, so that the deleted
+    files' parent reference names an entry that is no folder any more (TSK's and
+    Windows' "orphan" files). ``kept`` stay in the root.
+
+    mkntfs makes the volume; wimlib-imagex (Debian's wimtools) writes the tree into
+    it through libntfs-3g without mounting; the deletions are done on the bytes as
+    in :func:`ntfs`; ntfscp then writes the file that takes the folder's entry.
+    """
+    require("mkntfs", "ntfscp", "wimlib-imagex")
+    tree = path.with_suffix(".tree")
+    (tree / "GONE").mkdir(parents=True)
+    for name, data in kept.items():
+        (tree / name).write_bytes(data)
+    for name, data in gone.items():
+        (tree / "GONE" / name).write_bytes(data)
+    wim = path.with_suffix(".wim")
+    _run("wimlib-imagex", "capture", tree, wim)
+    _blank(path, size_mib)
+    _run("mkntfs", "-F", "-f", "-q", path)
+    _run("wimlib-imagex", "apply", wim, "1", path)
+    shutil.rmtree(tree)
+    wim.unlink()
+    for name in gone:  # Windows unlists them from the folder; the folder's record goes
+        _ntfs_delete(path, f"GONE/{name}", unlist=False)
+    folder = _ntfs_delete(path, "GONE")
+    _copy_in(path, {"NEW.TXT": b"a new file takes the folder's MFT entry\n"},
+             lambda staged, name: ("ntfscp", "-q", path, staged, f"/{name}"))
+    import pytsk3
+
+    fs = pytsk3.FS_Info(pytsk3.Img_Info(str(path)))
+    reused = next(e.info.meta for e in fs.open_dir(path="/")
+                  if e.info.name.name.decode() == "NEW.TXT")
+    assert reused.addr == folder and reused.type == pytsk3.TSK_FS_META_TYPE_REG, \
+        "ntfscp did not take the deleted folder's MFT entry"
+    volume = Volume(path, live=dict(kept))
+    volume.deleted = {f"$OrphanFiles/{name}": data for name, data in gone.items()}
+    return volume
+
+
+def _ntfs_delete(image: Path, name: str, *, unlist: bool = True) -> int:
+    """Delete the file or (empty-listed) folder ``name`` (a path from the root) on the
+    image's bytes; ``unlist`` also removes it from the root's $I30 index. Returns its
+    MFT entry."""
     import pytsk3
 
     fs = pytsk3.FS_Info(pytsk3.Img_Info(str(image)))
     block = fs.info.block_size
-    entry = next(e.info.meta.addr for e in fs.open_dir(path="/")
-                 if e.info.name.name.decode() == name)
+    parent, _, leaf = name.rpartition("/")
+    assert not (unlist and parent), "only the root's index is edited"
+    entry = next(e.info.meta.addr for e in fs.open_dir(path=f"/{parent}")
+                 if e.info.name.name.decode() == leaf)
     data = bytearray(image.read_bytes())
 
-    def runs(inode: int, kind: int) -> list[tuple[int, int]]:
+    def runs(inode: int, kind: int, needed: bool = True) -> list[tuple[int, int]]:
         for attribute in fs.open_meta(inode=inode):
             if int(attribute.info.type) == kind:
                 return [(int(r.addr), int(r.len)) for r in attribute]
-        raise AssertionError(f"MFT entry {inode} has no attribute {kind:#x}")
+        assert not needed, f"MFT entry {inode} has no attribute {kind:#x}"
+        return []
 
     def clear_bit(inode: int, kind: int, bit: int) -> None:
         start = runs(inode, kind)[0][0] * block  # the bitmaps here are one run
@@ -234,9 +283,13 @@ def _ntfs_delete(image: Path, name: str) -> None:
     flags = struct.unpack_from("<H", data, mft + 22)[0]
     struct.pack_into("<H", data, mft + 22, flags & ~1)
     clear_bit(0, 0xB0, entry)  # $MFT's $BITMAP
-    for start, count in runs(entry, 0x80):  # the file's clusters in $Bitmap
+    # The file's clusters in $Bitmap (a small folder's index is inside its record).
+    for start, count in runs(entry, 0x80, needed=False) + runs(entry, 0xA0, needed=False):
         for cluster in range(start, start + count):
             clear_bit(6, 0x80, cluster)
+    if not unlist:
+        image.write_bytes(bytes(data))
+        return entry
     # The root directory's $INDEX_ALLOCATION: one INDX record here.
     indx = runs(5, 0xA0)[0][0] * block
     assert data[indx:indx + 4] == b"INDX"
@@ -262,3 +315,4 @@ def _ntfs_delete(image: Path, name: str) -> None:
                          struct.unpack_from("<H", data, sector_end)[0])
         struct.pack_into("<H", data, sector_end, usa[0])
     image.write_bytes(bytes(data))
+    return entry

@@ -284,3 +284,29 @@ def test_a_deleted_ntfs_photo_in_a_compressed_e01_is_registered_and_analysed(tmp
         assert item.deleted == (name == "IMG_0001.JPG") and item.inode >= 64
         job = jobs[item.file_id]
         assert job.status == JobStatus.DONE, (name, job.error_code, job.error_reason)
+
+
+def test_a_deleted_ntfs_photo_whose_folder_is_gone_is_registered_under_orphan_files(
+        tmp_path, sqlite_url):
+    kept = media.photos(72, ["IMG_0003.JPG"], size=(640, 480))
+    gone = media.photos(73, ["IMG_0004.JPG", "IMG_0005.JPG"], size=(640, 480))
+    volume = media.ntfs_folder_gone(tmp_path / "p1.ntfs", kept, gone)
+    disk = tmp_path / "laptop.dd"
+    media.mbr_disk(disk, [(volume.image, "7")])
+    e01 = media.ewf(disk, tmp_path / "laptop")[0]
+    api.init_database(sqlite_url)
+
+    result = api.ingest([e01], "orphans", database_url=sqlite_url, processes=1)
+
+    files, items, jobs, containers, problems = _books(sqlite_url)
+    assert problems == [] and containers[str(e01)].verification == "verified"
+    expected = {**{f"{e01}!/p1/{p}": (d, False) for p, d in volume.live.items()},
+                **{f"{e01}!/p1/{p}": (d, True) for p, d in volume.deleted.items()}}
+    assert set(expected) <= set(items), sorted(items)
+    for path, (data, deleted) in expected.items():
+        item = items[path]
+        assert files[item.file_id] == media.sha256(data) and item.deleted == deleted, path
+        # The worker found it again through its $OrphanFiles path and analysed it.
+        job = jobs[item.file_id]
+        assert job.status == JobStatus.DONE, (path, job.error_code, job.error_reason)
+    assert result.summary.deleted == len(gone)
