@@ -57,18 +57,34 @@ _DATA_TYPES = frozenset({int(pytsk3.TSK_FS_ATTR_TYPE_DEFAULT),
 _NO_BLOCKS = int(pytsk3.TSK_FS_ATTR_RUN_FLAG_SPARSE) | int(pytsk3.TSK_FS_ATTR_RUN_FLAG_FILLER)
 
 
+# File systems whose allocated files are exactly their runs' blocks: no initialised
+# size below the file size (NTFS initsize, exFAT valid data length), no compression;
+# ext4's unwritten extents are runs TSK flags, which fall back on TSK.
+_PLAIN_FILESYSTEMS = frozenset(int(getattr(pytsk3, f"TSK_FS_TYPE_{name}"))
+                               for name in ("FAT12", "FAT16", "FAT32", "EXT2", "EXT3", "EXT4"))
+_PLAIN_ATTRIBUTE = int(pytsk3.TSK_FS_ATTR_INUSE) | int(pytsk3.TSK_FS_ATTR_NONRES)
+
+
 class _FileSource:
-    """The content of one TSK file, read with ``read_random``.
+    """The content of one TSK file.
 
     ``volume`` holds the file system's bytes, so that the file's data runs (its
-    blocks) can be placed in it.
+    blocks) can be placed in it. An allocated file of a FAT or ext file system
+    whose one data attribute is plain runs covering its size is read straight
+    from ``volume`` through those runs: the same bytes as TSK's ``read_random``
+    (tests compare both), without TSK's two copies of every block. Anything else
+    (deleted files, NTFS, flagged runs) is read by TSK.
     """
 
-    def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int, volume: ByteSource) -> None:
+    def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int, volume: ByteSource,
+                 deleted: bool = False) -> None:
         self._file = fs.open_meta(inode=inode)
         self.size = size
         self._volume, self._block = volume, int(fs.info.block_size)
         self._runs: list[tuple[int, int, int]] | None = None
+        self._plain: list[tuple[int, int, int]] | None = None
+        if not deleted and int(fs.info.ftype) in _PLAIN_FILESYSTEMS:
+            self._plain = self._plain_runs()
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         """Corrupt media chunks under the blocks holding bytes [start, end).
@@ -84,30 +100,62 @@ class _FileSource:
                 found.update(corrupt_chunks_under(self._volume, at, at + high - low))
         return sorted(found)
 
+    def _data_attributes(self) -> list[tuple[int, int, list[tuple[int, int, int, int]]]]:
+        """(flags, size, runs) of each unnamed data attribute; a run is (byte offset
+        in the file, byte offset in the file system, bytes, run flags)."""
+        block, found = self._block, []
+        try:
+            for attribute in self._file:
+                if int(attribute.info.type) not in _DATA_TYPES or attribute.info.name:
+                    continue
+                found.append((int(attribute.info.flags), int(attribute.info.size),
+                              [(int(run.offset) * block, int(run.addr) * block,
+                                int(run.len) * block, int(run.flags)) for run in attribute]))
+        except (OSError, RuntimeError):
+            pass  # runs TSK cannot list: the content's reads fail on their own
+        return found
+
     def _data_runs(self) -> list[tuple[int, int, int]]:
         """(byte offset in the file, byte offset in the file system, bytes) per run."""
         if self._runs is None:
-            self._runs = []
-            block = self._block
-            try:
-                for attribute in self._file:
-                    if int(attribute.info.type) not in _DATA_TYPES or attribute.info.name:
-                        continue
-                    self._runs += [(int(run.offset) * block, int(run.addr) * block,
-                                    int(run.len) * block)
-                                   for run in attribute if not int(run.flags) & _NO_BLOCKS]
-            except (OSError, RuntimeError):
-                pass  # runs TSK cannot list: the content's reads already failed
+            self._runs = [(first, addr, count) for _, _, runs in self._data_attributes()
+                          for first, addr, count, flags in runs if not flags & _NO_BLOCKS]
         return self._runs
+
+    def _plain_runs(self) -> list[tuple[int, int, int]] | None:
+        """The runs when they are the file's bytes in order, else None (read by TSK)."""
+        attributes = self._data_attributes()
+        if len(attributes) != 1:
+            return None
+        flags, size, runs = attributes[0]
+        if flags != _PLAIN_ATTRIBUTE or size != self.size:
+            return None
+        covered = 0
+        for first, addr, count, run_flags in runs:
+            if run_flags or first != covered or addr + count > self._volume.size:
+                return None
+            covered += count
+        return [(first, addr, count) for first, addr, count, _ in runs] \
+            if covered >= self.size else None
 
     def read_at(self, offset: int, length: int) -> bytes:
         length = max(0, min(length, self.size - offset))
         if not length:
             return b""
+        if self._plain is not None:
+            return self._read_runs(offset, offset + length)
         try:
             return self._file.read_random(offset, length)
         except OSError as exc:
             raise OSError(f"TSK cannot read at {offset}: {exc}") from None
+
+    def _read_runs(self, start: int, end: int) -> bytes:
+        parts = []
+        for first, addr, count in self._plain:
+            low, high = max(start, first), min(end, first + count)
+            if low < high:
+                parts.append(self._volume.read_at(addr + low - first, high - low))
+        return parts[0] if len(parts) == 1 else b"".join(parts)
 
 
 def _name(entry) -> str:
@@ -377,7 +425,8 @@ def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
 
 def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource) -> Member:
     inode, size = int(meta.addr), int(meta.size)
-    return Member(path, size, lambda: _FileSource(fs, inode, size, volume), deleted, inode)
+    return Member(path, size, lambda: _FileSource(fs, inode, size, volume, deleted), deleted,
+                  inode)
 
 
 def _is_ntfs(fs: pytsk3.FS_Info) -> bool:

@@ -140,3 +140,35 @@ def test_a_deleted_ntfs_file_is_found_through_its_mft_entry_and_read_again(tmp_p
     path = f"{volume.image}!/IMG_0002.JPG"
     assert read_evidence_at(path, expected_sha256=media.sha256(photos["IMG_0002.JPG"]),
                             max_bytes=MAX, cache=ContainerCache()) == photos["IMG_0002.JPG"]
+
+
+def test_files_read_through_their_runs_are_the_bytes_tsk_reads(tmp_path):
+    """FAT and ext files are read straight through their data runs: the same bytes as
+    TSK's read_random, for contiguous files, a fragmented one, and at every offset
+    (reads across the fragments' boundary); deleted files are still read by TSK."""
+    media.require("mcopy", "mdel")
+    card = media.sd_card(tmp_path / "card")  # p1 FAT16, p2 ext4, one deleted in each
+    fragmented = media.fat16(tmp_path / "frag.fat", media.photos(
+        91, ["IMG_0001.JPG", "IMG_0002.JPG", "IMG_0003.JPG"]), ["IMG_0002.JPG"])
+    big = media.photos(92, ["IMG_0004.JPG"], size=(960, 720))["IMG_0004.JPG"]
+    (tmp_path / "IMG_0004.JPG").write_bytes(big)  # into IMG_0002's freed clusters, then on
+    subprocess.run(["mcopy", "-i", str(fragmented.image), str(tmp_path / "IMG_0004.JPG"),
+                    "::DCIM/IMG_0004.JPG"], check=True, capture_output=True)
+    fragmented.live["DCIM/IMG_0004.JPG"] = big
+    direct_reads = 0
+    for image, volume_live in ((card.disk, None), (fragmented.image, fragmented.live)):
+        container = DiskImage(HostFiles([image]))
+        for path, member in _members(container).items():
+            source = member.open()
+            tsk = source._file.read_random(0, member.size)
+            assert source.read_at(0, member.size) == tsk, path
+            direct_reads += source._plain is not None
+            assert (source._plain is None) == member.deleted, path
+            for offset in range(0, member.size, 3001):  # odd offsets and lengths
+                assert source.read_at(offset, 5000) == tsk[offset:offset + 5000], (path, offset)
+        if volume_live:
+            plain = {p: m.open()._plain for p, m in _members(container).items()}
+            assert len(plain["DCIM/IMG_0004.JPG"]) > 1, "the big photo is not fragmented"
+            assert {p: _content(m) for p, m in _members(container).items()
+                    if not m.deleted} == volume_live
+    assert direct_reads >= 5
