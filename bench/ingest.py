@@ -420,7 +420,7 @@ def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, 
     return usage.ru_maxrss / 1024, time.perf_counter() - t0
 
 
-_REPEATS = 2
+_REPEATS = 3
 
 
 def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
@@ -430,6 +430,7 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     from lensprint.worker.evidence.sources import EwfMedia
 
     paths = sorted(p for p in folder.rglob("*") if p.is_file())
+    load_before = os.getloadavg()[0]  # the others' load on the shared machine
     image = work / f"{label}.fat32"
     _fat32_image(folder, image)
     # Compressed as FTK Imager and EnCase write them by default, and uncompressed
@@ -450,6 +451,7 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             ("e01_uncompressed", e01_none, False), ("raw", image, False),
             ("e01_verified", e01, True), ("e01_uncompressed_verified", e01_none, True))
     timings: dict[str, float] = {}
+    every: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     registered: dict[str, int] = {}
     for repeat in range(_REPEATS):
         for name, source, verify in runs:
@@ -459,7 +461,8 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             t0 = time.perf_counter()
             summary = register_paths(session_factory(engine), [source], "bench",
                                      verify_containers=verify)
-            timings[name] = min(timings.get(name, float("inf")), time.perf_counter() - t0)
+            every[name].append(time.perf_counter() - t0)
+            timings[name] = min(every[name])
             engine.dispose()
             registered[name] = summary.registered
     if set(registered.values()) != {registered["folder"]}:
@@ -498,6 +501,10 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         row[f"{name}_registration_files_per_s"] = rate(n, timings[name])
     for name, _, _ in runs[1:]:
         row[f"{name}_vs_folder"] = timings["folder"] / timings[name]
+        # Run-to-run spread: the ratio within each repeat (folder and container
+        # timed one after the other), lowest and highest.
+        paired = sorted(f / c for f, c in zip(every["folder"], every[name]))
+        row[f"{name}_vs_folder_spread"] = [paired[0], paired[-1]]
     for name, seconds in container_hash.items():
         row[f"{name}_container_sha256_s"] = seconds
         row[f"{name}_vs_folder_without_container_sha256"] = \
@@ -507,6 +514,7 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         "e01_verification_mb_per_s": media.size / 1e6 / verify_s,
         "e01_libewf_inflate_mb_per_s": media.size / 1e6 / libewf_s,
         "e01_verification": outcome.status,
+        "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
     })
     return row
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
 from sqlalchemy import select
@@ -45,17 +44,12 @@ def is_container(path: str, kind: str, head: bytes) -> bool:
         source.close()
 
 
-def needs_verification(session: Session, case_id: int, path: str,
-                       sha256: Callable[[], str]) -> bool:
-    """False when this case already verified (or failed) these same container bytes.
-
-    ``sha256`` gives the container's digest; it is only asked for (and waited for,
-    as it is computed while the container is walked) when the case has a row.
-    """
+def needs_verification(session: Session, case_id: int, path: str, sha256: str) -> bool:
+    """False when this case already verified (or failed) these same container bytes."""
     row = session.scalar(select(ContainerEvidence).where(
         ContainerEvidence.case_id == case_id, ContainerEvidence.path == path))
-    return row is None or row.verification in (integrity.SKIPPED, integrity.READ_FAILED) \
-        or row.sha256 != sha256()
+    return row is None or row.sha256 != sha256 or row.verification in (
+        integrity.SKIPPED, integrity.READ_FAILED)
 
 
 def store_container(session: Session, case_id: int, record: ContainerRecord) -> int:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -117,8 +116,8 @@ def _hash_member(member: Member) -> tuple[str, bytes, list[int]]:
     return digest.hexdigest(), head, corrupt_chunks_under(source, 0, member.size)
 
 
-def walk_container(path: str, kind: str, sha256: str | Future, size: int, *,
-                   verify: bool = True, limits: ContainerLimits | None = None,
+def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
+                   limits: ContainerLimits | None = None,
                    on_verify: Callable[[int, int], None] | None = None,
                    carve: bool = False) -> Iterator[Event]:
     """Yield the record of the host container at ``path``, then its files and problems.
@@ -129,13 +128,8 @@ def walk_container(path: str, kind: str, sha256: str | Future, size: int, *,
         The container file (an EWF set's first segment, a split raw's first part).
     kind : str
         ``sniff.container_kind`` of its first bytes.
-    sha256 : str or Future
-        Of the file at ``path``: known, or being computed (``background_hash.
-        hash_in_background(path)``). The walk goes on meanwhile, its events
-        held (at most ``_HELD_EVENTS``) until the record, which carries the digest,
-        can come first.
-    size : int
-        Of the file at ``path``.
+    sha256, size : str, int
+        Of the file at ``path``, already hashed by the caller.
     verify : bool
         Recompute an EWF image's stored MD5/SHA-1 (streamed); False records ``skipped``.
     carve : bool
@@ -145,11 +139,11 @@ def walk_container(path: str, kind: str, sha256: str | Future, size: int, *,
     try:
         media, files = open_media(path, kind)
     except ContainerError as exc:
-        if isinstance(sha256, Future):
-            sha256.cancel()
         yield FoundPath(path, exc.code, str(exc))
         return
-    record = ContainerRecord(path, kind, "", size, [], media_size_bytes=media.size)
+    record = ContainerRecord(path, kind, sha256, size,
+                             [{"name": os.path.basename(path), "size": size, "sha256": sha256}],
+                             media_size_bytes=media.size)
     try:
         if len(files) > 1:
             record.segments += integrity.segment_digests(files[1:])
@@ -165,51 +159,18 @@ def walk_container(path: str, kind: str, sha256: str | Future, size: int, *,
         try:
             container = open_container(media, kind, carve=carve)
         except ContainerError as exc:
-            events: Iterator[Event] = iter([FoundPath(path, exc.code, str(exc))])
-        else:
-            record.volume_system = getattr(container, "volume_system", None)
-            events = _walked(container, media, path, limits, carve)
-        yield from _record_first(record, sha256, events)
+            yield record
+            yield FoundPath(path, exc.code, str(exc))
+            return
+        record.volume_system = getattr(container, "volume_system", None)
+        yield record
+        budget = _Budget(limits, carve)
+        yield from _walk(container, path, 1, budget)
+        if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
+            yield FoundPath(path, "corrupt_chunks",
+                            _corrupt_chunks_text(corrupt, budget.over_corrupt_chunks))
     finally:
         media.close()
-
-
-_HELD_EVENTS = 2000  # events held while the container's own digest is computed
-
-
-def _record_first(record: ContainerRecord, sha256: str | Future,
-                  events: Iterator[Event]) -> Iterator[Event]:
-    """``record`` with its host digest, then ``events`` (walked meanwhile)."""
-    held: list[Event] = []
-    if isinstance(sha256, Future):
-        for event in events:
-            held.append(event)
-            if sha256.done() or len(held) >= _HELD_EVENTS:
-                break
-        try:
-            digest, hashed_size, _ = sha256.result()
-        except OSError as exc:
-            # As when it was hashed before its walk: an unhashable container is a problem.
-            yield FoundPath(record.path, "read_failed", f"cannot read: {exc.strerror or exc}")
-            return
-        record.size_bytes = hashed_size
-    else:
-        digest = sha256
-    record.sha256 = digest
-    record.segments.insert(0, {"name": os.path.basename(record.path),
-                               "size": record.size_bytes, "sha256": digest})
-    yield record
-    yield from held
-    yield from events
-
-
-def _walked(container: Container, media, path: str, limits: ContainerLimits,
-            carve: bool) -> Iterator[Event]:
-    budget = _Budget(limits, carve)
-    yield from _walk(container, path, 1, budget)
-    if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
-        yield FoundPath(path, "corrupt_chunks",
-                        _corrupt_chunks_text(corrupt, budget.over_corrupt_chunks))
 
 
 def _listed(items: list, most: int) -> str:

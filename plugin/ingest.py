@@ -34,7 +34,6 @@ from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.container_layout import sniff_format
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 from lensprint.worker.evidence import sniff
-from lensprint.worker.evidence.background_hash import hash_in_background
 from lensprint.worker.evidence_io import hash_file
 
 # Names that promise an image: such a file is registered even if its content is
@@ -72,7 +71,7 @@ class IngestSummary:
 @dataclass(frozen=True)
 class _Hashed:
     path: str
-    sha256: str | None  # None: a container, hashed during its walk
+    sha256: str
     size_bytes: int
     format: str | None
     container_kind: str | None = None  # a disk image or archive, by its first bytes
@@ -84,29 +83,9 @@ class _Hashed:
     carved: bool = False
 
 
-def _container_kind(path: str, head: bytes) -> str | None:
-    """The kind of container the file at ``path`` is walked as, by its first bytes."""
-    if sniff_format(head[:64]):
-        return None
-    kind = sniff.container_kind(head)
-    return kind if kind and is_container(path, kind, head) else None
-
-
 def hash_and_sniff(path: str) -> _Hashed:
-    """Stream a file's SHA-256 (read-only) and detect its format from its first bytes.
-
-    A container is not hashed here (``sha256`` None, ``container_kind`` set): its
-    walk hashes it on another core while it reads the files inside.
-    """
-    walked_as: list[str | None] = []
-
-    def is_walked(head: bytes) -> bool:
-        walked_as.append(_container_kind(path, head))
-        return walked_as[0] is not None
-
-    sha256, size, head = hash_file(path, head_bytes=sniff.HEAD_BYTES, stop_after_head=is_walked)
-    if sha256 is None:
-        return _Hashed(path, None, size, None, walked_as[0], head)
+    """Stream a file's SHA-256 (read-only) and detect its format from its first bytes."""
+    sha256, size, head = hash_file(path, head_bytes=sniff.HEAD_BYTES)
     image_format = sniff_format(head[:64])
     kind = None if image_format else sniff.container_kind(head)
     return _Hashed(path, sha256, size, image_format, kind, head)
@@ -222,7 +201,8 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                 code = "permission_denied" if isinstance(exc, PermissionError) else "read_failed"
                 problems.append(FoundPath(found.path, code, f"cannot read: {exc.strerror}"))
             else:
-                if hashed.sha256 is None:  # a container: hashed while it is walked
+                if hashed.container_kind and is_container(hashed.path, hashed.container_kind,
+                                                          hashed.head):
                     flush()  # the container's row is committed before its files
                     _ingest_container(factory, case_id, hashed, summary, batch, problems,
                                       container_ids, flush, verify_containers, on_verify,
@@ -251,13 +231,11 @@ def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashe
                       verify: bool, on_verify: Callable[[str, int, int], None] | None,
                       limits: ContainerLimits | None, carve: bool) -> None:
     """Walk one host container: its records, its files (in batches), its problems."""
-    digest = hash_in_background(host.path)  # on another core, during the walk
     with factory() as session:
-        verify = verify and needs_verification(session, case_id, host.path,
-                                               lambda: digest.result()[0])
+        verify = verify and needs_verification(session, case_id, host.path, host.sha256)
     found: dict[str, list[int]] = {}  # container path -> [files, deleted files]
     events = walk_container(
-        host.path, host.container_kind, digest, host.size_bytes, verify=verify,
+        host.path, host.container_kind, host.sha256, host.size_bytes, verify=verify,
         limits=limits, carve=carve,
         on_verify=(lambda done, total: on_verify(host.path, done, total)) if on_verify else None)
     for event in events:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable
 from pathlib import Path
 
 from lensprint.worker.analysis.errors import AnalysisError
@@ -25,30 +24,22 @@ def open_read_only(path: Path) -> int:
         return os.open(path, flags)
 
 
-def hash_file(path: str | os.PathLike[str], head_bytes: int = 64, *,
-              stop_after_head: Callable[[bytes], bool] | None = None,
-              block_bytes: int = _CHUNK_BYTES) -> tuple[str | None, int, bytes]:
-    """Stream a file's SHA-256, opened read-only, ``block_bytes`` at a time.
-
-    ``stop_after_head`` sees the first ``head_bytes``; when it says so the file is
-    not hashed (None): a container is hashed while it is walked, not before.
+def hash_file(path: str | os.PathLike[str], head_bytes: int = 64) -> tuple[str, int, bytes]:
+    """Stream a file's SHA-256, opened read-only.
 
     Returns
     -------
     tuple
-        (hex digest or None, size in bytes, the first ``head_bytes`` bytes for
-        format sniffing).
+        (hex digest, size in bytes, the first ``head_bytes`` bytes for format sniffing).
     """
     digest = hashlib.sha256()
     size = 0
     head = b""
     fd = open_read_only(Path(path))
     with os.fdopen(fd, "rb", buffering=0) as handle:
-        while chunk := handle.read(block_bytes):
+        while chunk := handle.read(_CHUNK_BYTES):
             if size == 0:
                 head = chunk[:head_bytes]
-                if stop_after_head is not None and stop_after_head(head):
-                    return None, os.fstat(handle.fileno()).st_size, head
             digest.update(chunk)
             size += len(chunk)
     return digest.hexdigest(), size, head
