@@ -260,3 +260,46 @@ def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_th
             assert good.error_code != "corrupt_chunks", good.error_reason
     finally:
         engine.dispose()
+
+
+def test_a_stored_zip_member_over_a_corrupt_ewf_chunk_fails_with_the_reason(tmp_path,
+                                                                           sqlite_url):
+    """Nested: the chunk lies under a member stored (not deflated, so no CRC is checked
+    on the way) in a ZIP on a FAT partition of the E01."""
+    media.require("mcopy")
+    photos = media.photos(85, ["IMG_0000.JPG"], size=(1600, 1200))
+    photos.update(media.photos(86, ["IMG_0001.JPG"]))
+    archive = tmp_path / "PHONE.ZIP"
+    media.zip_of(archive, photos, stored=True)
+    volume = media.fat16(tmp_path / "card.fat", {"PHONE.ZIP": archive.read_bytes()}, [])
+    disk = volume.image.read_bytes()
+    big = photos["IMG_0000.JPG"]
+    at = disk.index(big)
+    chunk_at = (at + len(big) // 2) // 32768 * 32768
+    e01 = media.ewf(volume.image, tmp_path / "card", compression="none")[0]
+    image = bytearray(e01.read_bytes())
+    stored = disk[chunk_at:chunk_at + 32768]
+    assert image.count(stored) == 1
+    image[image.index(stored) + 1000] ^= 0xFF
+    e01.write_bytes(bytes(image))
+    read = disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(big)]
+    api.init_database(sqlite_url)
+
+    api.ingest([e01], "nested", database_url=sqlite_url, processes=1)
+
+    engine = make_engine(sqlite_url)
+    try:
+        factory = session_factory(engine)
+        path = f"{e01}!/DCIM/PHONE.ZIP!/IMG_0000.JPG"
+        code, message = _problems(factory)[str(e01)]
+        assert code == "corrupt_chunks" and path in message, message
+        with factory() as session:
+            item = session.scalar(select(CaseItem).where(CaseItem.source_path == path))
+            job = session.scalar(select(AnalysisJob).where(AnalysisJob.file_id == item.file_id))
+            assert job.file.sha256 == media.sha256(read)
+            assert job.error_code == "corrupt_chunks", (job.error_code, job.error_reason)
+            other = session.scalar(select(CaseItem).where(
+                CaseItem.source_path == f"{e01}!/DCIM/PHONE.ZIP!/IMG_0001.JPG"))
+            assert other.file.sha256 == media.sha256(photos["IMG_0001.JPG"])
+    finally:
+        engine.dispose()
