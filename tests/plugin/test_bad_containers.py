@@ -4,6 +4,7 @@ partitions, corrupt FAT, a directory loop, archive bombs, a deleted file overwri
 from __future__ import annotations
 
 import io
+import json
 import shutil
 import subprocess
 import zipfile
@@ -260,6 +261,12 @@ def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_th
             assert good.error_code != "corrupt_chunks", good.error_reason
     finally:
         engine.dispose()
+    # The report says it per file: failed, with the reason.
+    rows = {row["path"]: row for row in json.loads(
+        api.report("corrupt", "json", database_url=sqlite_url))}
+    row = rows[f"{e01}!/DCIM/IMG_0000.JPG"]
+    assert row["sha256"] == media.sha256(read) and row["predicted_camera"] is None
+    assert row["error"].startswith("corrupt_chunks: 1 EWF chunk(s) under this file"), row
 
 
 def test_a_stored_zip_member_over_a_corrupt_ewf_chunk_fails_with_the_reason(tmp_path,
