@@ -212,18 +212,14 @@ def test_a_corrupt_ewf_chunk_fails_the_stored_hash_verification(tmp_path, factor
     assert {p for p in {*live, *deleted} if "!/p2/" in p} <= set(_items(factory))
 
 
-@pytest.mark.parametrize("compression", ["none", "deflate:fast"])
-def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_the_reason(
-        tmp_path, sqlite_url, compression):
-    files = media.photos(83, ["IMG_0000.JPG"], size=(1600, 1200))
-    files.update(media.photos(84, ["IMG_0001.JPG"]))
-    volume = media.fat16(tmp_path / "card.fat", files, [])
-    disk = volume.image.read_bytes()
-    big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
-    assert len(big) > 4 * 32768
-    at = disk.index(big)
-    chunk_at = (at + len(big) // 2) // 32768 * 32768  # well inside the big photo
-    e01 = media.ewf(volume.image, tmp_path / "card", compression=compression)[0]
+def _e01_with_a_corrupt_chunk_in(data: bytes, disk_image, tmp_path, compression):
+    """(E01 of ``disk_image``, media offset of the chunk corrupted in the middle of the
+    contiguous bytes ``data``, those bytes as libewf then reads them)."""
+    disk = disk_image.read_bytes()
+    assert len(data) > 4 * 32768
+    at = disk.index(data)
+    chunk_at = (at + len(data) // 2) // 32768 * 32768  # well inside ``data``
+    e01 = media.ewf(disk_image, tmp_path / "card", compression=compression)[0]
     chunks = EwfChunks([str(e01)], len(disk))
     try:
         segment, start, end, compressed = chunks.stored_span(chunk_at // 32768)
@@ -235,7 +231,18 @@ def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_th
         assert image[start:end - 4] == disk[chunk_at:chunk_at + 32768]
     image[(start + end) // 2] ^= 0xFF
     e01.write_bytes(bytes(image))
-    read = disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(big)]
+    return e01, chunk_at, disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(data)]
+
+
+@pytest.mark.parametrize("compression", ["none", "deflate:fast"])
+def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_the_reason(
+        tmp_path, sqlite_url, compression):
+    files = media.photos(83, ["IMG_0000.JPG"], size=(1600, 1200))
+    files.update(media.photos(84, ["IMG_0001.JPG"]))
+    volume = media.fat16(tmp_path / "card.fat", files, [])
+    big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
+    e01, chunk_at, read = _e01_with_a_corrupt_chunk_in(big, volume.image, tmp_path,
+                                                       compression)
     api.init_database(sqlite_url)
 
     api.ingest([e01], "corrupt", database_url=sqlite_url, processes=1)
@@ -279,17 +286,8 @@ def test_a_stored_zip_member_over_a_corrupt_ewf_chunk_fails_with_the_reason(tmp_
     archive = tmp_path / "PHONE.ZIP"
     media.zip_of(archive, photos, stored=True)
     volume = media.fat16(tmp_path / "card.fat", {"PHONE.ZIP": archive.read_bytes()}, [])
-    disk = volume.image.read_bytes()
-    big = photos["IMG_0000.JPG"]
-    at = disk.index(big)
-    chunk_at = (at + len(big) // 2) // 32768 * 32768
-    e01 = media.ewf(volume.image, tmp_path / "card", compression="none")[0]
-    image = bytearray(e01.read_bytes())
-    stored = disk[chunk_at:chunk_at + 32768]
-    assert image.count(stored) == 1
-    image[image.index(stored) + 1000] ^= 0xFF
-    e01.write_bytes(bytes(image))
-    read = disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(big)]
+    e01, _, read = _e01_with_a_corrupt_chunk_in(photos["IMG_0000.JPG"], volume.image,
+                                                tmp_path, "none")
     api.init_database(sqlite_url)
 
     api.ingest([e01], "nested", database_url=sqlite_url, processes=1)
