@@ -4,6 +4,7 @@ partitions, corrupt FAT, a directory loop, archive bombs, a deleted file overwri
 from __future__ import annotations
 
 import io
+import json
 import shutil
 import subprocess
 import zipfile
@@ -19,6 +20,7 @@ from lensprint.schema.containers import ContainerEvidence
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem, IngestProblem
 from lensprint.schema.jobs import AnalysisJob
+from lensprint.worker.evidence.ewf_chunks import EwfChunks
 
 
 @pytest.fixture
@@ -208,3 +210,101 @@ def test_a_corrupt_ewf_chunk_fails_the_stored_hash_verification(tmp_path, factor
     assert message.startswith(f"1 EWF chunk(s) fail their checksum (media offsets {chunk_at})")
     live, deleted = card.expected(e01)
     assert {p for p in {*live, *deleted} if "!/p2/" in p} <= set(_items(factory))
+
+
+def _e01_with_a_corrupt_chunk_in(data: bytes, disk_image, tmp_path, compression):
+    """(E01 of ``disk_image``, media offset of the chunk corrupted in the middle of the
+    contiguous bytes ``data``, those bytes as libewf then reads them)."""
+    disk = disk_image.read_bytes()
+    assert len(data) > 4 * 32768
+    at = disk.index(data)
+    chunk_at = (at + len(data) // 2) // 32768 * 32768  # well inside ``data``
+    e01 = media.ewf(disk_image, tmp_path / "card", compression=compression)[0]
+    chunks = EwfChunks([str(e01)], len(disk))
+    try:
+        segment, start, end, compressed = chunks.stored_span(chunk_at // 32768)
+    finally:
+        chunks.close()
+    assert segment == 0 and compressed == (compression != "none")
+    image = bytearray(e01.read_bytes())
+    if not compressed:  # stored as is, followed by its Adler-32
+        assert image[start:end - 4] == disk[chunk_at:chunk_at + 32768]
+    image[(start + end) // 2] ^= 0xFF
+    e01.write_bytes(bytes(image))
+    return e01, chunk_at, disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(data)]
+
+
+@pytest.mark.parametrize("compression", ["none", "deflate:fast"])
+def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_the_reason(
+        tmp_path, sqlite_url, compression):
+    files = media.photos(83, ["IMG_0000.JPG"], size=(1600, 1200))
+    files.update(media.photos(84, ["IMG_0001.JPG"]))
+    volume = media.fat16(tmp_path / "card.fat", files, [])
+    big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
+    e01, chunk_at, read = _e01_with_a_corrupt_chunk_in(big, volume.image, tmp_path,
+                                                       compression)
+    api.init_database(sqlite_url)
+
+    api.ingest([e01], "corrupt", database_url=sqlite_url, processes=1)
+
+    engine = make_engine(sqlite_url)
+    try:
+        factory = session_factory(engine)
+        code, message = _problems(factory)[str(e01)]
+        assert code == "corrupt_chunks" and f"media offsets {chunk_at})" in message, message
+        assert "1 file(s) lie in them" in message and "IMG_0000.JPG" in message, message
+        items = _items(factory)
+        with factory() as session:
+            jobs = {path: session.scalar(select(AnalysisJob).where(
+                AnalysisJob.file_id == item.file_id)) for path, item in items.items()}
+            bad = jobs[f"{e01}!/DCIM/IMG_0000.JPG"]
+            # Registered with the hash of the bytes as read (zeros where the chunk is).
+            assert bad.file.sha256 == media.sha256(read) != media.sha256(big)
+            assert bad.status.value == "failed" and bad.error_code == "corrupt_chunks", \
+                (bad.error_code, bad.error_reason)
+            assert str(chunk_at) in bad.error_reason and media.sha256(read) in bad.error_reason
+            good = jobs[f"{e01}!/DCIM/IMG_0001.JPG"]
+            assert good.file.sha256 == media.sha256(small)
+            assert good.error_code != "corrupt_chunks", good.error_reason
+    finally:
+        engine.dispose()
+    # The report says it per file: failed, with the reason.
+    rows = {row["path"]: row for row in json.loads(
+        api.report("corrupt", "json", database_url=sqlite_url))}
+    row = rows[f"{e01}!/DCIM/IMG_0000.JPG"]
+    assert row["sha256"] == media.sha256(read) and row["predicted_camera"] is None
+    assert row["error"].startswith("corrupt_chunks: 1 EWF chunk(s) under this file"), row
+
+
+def test_a_stored_zip_member_over_a_corrupt_ewf_chunk_fails_with_the_reason(tmp_path,
+                                                                           sqlite_url):
+    """Nested: the chunk lies under a member stored (not deflated, so no CRC is checked
+    on the way) in a ZIP on a FAT partition of the E01."""
+    media.require("mcopy")
+    photos = media.photos(85, ["IMG_0000.JPG"], size=(1600, 1200))
+    photos.update(media.photos(86, ["IMG_0001.JPG"]))
+    archive = tmp_path / "PHONE.ZIP"
+    media.zip_of(archive, photos, stored=True)
+    volume = media.fat16(tmp_path / "card.fat", {"PHONE.ZIP": archive.read_bytes()}, [])
+    e01, _, read = _e01_with_a_corrupt_chunk_in(photos["IMG_0000.JPG"], volume.image,
+                                                tmp_path, "none")
+    api.init_database(sqlite_url)
+
+    api.ingest([e01], "nested", database_url=sqlite_url, processes=1)
+
+    engine = make_engine(sqlite_url)
+    try:
+        factory = session_factory(engine)
+        path = f"{e01}!/DCIM/PHONE.ZIP!/IMG_0000.JPG"
+        code, message = _problems(factory)[str(e01)]
+        assert code == "corrupt_chunks" and path in message, message
+        with factory() as session:
+            item = session.scalar(select(CaseItem).where(CaseItem.source_path == path))
+            job = session.scalar(select(AnalysisJob).where(AnalysisJob.file_id == item.file_id))
+            assert job.file.sha256 == media.sha256(read)
+            assert job.error_code == "corrupt_chunks", (job.error_code, job.error_reason)
+            other = session.scalar(select(CaseItem).where(
+                CaseItem.source_path == f"{e01}!/DCIM/PHONE.ZIP!/IMG_0001.JPG"))
+            assert other.file.sha256 == media.sha256(photos["IMG_0001.JPG"])
+    finally:
+        engine.dispose()
