@@ -82,6 +82,11 @@ MIN_FOCUS_RATIO = 0.25
 #: Rows of a candidate sampled by the screening (every this-many-th row).
 _SCREEN_ROW_STEP = 16
 
+#: 1 for a brightest-channel level that makes a pixel clipped, else 0.
+_CLIPPED_LEVEL = np.zeros(256, np.uint8)
+_CLIPPED_LEVEL[CLIP_HIGH_LEVEL:] = 1
+_CLIPPED_LEVEL[: CLIP_LOW_LEVEL + 1] = 1
+
 
 @dataclass(frozen=True)
 class TileChoice:
@@ -141,11 +146,13 @@ class _Screening:
         # A strided view, not a copy: OpenCV takes any row step.
         sample = image[::_SCREEN_ROW_STEP]
         channels = sample.shape[2] if sample.ndim == 3 else 1
-        high = cv2.bitwise_not(cv2.inRange(sample, (0,) * channels,
-                                           (CLIP_HIGH_LEVEL - 1,) * channels))
-        low = cv2.inRange(sample, (0,) * channels, (CLIP_LOW_LEVEL,) * channels)
-        clipped = cv2.bitwise_and(cv2.bitwise_or(high, low), 1)
-        green = cv2.extractChannel(sample, 1) if channels == 3 else np.ascontiguousarray(sample)
+        planes = cv2.split(sample) if channels == 3 else [np.ascontiguousarray(sample)]
+        # A channel >= CLIP_HIGH_LEVEL, or all channels <= CLIP_LOW_LEVEL: both
+        # depend on the brightest channel only, so one look-up of it gives both.
+        brightest = planes[0] if channels == 1 else cv2.max(cv2.max(planes[0], planes[1]),
+                                                             planes[2])
+        clipped = cv2.LUT(brightest, _CLIPPED_LEVEL)
+        green = planes[1] if channels == 3 else planes[0]
         # Squares of 8-bit levels summed over at most 16 rows are exact in float32.
         squares = cv2.multiply(green, green, dtype=cv2.CV_32F)
         steps = cv2.absdiff(green[:, 1:], green[:, :-1])
