@@ -251,19 +251,30 @@ class _BudgetedReader(io.BytesIO):
 
 
 class _CollectingHandler(logging.Handler):
-    """Keeps exifread's warnings (and its debug-level maker-note failure) for one call."""
+    """Keeps exifread's warnings (and its debug-level maker-note failure) for one call.
+
+    The logger stays at WARNING: at DEBUG, exifread's ~140 debug calls per file
+    each built a log record (2.5 of 6.3 ms on a Canon G2 photo).  The one debug
+    message kept, the maker-note failure, comes through :meth:`debug`, which
+    stands in for the logger's ``debug`` during the call.
+    """
 
     def __init__(self) -> None:
-        super().__init__(logging.DEBUG)
+        super().__init__(logging.WARNING)
         self.messages: list[str] = []
 
     def emit(self, record: logging.LogRecord) -> None:
-        if record.levelno < logging.WARNING and not str(record.msg).startswith("Failed to decode"):
-            return
+        self._keep(record.msg, record.args)
+
+    def debug(self, msg, *args, **_kwargs) -> None:
+        if str(msg).startswith("Failed to decode"):
+            self._keep(msg, args)
+
+    def _keep(self, msg, args) -> None:
         try:
-            message = record.getMessage()
+            message = str(msg) % args if args else str(msg)
         except (TypeError, ValueError):  # exifread's own format string can mismatch its args
-            message = f"{record.msg} {record.args!r}"
+            message = f"{msg} {args!r}"
         if not any(marker in message for marker in _NOT_DAMAGE):
             self.messages.append(message)
 
@@ -285,8 +296,9 @@ def _run_exifread(data: bytes, *, details: bool, warnings: list[ExifWarning]) ->
     with _EXIFREAD_LOCK:
         saved = _EXIF_LOGGER.level, _EXIF_LOGGER.propagate
         _EXIF_LOGGER.addHandler(handler)
-        _EXIF_LOGGER.setLevel(logging.DEBUG)
+        _EXIF_LOGGER.setLevel(logging.WARNING)
         _EXIF_LOGGER.propagate = False  # its messages become warnings, not log noise
+        _EXIF_LOGGER.debug = handler.debug  # an instance attribute, removed below
         try:
             tags = exifread.process_file(
                 _BudgetedReader(data, READ_BUDGET),
@@ -303,6 +315,7 @@ def _run_exifread(data: bytes, *, details: bool, warnings: list[ExifWarning]) ->
             tags = None
             warnings.append(ExifWarning("parse_error", f"{type(error).__name__}: {error}"[:300]))
         finally:
+            del _EXIF_LOGGER.debug
             _EXIF_LOGGER.removeHandler(handler)
             _EXIF_LOGGER.setLevel(saved[0])
             _EXIF_LOGGER.propagate = saved[1]
