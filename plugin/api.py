@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
-from sqlalchemy import Engine
+from sqlalchemy import Engine, select
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -24,7 +24,13 @@ from lensprint.plugin.datasets import read_dataset
 from lensprint.plugin.enrollment import link_reference_images, parse_camera, reference_case_name
 from lensprint.plugin.errors import LensprintError
 from lensprint.plugin.ingest import IngestSummary, register_paths
-from lensprint.plugin.queueing import Reaper, enqueue_celery, requeue_stale, run_embedded
+from lensprint.plugin.queueing import (
+    Reaper,
+    enqueue_celery,
+    requeue_stale,
+    run_embedded,
+    take_missing_comparisons,
+)
 from lensprint.plugin.report.build import build_report, write_report
 from lensprint.plugin.report.filters import ReportFilter
 from lensprint.plugin.status import CaseStatus, case_status
@@ -211,7 +217,7 @@ def _ingest(url: str, factory: sessionmaker[Session], paths: list[str], case: st
         from lensprint.plugin.scoring import score_case
 
         scored = score_case(factory, case)
-        units = _score_units(factory, case)
+        units = _score_units(url, factory, case, broker_url, processes)
         return IngestResult(summary, status, wait, scored, units)
     return IngestResult(summary, status, wait, scored)
 
@@ -269,16 +275,31 @@ def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
         return score_case(factory, case)
 
 
-def _score_units(factory: sessionmaker[Session], case: str) -> UnitScoreSummary:
+def _score_units(url: str, factory: sessionmaker[Session], case: str, broker_url: str | None,
+                 processes: int | None) -> UnitScoreSummary:
+    from lensprint.plugin.cases import find_case
     from lensprint.plugin.fingerprints.unit_scoring import score_case_units
+    from lensprint.schema.evidence import CaseItem
 
+    with factory() as session:
+        files = select(CaseItem.file_id).where(CaseItem.case_id == find_case(session, case).id)
+    # Comparisons with units enrolled or extended after the analysis: taken by the
+    # workers, as the analysis was, not here.
+    take_missing_comparisons(url, factory, files, broker_url, processes=processes)
     return score_case_units(factory, case)
 
 
-def score_units(case: str, *, database_url: str | None = None) -> UnitScoreSummary:
-    """(Re)score every analysed file of ``case`` against the enrolled units' fingerprints."""
-    with _opened(database_url) as (_url, factory):
-        return _score_units(factory, case)
+def score_units(case: str, *, database_url: str | None = None, broker_url: str | None = None,
+                processes: int | None = None) -> UnitScoreSummary:
+    """(Re)score every analysed file of ``case`` against the enrolled units' fingerprints.
+
+    Comparisons the analysis could not take (a unit enrolled or extended since) are
+    computed first by the workers: Celery when ``broker_url`` (default
+    ``LENSPRINT_BROKER_URL``) is set, else ``processes`` local worker processes.
+    """
+    broker_url = broker_url if broker_url is not None else broker_url_from_env()
+    with _opened(database_url) as (url, factory):
+        return _score_units(url, factory, case, broker_url, processes)
 
 
 def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:

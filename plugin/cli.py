@@ -191,7 +191,9 @@ def _echo_profile_fingerprint(fingerprint: dict) -> None:
 def _echo_units(units) -> None:
     click.echo(f"sensor fingerprints of {units.units} units: {units.compared} files compared, "
                f"{units.matched} matched a unit, {units.not_comparable} of no enrolled "
-               f"sensor size, {units.failed} unreadable")
+               f"sensor size, {units.failed} unreadable"
+               + (f"; {units.read_here} read again here for comparisons the workers had "
+                  "not taken" if units.read_here else ""))
 
 
 def _echo_fingerprint(fingerprint) -> None:

@@ -9,7 +9,7 @@ import socket
 import time
 from collections.abc import Callable, Iterable
 
-from sqlalchemy import select
+from sqlalchemy import Select, select
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -158,16 +158,78 @@ def broker_queue_length(broker_url: str) -> int | None:
 
 def enqueue_celery(job_ids: Iterable[int], broker_url: str) -> int:
     """Send one ``lensprint.analyze_image`` task per job id to the broker; return the count."""
-    from lensprint.worker.celery_app import create_app
     from lensprint.worker.tasks import ANALYZE_IMAGE
+
+    return _send_tasks(ANALYZE_IMAGE, job_ids, broker_url)
+
+
+def _send_tasks(task_name: str, ids: Iterable[int], broker_url: str) -> int:
+    from lensprint.worker.celery_app import create_app
 
     app = create_app(broker_url)
     sent = 0
     try:
         with app.producer_or_acquire() as producer:
-            for job_id in job_ids:
-                app.send_task(ANALYZE_IMAGE, args=[int(job_id)], producer=producer)
+            for item_id in ids:
+                app.send_task(task_name, args=[int(item_id)], producer=producer)
                 sent += 1
     finally:
         app.close()  # the reaper calls this again and again: do not leak connections
     return sent
+
+
+# --- follow-up sensor-fingerprint comparisons (worker.comparison_jobs) ---------------
+
+
+def _missing(factory: sessionmaker[Session], file_ids: Select) -> list[int]:
+    from lensprint.worker.comparison_jobs import files_missing_comparisons
+
+    with factory() as session:
+        return files_missing_comparisons(session, file_ids)
+
+
+def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
+                             file_ids: Select, broker_url: str | None, *,
+                             processes: int | None = None, poll_interval_s: float = 0.5,
+                             settings: RedeliverySettings | None = None) -> list[int]:
+    """Have the workers compute the PCEs that files among ``file_ids`` lack against the
+    current fingerprint builds (units enrolled or extended after their analysis).
+
+    Embedded (no broker): in local worker processes, until done. With a broker: one
+    ``lensprint.compare_units`` task per file, then this polls the database until
+    nothing is missing, sending the tasks of files still missing once more when
+    nothing has moved for ``stale_after_s`` (a lost message), and gives up after a
+    second such wait (a file the workers could not read again).
+
+    Returns
+    -------
+    list of int
+        The files that still lack a comparison (scoring computes those itself, or
+        records why it could not).
+    """
+    missing = _missing(factory, file_ids)
+    if not missing:
+        return []
+    if not broker_url:
+        LocalWorkerPool(database_url, processes=processes).compare(missing)
+        return _missing(factory, file_ids)
+    from lensprint.worker.tasks import COMPARE_UNITS
+
+    settings = settings or RedeliverySettings.from_env()
+    _send_tasks(COMPARE_UNITS, missing, broker_url)
+    resent = False
+    last_change = time.monotonic()
+    while True:
+        time.sleep(poll_interval_s)
+        now_missing = _missing(factory, file_ids)
+        if not now_missing:
+            return []
+        if len(now_missing) < len(missing):
+            missing, last_change = now_missing, time.monotonic()
+        elif time.monotonic() - last_change > settings.stale_after_s:
+            if resent:
+                log.warning("%d files still lack sensor fingerprint comparisons after the "
+                            "workers' second try", len(now_missing))
+                return now_missing
+            _send_tasks(COMPARE_UNITS, now_missing, broker_url)
+            resent, last_change = True, time.monotonic()

@@ -6,6 +6,7 @@ import os
 from dataclasses import dataclass
 
 BROKER_URL_ENV = "LENSPRINT_BROKER_URL"
+FINGERPRINT_CACHE_ENV = "LENSPRINT_FINGERPRINT_CACHE_MB"
 
 
 def _int_env(name: str, default: int) -> int:
@@ -90,3 +91,12 @@ class RedeliverySettings:
 def broker_url_from_env() -> str | None:
     """Return ``LENSPRINT_BROKER_URL``; None means the embedded default (local processes)."""
     return os.environ.get(BROKER_URL_ENV) or None
+
+
+def fingerprint_cache_bytes_from_env(default_mb: int = 512) -> int:
+    """Bytes of prepared fingerprint spectra one worker process keeps between photos
+    (``LENSPRINT_FINGERPRINT_CACHE_MB``; 0 keeps none: each photo prepares its own)."""
+    megabytes = _int_env(FINGERPRINT_CACHE_ENV, default_mb)
+    if megabytes < 0:
+        raise ValueError(f"{FINGERPRINT_CACHE_ENV} must be 0 or more, got {megabytes}")
+    return megabytes << 20

@@ -33,6 +33,7 @@ from lensprint.schema.database import (
     transaction,
 )
 from lensprint.schema.jobs import AnalysisJob, JobStatus
+from lensprint.worker.comparison_jobs import run_comparison
 from lensprint.worker.config import WorkerLimits
 from lensprint.worker.jobs import fail_job, run_job
 from lensprint.worker.threads import use_single_numeric_thread
@@ -42,6 +43,10 @@ log = logging.getLogger(__name__)
 # A child gets this much longer than the soft limit before it is killed.
 _HARD_LIMIT_GRACE_S = 15
 _MAX_ATTEMPTS = 2
+
+#: The two kinds of work a child runs: an analysis job (by job id) and the
+#: follow-up comparisons of an analysed file (by file id, :mod:`comparison_jobs`).
+ANALYSE, COMPARE = "analyse", "compare"
 
 
 # Transient database errors (a dropped connection, a lock held too long) are
@@ -58,8 +63,22 @@ def _run_with_retries(factory, job_id: int, name: str, limits: WorkerLimits) -> 
         what=f"job {job_id}")
 
 
+def _compare_with_retries(factory, file_id: int, limits: WorkerLimits) -> JobStatus:
+    """run_comparison, retrying transient database errors; a file that cannot be read
+    again is left to scoring, which records why."""
+    try:
+        retry_transient(lambda: run_comparison(factory, file_id, limits),
+                        retries=_DB_RETRIES, first_delay_s=_DB_BACKOFF_S, max_delay_s=30.0,
+                        what=f"comparisons of file {file_id}")
+    except Exception:  # one file's failure must not stop the batch
+        log.exception("file %s: follow-up sensor fingerprint comparison failed", file_id)
+        return JobStatus.FAILED
+    return JobStatus.DONE
+
+
 def _child_main(database_url: str, limits: WorkerLimits, conn: Connection) -> None:
-    """Loop of a worker process: receive a job id, run it, answer with its status."""
+    """Loop of a worker process: receive a work item (kind, id), run it, answer with
+    its status."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     if limits.memory_limit_mb > 0:
         limit = limits.memory_limit_mb * 1024 * 1024
@@ -69,20 +88,25 @@ def _child_main(database_url: str, limits: WorkerLimits, conn: Connection) -> No
     name = f"{socket.gethostname()}:{os.getpid()}"
     while True:
         try:
-            job_id = conn.recv()
+            item = conn.recv()
         except EOFError:
             return
-        if job_id is None:
+        if item is None:
             return
-        status = _run_with_retries(factory, job_id, name, limits)
-        conn.send((job_id, status.value if status else None))
+        kind, item_id = item
+        if kind == COMPARE:
+            status = _compare_with_retries(factory, item_id, limits)
+        else:
+            status = _run_with_retries(factory, item_id, name, limits)
+        conn.send((item_id, status.value if status else None))
 
 
 @dataclass
 class _Child:
     process: mp.process.BaseProcess
     conn: Connection
-    job_id: int | None = None
+    job_id: int | None = None  # the id of the item it holds (a job, or a file)
+    kind: str = ANALYSE
     started: float = 0.0
 
 
@@ -145,6 +169,13 @@ class LocalWorkerPool:
         job_id = child.job_id
         if job_id is None:
             return False
+        if child.kind == COMPARE:  # no job row: the missing PCEs are the record
+            self._compare_attempts[job_id] += 1
+            retry = self._compare_attempts[job_id] < _MAX_ATTEMPTS
+            if retry:
+                self._pending.append((COMPARE, job_id))
+            log.warning("worker process comparing file %s lost: %s", job_id, reason)
+            return not retry
         with transaction(self._factory) as session:
             job = session.get(AnalysisJob, job_id)
             retry = job is not None and job.status == JobStatus.RUNNING and \
@@ -152,7 +183,7 @@ class LocalWorkerPool:
             if retry:
                 job.status = JobStatus.QUEUED
         if retry:
-            self._pending.append(job_id)
+            self._pending.append((ANALYSE, job_id))
         else:
             fail_job(self._factory, job_id, code, reason)
         log.warning("worker process for job %s lost: %s", job_id, reason)
@@ -161,7 +192,19 @@ class LocalWorkerPool:
     def run(self, job_ids: Iterable[int] | None = None,
             on_event: Callable[[int, str | None], None] | None = None) -> PoolSummary:
         """Process the queued jobs (all, or those among ``job_ids``); return counts."""
-        self._pending = collections.deque(self._queued_job_ids(job_ids))
+        return self._drain([(ANALYSE, i) for i in self._queued_job_ids(job_ids)], on_event)
+
+    def compare(self, file_ids: Iterable[int],
+                on_event: Callable[[int, str | None], None] | None = None) -> PoolSummary:
+        """Compute the missing sensor-fingerprint comparisons of ``file_ids``
+        (:func:`~lensprint.worker.comparison_jobs.run_comparison`); return counts
+        (failed: a file that could not be read again, or a process lost twice)."""
+        return self._drain([(COMPARE, i) for i in file_ids], on_event)
+
+    def _drain(self, items: list[tuple[str, int]],
+               on_event: Callable[[int, str | None], None] | None) -> PoolSummary:
+        self._pending = collections.deque(items)
+        self._compare_attempts: collections.Counter[int] = collections.Counter()
         done = failed = 0
         if not self._pending:
             return PoolSummary(0, 0, 0)
@@ -170,9 +213,9 @@ class LocalWorkerPool:
             while self._pending or any(c.job_id is not None for c in self._children):
                 for child in self._children:
                     if child.job_id is None and self._pending:
-                        child.job_id = self._pending.popleft()
+                        child.kind, child.job_id = self._pending.popleft()
                         child.started = time.monotonic()
-                        child.conn.send(child.job_id)
+                        child.conn.send((child.kind, child.job_id))
                 ready = wait([c.conn for c in self._children]
                              + [c.process.sentinel for c in self._children], timeout=1.0)
                 for index, child in enumerate(list(self._children)):

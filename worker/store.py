@@ -78,14 +78,23 @@ def store_analysis(session: Session, job: AnalysisJob, result: ImageAnalysis,
 
 def store_pces(session: Session, job: AnalysisJob, rows: list[FingerprintPce]) -> None:
     """Add the file's fingerprint comparisons it has no row of yet (same build, version)."""
+    store_file_pces(session, job.file_id, rows)
+
+
+def store_file_pces(session: Session, file_id: int, rows: list[FingerprintPce]) -> int:
+    """Add those of ``rows`` (unsaved, without ``file_id``) that ``file_id`` has no row
+    of yet (same build, version); return how many were added."""
+    added = 0
     for row in rows:
         known = select(FingerprintPce.id).where(
-            FingerprintPce.file_id == job.file_id,
+            FingerprintPce.file_id == file_id,
             FingerprintPce.fingerprint_id == row.fingerprint_id,
             FingerprintPce.algorithm_version == row.algorithm_version)
         if session.scalar(known) is None:
-            row.file_id = job.file_id
+            row.file_id = file_id
             session.add(row)
+            added += 1
+    return added
 
 
 def store_notes(session: Session, job: AnalysisJob, notes: tuple[Note, ...] | list[Note]) -> None:

@@ -15,9 +15,11 @@ from sqlalchemy.orm import Session, configure_mappers, sessionmaker
 
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.worker.celery_app import app
+from lensprint.worker.comparison_jobs import run_comparison
 from lensprint.worker.jobs import run_job
 
 ANALYZE_IMAGE = "lensprint.analyze_image"
+COMPARE_UNITS = "lensprint.compare_units"
 log = logging.getLogger(__name__)
 
 
@@ -83,3 +85,26 @@ def analyze_image(self, job_id: int) -> str | None:
     worker = f"{socket.gethostname()}:{os.getpid()}"
     status = run_job(_factory(), int(job_id), worker)
     return status.value if status else None
+
+
+@app.task(
+    name=COMPARE_UNITS,
+    acks_late=True,
+    autoretry_for=(OperationalError, DBAPIError, ConnectionError),
+    retry_backoff=2,
+    retry_backoff_max=60,
+    retry_jitter=True,
+    max_retries=10,
+    ignore_result=True,
+)
+def compare_units(file_id: int) -> int:
+    """Store the sensor-fingerprint comparisons that analysed file ``file_id`` lacks
+    (a unit enrolled or extended after its analysis); idempotent. A file that cannot
+    be read again is logged and left to scoring, which records why."""
+    from lensprint.worker.analysis.errors import AnalysisError
+
+    try:
+        return run_comparison(_factory(), int(file_id))
+    except AnalysisError as exc:
+        log.warning("file %s: follow-up comparison not taken: %s", file_id, exc)
+        return 0

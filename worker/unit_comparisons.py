@@ -27,6 +27,7 @@ from lensprint.worker.analysis.prnu.geometry import SensorCrop
 from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
 from lensprint.worker.analysis.prnu.residual import crop_residual
 from lensprint.worker.analysis.versions import PRNU_VERSION
+from lensprint.worker.config import fingerprint_cache_bytes_from_env
 
 log = logging.getLogger(__name__)
 
@@ -55,9 +56,11 @@ def current_builds(session: Session) -> list[FingerprintBuild]:
 
 
 #: Prepared spectra a worker keeps between photos (a 1536-px crop's takes about
-#: 14 MB): enough for some 35 units of the photos' sizes.  Beyond it a spectrum is
-#: prepared for the photo and dropped, so many enrolled units cost time, not memory.
-CACHE_LIMIT_BYTES = 512 * 2**20
+#: 14 MB): by default 512 MB, enough for some 35 units of the photos' sizes
+#: (``LENSPRINT_FINGERPRINT_CACHE_MB``, read when the worker process starts).
+#: Beyond it a spectrum is prepared for the photo and dropped, so many enrolled
+#: units cost time, not memory.
+CACHE_LIMIT_BYTES = fingerprint_cache_bytes_from_env()
 
 
 def _nbytes(spectrum: FingerprintSpectrum) -> int:
@@ -126,7 +129,21 @@ def compare_with_units(factory: sessionmaker[Session], data: bytes, width: int, 
     with factory() as session:
         current = current_builds(session)
     _CACHE.keep_only(current)
-    builds = [b for b in current if b.crop.rotations_for(height, width)]
+    return compare_with_builds(factory, data, comparable_builds(current, width, height),
+                               max_pixels)
+
+
+def comparable_builds(builds: list[FingerprintBuild], width: int,
+                      height: int) -> list[FingerprintBuild]:
+    """The builds whose sensor a photo of ``width`` x ``height`` can come from."""
+    return [b for b in builds if b.crop.rotations_for(height, width)]
+
+
+def compare_with_builds(factory: sessionmaker[Session], data: bytes,
+                        builds: list[FingerprintBuild], max_pixels: int) -> list[FingerprintPce]:
+    """The PCE of the photo in ``data`` against each of ``builds`` (comparable with
+    it): unsaved rows as :func:`compare_with_units` returns them, the residual of
+    each sensor crop computed once."""
     if not builds:
         return []
     rgb = decode_image(data, max_pixels=max_pixels).rgb

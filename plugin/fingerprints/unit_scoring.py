@@ -52,6 +52,10 @@ class UnitScoreSummary:
     compared, matched, not_comparable, failed : int
         Files compared with at least one unit, of them attributed to a unit; files of
         no enrolled sensor size; files that could not be read again.
+    read_here : int
+        Files this process read again because a comparison was not stored (the
+        workers take them: at analysis, and for units enrolled since, before
+        scoring; what is left here is what they could not take).
     reason : str or None
         Why nothing was scored.
     """
@@ -61,6 +65,7 @@ class UnitScoreSummary:
     matched: int = 0
     not_comparable: int = 0
     failed: int = 0
+    read_here: int = 0
     reason: str | None = None
 
 
@@ -204,6 +209,9 @@ def score_case_units(factory: sessionmaker[Session], case_name: str) -> UnitScor
                              stored.get(file_id))
         counts[fields["status"]] += 1
         counts["matched"] += fields.get("predicted_camera_id") is not None
+        counts["read_here"] += any(
+            unit.fingerprint_id not in stored.get(file_id, {})
+            for unit in units if unit.crop.rotations_for(image.height, image.width))
         rows.append(UnitMatch(case_id=case_id, file_id=file_id, algorithm_version=PRNU_VERSION,
                               **fields))
     with transaction(factory) as session:
@@ -211,4 +219,4 @@ def score_case_units(factory: sessionmaker[Session], case_name: str) -> UnitScor
                                                 UnitMatch.algorithm_version == PRNU_VERSION))
         session.add_all(rows)
     return UnitScoreSummary(len(units), counts["compared"], counts["matched"],
-                            counts["not_comparable"], counts["failed"])
+                            counts["not_comparable"], counts["failed"], counts["read_here"])

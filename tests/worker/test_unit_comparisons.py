@@ -91,3 +91,25 @@ def test_the_spectrum_cache_is_bounded_and_follows_the_current_builds(enrolled):
         assert none_kept.spectrum(factory, build) is not none_kept.spectrum(factory, build)
     unbounded.keep_only(builds[:1])  # the others were replaced by newer builds
     assert list(unbounded._spectra) == [builds[0].id]
+
+
+def test_the_cache_size_is_read_from_the_environment_at_process_start(monkeypatch):
+    import subprocess
+    import sys
+
+    from lensprint.worker.config import fingerprint_cache_bytes_from_env
+
+    monkeypatch.delenv("LENSPRINT_FINGERPRINT_CACHE_MB", raising=False)
+    assert fingerprint_cache_bytes_from_env() == 512 << 20
+    monkeypatch.setenv("LENSPRINT_FINGERPRINT_CACHE_MB", "0")
+    assert fingerprint_cache_bytes_from_env() == 0
+    for bad in ("-1", "lots"):
+        monkeypatch.setenv("LENSPRINT_FINGERPRINT_CACHE_MB", bad)
+        with pytest.raises(ValueError, match="LENSPRINT_FINGERPRINT_CACHE_MB"):
+            fingerprint_cache_bytes_from_env()
+    monkeypatch.setenv("LENSPRINT_FINGERPRINT_CACHE_MB", "48")
+    shown = subprocess.run(
+        [sys.executable, "-c", "from lensprint.worker import unit_comparisons as u; "
+         "print(u.CACHE_LIMIT_BYTES, u._CACHE._limit)"],
+        capture_output=True, text=True, check=True).stdout.split()
+    assert shown == [str(48 << 20)] * 2
