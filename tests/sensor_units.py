@@ -37,3 +37,18 @@ def natural_scene(rng: np.random.Generator, rows: int, cols: int) -> np.ndarray:
         base[top:top + rng.integers(10, 60), left:left + rng.integers(10, 60)] = \
             rng.uniform(30, 200, 3)
     return base
+
+
+def textured_jpeg(rng: np.random.Generator, pattern: np.ndarray) -> bytes:
+    """A grey textured JPEG (quality 95) of the pattern's size carrying ``pattern``
+    as a multiplicative sensor noise, with a little read noise."""
+    import cv2
+
+    rows, cols = pattern.shape
+    r, c = np.mgrid[0:rows, 0:cols]
+    scene = 120 + 50 * np.sin(c / 13.0) * np.cos(r / 17.0)
+    rgb = np.stack([scene * (1 + pattern)] * 3, axis=-1) + rng.normal(0, 1.0, (rows, cols, 3))
+    ok, encoded = cv2.imencode(".jpg", np.clip(rgb, 0, 255).astype(np.uint8),
+                               [cv2.IMWRITE_JPEG_QUALITY, 95])
+    assert ok
+    return encoded.tobytes()

@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
+from sensor_units import textured_jpeg
 from sqlalchemy import func, select
 from worker_process import WorkerProcess
 
@@ -28,18 +28,6 @@ ROWS, COLS = 256, 320
 CASE = "after-enrolment"
 
 
-def _photo(rng: np.random.Generator, pattern: np.ndarray, rows: int = ROWS,
-           cols: int = COLS) -> bytes:
-    """A textured JPEG carrying ``pattern`` as a multiplicative sensor noise."""
-    r, c = np.mgrid[0:rows, 0:cols]
-    scene = 120 + 50 * np.sin(c / 13.0) * np.cos(r / 17.0)
-    rgb = np.stack([scene * (1 + pattern)] * 3, axis=-1) + rng.normal(0, 1.0, (rows, cols, 3))
-    ok, encoded = cv2.imencode(".jpg", np.clip(rgb, 0, 255).astype(np.uint8),
-                               [cv2.IMWRITE_JPEG_QUALITY, 95])
-    assert ok
-    return encoded.tobytes()
-
-
 def _analysed_case(tmp_path, database_url: str, broker_url: str | None = None):
     """A case analysed before any unit is enrolled: three photos of unit A's sensor,
     one of another unit of that size, one of a size no unit has."""
@@ -48,10 +36,9 @@ def _analysed_case(tmp_path, database_url: str, broker_url: str | None = None):
     folder = tmp_path / "seized"
     folder.mkdir()
     for index in range(3):
-        (folder / f"a{index}.jpg").write_bytes(_photo(rng, patterns[0]))
-    (folder / "b0.jpg").write_bytes(_photo(rng, patterns[1]))
-    (folder / "other-size.jpg").write_bytes(_photo(rng, rng.normal(0, 0.02, (200, 300)),
-                                                   200, 300))
+        (folder / f"a{index}.jpg").write_bytes(textured_jpeg(rng, patterns[0]))
+    (folder / "b0.jpg").write_bytes(textured_jpeg(rng, patterns[1]))
+    (folder / "other-size.jpg").write_bytes(textured_jpeg(rng, rng.normal(0, 0.02, (200, 300))))
     api.init_database(database_url)
     result = api.ingest([folder], CASE, database_url=database_url, broker_url=broker_url or "",
                         processes=2)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 import sqlalchemy
+from sensor_units import textured_jpeg
 
 from lensprint.plugin import api
 from lensprint.schema.database import make_engine, session_factory, transaction
@@ -20,17 +20,6 @@ from lensprint.worker.analysis.prnu.residual import crop_residual
 from lensprint.worker.analysis.versions import PRNU_VERSION
 
 ROWS, COLS = 256, 320
-
-
-def _photo(rng: np.random.Generator, pattern: np.ndarray) -> bytes:
-    """A textured JPEG carrying ``pattern`` as a multiplicative sensor noise."""
-    r, c = np.mgrid[0:ROWS, 0:COLS]
-    scene = 120 + 50 * np.sin(c / 13.0) * np.cos(r / 17.0)
-    rgb = np.stack([scene * (1 + pattern)] * 3, axis=-1) + rng.normal(0, 1.0, (ROWS, COLS, 3))
-    ok, encoded = cv2.imencode(".jpg", np.clip(rgb, 0, 255).astype(np.uint8),
-                               [cv2.IMWRITE_JPEG_QUALITY, 95])
-    assert ok
-    return encoded.tobytes()
 
 
 @pytest.fixture
@@ -56,7 +45,7 @@ def enrolled(sqlite_url):
 
 def test_comparisons_are_those_scoring_would_compute(enrolled):
     factory, rng, patterns = enrolled
-    data = _photo(rng, patterns[0])
+    data = textured_jpeg(rng, patterns[0])
     rows = unit_comparisons.compare_with_units(factory, data, COLS, ROWS, 10**8)
     with factory() as session:
         blobs = dict(session.execute(sqlalchemy.select(PrnuFingerprint.id,
