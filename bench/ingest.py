@@ -27,7 +27,10 @@ over the photos finished meanwhile; and with start-up), the wall-clock rate, the
 core, waiting for a core (the others' load) and asleep (serialisation inside
 lensprint: database locks, waiting for the next job).  ``cpu_bound_speedup_2_vs_1``
 is what 2 processes give over 1 when each has a core: 2 x (CPU per photo with 1)
-/ (CPU per photo with 2).
+/ (CPU per photo with 2).  ``control_without_pool`` (12 MP and real rows) is the
+same figure for the analysis alone and for a bare decode, in 1 and 2 plain
+processes on bytes in memory (no pool, database, hashing or dispatch): the
+machine's own ceiling for that work (:func:`contention_control`).
 """
 
 from __future__ import annotations
@@ -247,6 +250,70 @@ def rate(n: int, seconds: float) -> float:
     return n / seconds if seconds > 0 else float("inf")
 
 
+def _control_worker(kind: str, files: list[bytes], rounds: int, start, results) -> None:
+    """One process of :func:`contention_control`: CPU seconds per file of ``kind``."""
+    from lensprint.worker.threads import use_single_numeric_thread
+
+    use_single_numeric_thread()
+    if kind == "analysis":
+        from lensprint.worker.analysis.image_analysis import analyze_bytes
+
+        work = analyze_bytes
+        analyze_bytes(files[0])  # imports, scratch buffers and bases before the clock
+    else:
+        def work(data: bytes) -> None:
+            cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    start.wait()
+    cpu = time.process_time()
+    for _ in range(rounds):
+        for data in files:
+            work(data)
+    results.put((time.process_time() - cpu) / (rounds * len(files)))
+
+
+def contention_control(paths: list[Path], repeats: int = 2) -> dict:
+    """The same 2-vs-1 figure without lensprint's pool, database or dispatch.
+
+    Each of 1 and then 2 processes (started together) runs, on the same files, a
+    bare ``cv2.imdecode`` and separately the analysis alone
+    (``image_analysis.analyze_bytes`` on bytes in memory); ``2 x CPU per file with
+    1 / CPU per file with 2`` is then what this machine gives to two CPU-bound
+    processes of that work.  When the pool's ``cpu_bound_speedup_2_vs_1`` is
+    close to the analysis-alone control, the shortfall from 2 is the machine's
+    (shared caches and memory bandwidth, the hypervisor's placement of the two
+    vCPUs), not a serial part of lensprint.  Alternated ``repeats`` times; the
+    least CPU per file of each setting is kept.
+    """
+    import multiprocessing as mp
+
+    context = mp.get_context("spawn")
+    files = [path.read_bytes() for path in paths[:8]]
+    out: dict[str, dict] = {}
+    for kind, rounds in (("bare_decode", 6), ("analysis", 1)):
+        best = {1: float("inf"), 2: float("inf")}
+        loads = []
+        for _ in range(repeats):
+            for processes in (1, 2):
+                start, results = context.Event(), context.Queue()
+                workers = [context.Process(target=_control_worker,
+                                           args=(kind, files, rounds, start, results))
+                           for _ in range(processes)]
+                for worker in workers:
+                    worker.start()
+                time.sleep(3.0)  # every process has imported and warmed up
+                loads.append(os.getloadavg()[0])
+                start.set()
+                per_file = [results.get(timeout=600) for _ in workers]
+                for worker in workers:
+                    worker.join()
+                best[processes] = min(best[processes], max(per_file))
+        out[kind] = {"cpu_s_per_file_1_process": round(best[1], 4),
+                     "cpu_s_per_file_2_processes": round(best[2], 4),
+                     "cpu_bound_speedup_2_vs_1": round(2 * best[1] / best[2], 3),
+                     "load_average_1min": [round(v, 2) for v in loads]}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=2000)
@@ -339,6 +406,8 @@ def main() -> None:
             scaling["cpu_bound_speedup_2_vs_1"] = round(
                 2 * one["workers_cpu_s_per_photo"] / two["workers_cpu_s_per_photo"], 3)
         scaling["asleep_share_2_processes"] = [w["asleep"] for w in two["worker_time_shares"]]
+        if args.simulated or args.real:  # the rows of issue 14's 2-vs-1 figure
+            scaling["control_without_pool"] = contention_control(paths[:n_analyse])
         rss_after_analysis = peak_rss_mb()
 
     result = {
