@@ -79,7 +79,9 @@ def files_missing_comparisons(session: Session, file_ids: Select | Iterable[int]
     have: dict[int, set[int]] = {}
     for file_id, build_id in session.execute(
             select(FingerprintPce.file_id, FingerprintPce.fingerprint_id)
-            .where(FingerprintPce.file_id.in_(list(sizes)),
+            # The caller's select, not the ids: SQLite takes at most 32,766
+            # parameters, fewer than the files of a large case.
+            .where(FingerprintPce.file_id.in_(file_ids),
                    FingerprintPce.fingerprint_id.in_([b.id for b in builds]),
                    FingerprintPce.algorithm_version == PRNU_VERSION)):
         have.setdefault(file_id, set()).add(build_id)
