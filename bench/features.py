@@ -29,8 +29,11 @@ S3 (3264x1836) natural photo from ``realdev/prnu``.  The 50 MP image is the Pixe
 photo enlarged (INTER_CUBIC) to 8660x5773 and re-encoded at quality 92: its
 statistics are not a real 50 MP camera's, its memory footprint is.
 
-The sensor-noise (PRNU) residual has its own budget in issue 14 but no code on
-this branch yet; it is not timed here.
+The sensor-noise (PRNU) part has its own budget in issue 14 and is reported
+apart, per photo under ``prnu`` (not in the whole analysis: the job takes it only
+for a photo of an enrolled unit's sensor size): the crop residual with its test
+statistic (once per photo), and one comparison (once per enrolled unit of that
+size; another unit's costs the screen, a matching one also the exact PCE).
 
 Run: ``nice -n 5 python bench/features.py [--repeats 5]``; prints the figures and
 writes ``bench/results/features.json``.  Without ``../shared`` it says so and
@@ -63,6 +66,9 @@ from lensprint.worker.analysis.kharrazi import (
     compute_kharrazi_full_frame,
 )
 from lensprint.worker.analysis.kharrazi.tiles import DEFAULT_TILE_BUDGET
+from lensprint.worker.analysis.prnu.geometry import SensorCrop
+from lensprint.worker.analysis.prnu.pce import FingerprintSpectrum, TestStatistic, compare
+from lensprint.worker.analysis.prnu.residual import crop_residual
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -140,6 +146,32 @@ def _time_photo(data: bytes, repeats: int, full_frame: bool) -> dict:
                 round((ms["whole_analysis"] - ms["distortion"]) / decode, 2),
             "stages_ratio_to_imdecode": {k: round(ms[k] / decode, 2) for k in STAGES},
             "stages_sum_ratio": round(sum(ms[k] for k in STAGES) / decode, 2)}
+
+
+def _prnu_cost(data: bytes, repeats: int) -> dict:
+    """The sensor-noise part of the job, which has its own budget in issue 14 and
+    runs only for a photo of an enrolled unit's sensor size: the photo's crop
+    residual and test statistic (once per photo and sensor crop), and one PCE
+    against a prepared fingerprint (once per enrolled unit of that size; the
+    fingerprint is seeded noise of the central crop's shape, the cost does not
+    depend on its values)."""
+    buffer = np.frombuffer(data, np.uint8)
+    rgb = imagefile.decode_image(data).rgb
+    crop = SensorCrop.central(rgb.shape[0], rgb.shape[1])
+    residual = crop_residual(rgb, crop)
+    statistic = TestStatistic.of(residual, crop)
+    other = FingerprintSpectrum.of(np.random.default_rng(14).normal(
+        0.0, 0.01, (crop.crop_rows, crop.crop_cols)).astype(np.float32), crop)
+    # The photo's own residual as the fingerprint: a match, so the exact PCE runs.
+    own = FingerprintSpectrum.of(residual.residual, crop)
+    ms = _best_ms({
+        "imdecode": lambda: cv2.imdecode(buffer, BARE),
+        "residual_and_statistic": lambda: TestStatistic.of(crop_residual(rgb, crop), crop),
+        "pce_per_other_unit": lambda: compare(statistic, other),
+        "pce_per_matching_unit": lambda: compare(statistic, own),
+    }, repeats)
+    return {"crop": f"{crop.crop_cols}x{crop.crop_rows}", "ms": ms,
+            "ratio_to_imdecode": {k: round(v / ms["imdecode"], 2) for k, v in ms.items()}}
 
 
 def _budget_curve(data: bytes, repeats: int) -> dict:
@@ -237,7 +269,8 @@ def main() -> None:
             # The full-frame definition costs seconds at 12 MP: timed on two photos.
             full_frame = name in ("pixel5_4032x3024", "canon_g2_1600x1200")
             timings[name] = {"file": str(path.relative_to(SHARED)),
-                             **_time_photo(path.read_bytes(), args.repeats, full_frame)}
+                             **_time_photo(path.read_bytes(), args.repeats, full_frame),
+                             "prnu": _prnu_cost(path.read_bytes(), args.repeats)}
             ratios = timings[name]["ratio_to_imdecode"]
             print(f"{name:22s} stages:", timings[name]["stages_ratio_to_imdecode"], flush=True)
             print(f"{name:22s} imdecode {timings[name]['ms']['imdecode']:7.1f} ms | "
@@ -245,6 +278,8 @@ def main() -> None:
                   f"{ratios['distortion']:5.2f}x) | kharrazi-3 {ratios['kharrazi_3']:5.2f}x"
                   + (f" | kharrazi-2 {ratios['kharrazi_2_full_frame']:5.2f}x"
                      if full_frame else ""), flush=True)
+            print(f"{name:22s} PRNU (own budget, crop {timings[name]['prnu']['crop']}):",
+                  timings[name]["prnu"]["ratio_to_imdecode"], flush=True)
         reduced = _reduced_decode(photos["pixel5_4032x3024"].read_bytes(), args.repeats)
         curve = _budget_curve(photos["pixel5_4032x3024"].read_bytes(), args.repeats)
     print("reduced decode (4032x3024):", reduced["ratio_to_imdecode"], flush=True)
