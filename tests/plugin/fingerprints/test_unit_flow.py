@@ -119,10 +119,13 @@ def test_enroll_units_then_attribute_case_photos(units, sqlite_url):
         run_cli("report", "--case", "units", "--format", "json", env=env).stdout)}
     assert {n: (r["predicted_unit"], r["unit_pce"]) for n, r in again_rows.items()} == \
         {n: (r["predicted_unit"], r["unit_pce"]) for n, r in rows.items()}
-    # Without them, scoring computes the residuals itself: the same figures.
+    # Without them (as for units enrolled after the analysis), the worker processes
+    # compute them again before scoring, which reads no file itself: the same figures.
     with sqlalchemy.create_engine(sqlite_url).begin() as connection:
         assert connection.execute(sqlalchemy.text("DELETE FROM lensprint_pces")).rowcount >= 15
-    assert run_cli("score", "--case", "units", env=env).returncode == 0
+    recomputed = run_cli("score", "--case", "units", env=env)
+    assert recomputed.returncode == 0, recomputed.stderr
+    assert "unreadable" in recomputed.stdout and "read again here" not in recomputed.stdout
     fallback_rows = {row["path"].rsplit("/", 1)[1]: row for row in json.loads(
         run_cli("report", "--case", "units", "--format", "json", env=env).stdout)}
     assert {n: (r["predicted_unit"], r["unit_pce"], r["unit_pces"])
