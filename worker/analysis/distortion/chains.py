@@ -1,5 +1,8 @@
 """Sub-pixel edge chains of a photo: detected and chained on a reduced image,
-refined at full resolution, texture chains without a straight piece dropped."""
+refined at full resolution, texture chains without a straight piece dropped.
+
+With ``ridge_lines``, thin bars (cornices, mullions, cables) also enter as one
+centre-line chain each (:mod:`~lensprint.worker.analysis.distortion.ridges`)."""
 
 from __future__ import annotations
 
@@ -9,10 +12,12 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.distortion.edges import (
+    SubpixelEdges,
     detect_subpixel_edges,
     refine_along_gradient,
 )
 from lensprint.worker.analysis.distortion.params import DistortionParams
+from lensprint.worker.analysis.distortion.ridges import detect_ridges, refine_ridge_centre
 from lensprint.worker.analysis.distortion.segments import (
     EdgeChains,
     cut_at_corners,
@@ -32,43 +37,85 @@ def edge_chains(image: np.ndarray, min_piece_px: float,
     """
     factor = settings.detection_downsample
     if factor == 1:
-        edges = detect_subpixel_edges(
-            image, smoothing_sigma_px=settings.smoothing_sigma_px,
-            low_threshold=settings.canny_low, high_threshold=settings.canny_high,
-        )
-        return trace_edge_chains(edges, min_points=max(int(min_piece_px), 3),
-                                 step=settings.chain_step_points)
-    n_rows, n_cols = image.shape
-    small_size = (n_cols // factor, n_rows // factor)
-    if image.dtype == np.uint8 and factor <= 16:
-        # Area sums of 8-bit values scaled by factor^2 are exact in 16 bits: the
-        # same average as from float, without a full-resolution float copy.
-        scaled = cv2.multiply(image, factor * factor, dtype=cv2.CV_16U)
-        small = (cv2.resize(scaled, small_size, interpolation=cv2.INTER_AREA)
-                 .astype(np.float32) * np.float32(1.0 / (factor * factor)))
+        small = image
     else:
-        small = cv2.resize(image, small_size, interpolation=cv2.INTER_AREA)
+        n_rows, n_cols = image.shape
+        small_size = (n_cols // factor, n_rows // factor)
+        if image.dtype == np.uint8 and factor <= 16:
+            # Area sums of 8-bit values scaled by factor^2 are exact in 16 bits:
+            # the same average as from float, without a full-resolution float copy.
+            scaled = cv2.multiply(image, factor * factor, dtype=cv2.CV_16U)
+            small = (cv2.resize(scaled, small_size, interpolation=cv2.INTER_AREA)
+                     .astype(np.float32) * np.float32(1.0 / (factor * factor)))
+        else:
+            small = cv2.resize(image, small_size, interpolation=cv2.INTER_AREA)
     edges = detect_subpixel_edges(
         small, smoothing_sigma_px=settings.smoothing_sigma_px,
         low_threshold=settings.canny_low, high_threshold=settings.canny_high,
     )
-    coarse = trace_edge_chains(edges, min_points=max(int(min_piece_px / factor), 3),
-                               step=settings.chain_step_points)
-    # Area reduction: small pixel i covers full pixels [i s, (i + 1) s).
-    scale = np.array([n_rows / small.shape[0], n_cols / small.shape[1]])
-    approximate = (coarse.points_px + 0.5) * scale - 0.5
-    coarse, approximate = _chains_with_straight_pieces(coarse, approximate, min_piece_px,
-                                                       settings)
+    if factor == 1:
+        return _concatenate(coarse for coarse, _, _ in _straight_chains(
+            small, edges, min_piece_px, settings, np.ones(2)))
     # cv2.GaussianBlur's float kernel (+-4 sigma), applied to 8-bit input directly.
     sigma = settings.smoothing_sigma_px
     kernel = cv2.getGaussianKernel(round(8.0 * sigma + 1.0) | 1, sigma, cv2.CV_32F)
     smooth = cv2.sepFilter2D(image, cv2.CV_32F, kernel, kernel,
                              borderType=cv2.BORDER_REPLICATE)
+    # Area reduction: small pixel i covers full pixels [i s, (i + 1) s).
+    scale = np.array([n_rows / small.shape[0], n_cols / small.shape[1]])
     # The coarse positions are off by up to half a reduced pixel, more at blurred
     # edges: the profile reaches one full-resolution pixel beyond the reduction.
-    refined = refine_along_gradient(smooth, approximate, coarse.gradient / scale,
-                                    half_width_px=factor + 1)
-    return EdgeChains(refined, coarse.bounds, coarse.gradient / scale)
+    return _concatenate(
+        EdgeChains(refine(smooth, approximate, coarse.gradient / scale,
+                          half_width_px=factor + 1), coarse.bounds, coarse.gradient / scale)
+        for coarse, approximate, refine in _straight_chains(small, edges, min_piece_px,
+                                                            settings, scale))
+
+
+def _straight_chains(small: np.ndarray, edges: SubpixelEdges, min_piece_px: float,
+                     settings: DistortionParams, scale: np.ndarray) -> list:
+    """Chains of the detection image holding a straight piece: (chains at the
+    detection scale, their points at full resolution, the refinement that suits
+    them) for the edges and, with ``ridge_lines``, for the thin bars.
+
+    Where Canny also finds a bar's two borders, the three lines are parallel and
+    within the twin separation: the uncertainty counts them as one cluster
+    (:func:`~lensprint.worker.analysis.distortion.grouping.pair_parallel_twins`).
+    Taking the borders out of the edges instead (every edge pixel within 2
+    detection pixels of a straight bar) was measured worse on ``realdev/sfm``:
+    44 instead of 52 of 77 photos measured, 3.89 instead of 3.52 px.
+    """
+    coarse, approximate = _traced(edges, min_piece_px, settings, scale)
+    found = [(coarse, approximate, refine_along_gradient)]
+    if settings.ridge_lines:
+        ridges = detect_ridges(small, smoothing_sigma_px=settings.smoothing_sigma_px,
+                               low_threshold=settings.ridge_low,
+                               high_threshold=settings.ridge_high)
+        coarse, approximate = _traced(ridges, min_piece_px, settings, scale)
+        found.append((coarse, approximate, refine_ridge_centre))
+    return found
+
+
+def _traced(detected, min_piece_px: float, settings: DistortionParams,
+            scale: np.ndarray) -> tuple[EdgeChains, np.ndarray]:
+    factor = settings.detection_downsample
+    coarse = trace_edge_chains(detected, min_points=max(int(min_piece_px / factor), 3),
+                               step=settings.chain_step_points)
+    if factor == 1:
+        return coarse, coarse.points_px
+    approximate = (coarse.points_px + 0.5) * scale - 0.5
+    return _chains_with_straight_pieces(coarse, approximate, min_piece_px, settings)
+
+
+def _concatenate(parts) -> EdgeChains:
+    """The chains of every part, one after another."""
+    parts = list(parts)
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [len(p.points_px) for p in parts[:-1]])
+    bounds = np.r_[[0], *[p.bounds[1:] + o for p, o in zip(parts, offsets, strict=True)]]
+    return EdgeChains(np.concatenate([p.points_px for p in parts]), bounds.astype(np.int64),
+                      np.concatenate([p.gradient for p in parts]))
 
 
 def _chains_with_straight_pieces(

@@ -174,15 +174,7 @@ def refine_along_gradient(
     if len(points_px) == 0:
         return np.asarray(points_px, dtype=float).reshape(0, 2)
     unit = gradient / np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-12)[:, None]
-    offsets = np.arange(-half_width_px, half_width_px + 1, dtype=np.float64)
-    rows = points_px[:, :1] + unit[:, :1] * offsets
-    cols = points_px[:, 1:] + unit[:, 1:] * offsets
-    # cv2.remap takes maps of fewer than 2^15 rows: long point lists go in blocks.
-    profile = np.concatenate([
-        cv2.remap(smooth, cols[i:i + _REMAP_ROWS].astype(np.float32),
-                  rows[i:i + _REMAP_ROWS].astype(np.float32), cv2.INTER_LINEAR,
-                  borderMode=cv2.BORDER_REPLICATE)
-        for i in range(0, len(points_px), _REMAP_ROWS)]).astype(np.float64)
+    offsets, profile = sample_profiles(smooth, points_px, unit, half_width_px)
     # Derivative at the half-integer offsets -h + 0.5 ... h - 0.5.
     derivative = np.diff(profile, axis=1)
     inner = derivative[:, 1:-1]
@@ -199,3 +191,26 @@ def refine_along_gradient(
     shift = offsets[peak] + 0.5 + vertex
     shift = np.where(centre > 0, shift, 0.0)
     return points_px + unit * shift[:, None]
+
+
+def sample_profiles(
+    smooth: np.ndarray, points_px: np.ndarray, unit: np.ndarray, half_width_px: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear samples of ``smooth`` at unit steps along ``unit`` through each point.
+
+    Returns
+    -------
+    offsets : ndarray, shape (2 half_width_px + 1,)
+        The steps, -half_width_px ... +half_width_px.
+    profile : ndarray of float64, shape (n, 2 half_width_px + 1)
+    """
+    offsets = np.arange(-half_width_px, half_width_px + 1, dtype=np.float64)
+    rows = points_px[:, :1] + unit[:, :1] * offsets
+    cols = points_px[:, 1:] + unit[:, 1:] * offsets
+    # cv2.remap takes maps of fewer than 2^15 rows: long point lists go in blocks.
+    profile = np.concatenate([
+        cv2.remap(smooth, cols[i:i + _REMAP_ROWS].astype(np.float32),
+                  rows[i:i + _REMAP_ROWS].astype(np.float32), cv2.INTER_LINEAR,
+                  borderMode=cv2.BORDER_REPLICATE)
+        for i in range(0, len(points_px), _REMAP_ROWS)]).astype(np.float64)
+    return offsets, profile

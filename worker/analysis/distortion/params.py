@@ -88,6 +88,17 @@ class DistortionParams:
       std from 2.7 to 12.4 px (the corrected scatters can make the jackknife's
       leave-one-out problems nearly singular), which is not understood yet.
 
+    Session 6 (same protocol, ``bench/results/distortion_sfm_ridges.json``):
+
+    * ``ridge_lines`` (thin bars as centre lines, Steger 1998): tuning 20/44,
+      median 4.37 -> 4.20 px, within 3 sigma 90 -> 90 %; held out 32/33, 3.14 ->
+      2.80 px, 97 -> 97 %; all 52/77, 3.52 -> 3.34 px.  No photo gained a
+      measurement (the unmeasured A10 / Redmi scenes have no thin straight bars),
+      and the detector about doubles the estimator's time on these photos
+      (median 11 -> 22 x a bare decode): NOT adopted (off by default) until it is
+      cheaper.  Taking the bars' Canny borders out of the edges was worse (44/77,
+      3.89 px): sharpening halos beside step edges are thin bands too.
+
     Attributes
     ----------
     detection_downsample : int
@@ -183,6 +194,17 @@ class DistortionParams:
         Parallel overlapping segments closer than this fraction of the diagonal
         (and at least twice the cut tolerance) are twins, the borders of one thin
         line, and count as one cluster in the uncertainty.
+    ridge_lines : bool
+        Also take the centre lines of thin dark and bright bars (Steger 1998;
+        :mod:`~lensprint.worker.analysis.distortion.ridges`) as line evidence, each
+        bar one chain (its Canny borders removed).
+    ridge_low, ridge_high : float
+        Hysteresis thresholds on the bar's second derivative across it
+        (grey levels / px^2, at the detection scale).  A bar much narrower than
+        the smoothing sigma = 1 px, of integrated contrast A (grey levels x px),
+        gives 0.4 A, and a step of contrast C a gradient of 0.4 C: the defaults,
+        ``canny_low / 8`` and ``canny_high / 8`` (the Sobel kernel's factor), take
+        a bar where Canny takes a step of the same contrast.
     covered_fraction_corner : float
         Lines reaching this radius (half-diagonals) or beyond make the corner value
         a measurement rather than an extrapolation.
@@ -224,6 +246,9 @@ class DistortionParams:
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
     noise_bias_correction: bool = False
+    ridge_lines: bool = False
+    ridge_low: float = 3.75
+    ridge_high: float = 9.375
 
     def detection_factor(self, n_rows: int, n_cols: int) -> int:
         """The reduction of an image of this size before edge detection."""
@@ -238,7 +263,7 @@ class DistortionParams:
             "join_gap_fraction", "robust_scale_px",
             "robust_scale_sigmas", "outlier_rms_sigmas", "outlier_rms_floor_px",
             "first_outlier_floor_px",
-            "relative_tolerance", "max_uncertainty_px",
+            "relative_tolerance", "max_uncertainty_px", "ridge_low", "ridge_high",
         )
         for name in positive:
             value = getattr(self, name)
@@ -258,6 +283,8 @@ class DistortionParams:
         if not (isinstance(self.corner_trim_points, int) and self.corner_trim_points >= 0):
             raise AnalysisError("corner_trim_points must be an integer >= 0",
                                 code="bad_parameter")
+        if self.ridge_low > self.ridge_high:
+            raise AnalysisError("ridge_low must be <= ridge_high", code="bad_parameter")
         if self.canny_low > self.canny_high:
             raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
         if not 0 < self.min_length_fraction < 1:
