@@ -27,6 +27,10 @@ For every registered photo of every sequence, lensprint's estimate is reported:
 * the stated one-sigma uncertainty at the same radii, and the time against a bare
   decode of the same file (``cv2.imdecode`` to grey, one thread), as a ratio.
 
+Line-rich subset (``LINE_RICH_SEQUENCES``): the same figures over the sequences whose
+scene is a facade, architecture or an interior, chosen by scene content before any
+measurement on it (``summary.line_rich``), beside the figures over all sequences.
+
 Repeatability: every (camera, focal length) group of ``realdev/cameras`` (all photos,
 not only the sequences) with at least 3 measured photos gets the spread (standard
 deviation over photos) of the displacement at r = 0.5 / 0.75 and at each group's
@@ -62,6 +66,25 @@ TUNING_CAMERAS = ("Canon PowerShot A10", "NIKON D60", "Xiaomi Redmi 4")
 held out.  The tuning half holds the two cameras measured worst by distortion-2
 (A10, Redmi 4), so causes can be looked at; the held-out half holds the camera whose
 stated std was too small (E4200), so the uncertainty fix is checked out of sample."""
+LINE_RICH_SEQUENCES = {
+    "Nikon_D60__data2": "stone tower: masonry wall, window, door, bench",
+    "Nikon_D60__data4": "fountain portal: pillars, cornice, basin",
+    "Nikon_E4200__data7": "Heidelberg castle facade: storeys of windows and cornices",
+    "Nikon_E4200__data8": "relief frieze on a building, between straight cornice bands",
+    "Samsung_SM-G980F__mydata": "room corner: wall, skirting boards, floorboards, "
+                                "checkerboard target",
+}
+"""The line-rich real subset (issue #13's "facades, interiors, streets"), defined by
+scene content alone: from ``realdev/README.md``'s scene descriptions and one look at
+the photos of each sequence, fixed in session 6 before any change was measured on
+it, never from what the estimator measures.  Left out by the same rule:
+``Canon_PowerShot_A10__ET`` and ``__kermit`` (plush toys on a desk, books and
+paper about them), ``Nikon_E4200__data9`` (a toy on a printed, curled sheet of
+paper) and ``Xiaomi_Redmi_4__box`` (one box on a terrace of curved tiles).  The
+distortion-3 results per camera were known when the rule was written (session 5's
+closing note); the rule is by scene, so data9, measured on 5 of 6, is out and the
+Samsung room, measured with the largest errors of the held-out half, is in.  Figures
+are reported on ALL sequences as before, and on this subset beside them."""
 HELD_OUT_SERIES = (
     # (label, corpus folder, width, height, focal mm): one camera, one focal length.
     ("Canon PowerShot G2 7.0 mm", "digicam_corpus/Canon/PowerShot G2", 2272, 1704, 7.0),
@@ -141,6 +164,7 @@ def sequences(realdev: Path, cache: dict[str, dict]) -> list[dict]:
         for name in truth["registered_images"]:
             record = {"sequence": path.stem, "camera": truth["camera"],
                       "split": "tuning" if truth["camera"] in TUNING_CAMERAS else "held_out",
+                      "line_rich": path.stem in LINE_RICH_SEQUENCES,
                       "focal_mm": truth["focal_length_mm"], "file": name}
             relative = f"{truth['image_dir']}/{name}"
             cache[relative] = measure(realdev / relative)
@@ -243,15 +267,19 @@ def summary(rows: list[dict]) -> dict:
         out["median_time_per_decode"] = statistics.median(times) if times else None
         return out
 
-    def split(name: str) -> dict:
-        subset = [r for r in rows if r["split"] == name]
+    def split(name: str, line_rich_only: bool = False) -> dict:
+        subset = [r for r in rows if name in (r["split"], "all")
+                  and (r["line_rich"] or not line_rich_only)]
         return stats([r for r in subset if "covered_error_px" in r], subset)
 
     unmeasured = [{"camera": r["camera"], "split": r["split"], "file": r["file"],
                    "status": r["status"], "reason": r.get("reason")}
                   for r in rows if "covered_error_px" not in r]
     return {"tuning": split("tuning"), "held_out": split("held_out"),
-            "all": stats(measured, rows), "unmeasured": unmeasured,
+            "all": stats(measured, rows),
+            "line_rich": {name: split(name, line_rich_only=True)
+                          for name in ("all", "tuning", "held_out")},
+            "unmeasured": unmeasured,
             "by_camera": {c: stats([r for r in rs if "covered_error_px" in r], rs)
                           for c, rs in sorted(by_camera.items())}}
 

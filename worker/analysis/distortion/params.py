@@ -92,11 +92,13 @@ class DistortionParams:
 
     * ``ridge_lines`` (thin bars as centre lines, Steger 1998): tuning 20/44,
       median 4.37 -> 4.20 px, within 3 sigma 90 -> 90 %; held out 32/33, 3.14 ->
-      2.80 px, 97 -> 97 %; all 52/77, 3.52 -> 3.34 px.  No photo gained a
-      measurement (the unmeasured A10 / Redmi scenes have no thin straight bars),
-      and the detector about doubles the estimator's time on these photos
-      (median 11 -> 22 x a bare decode): NOT adopted (off by default) until it is
-      cheaper.  Taking the bars' Canny borders out of the edges was worse (44/77,
+      2.80 px, 97 -> 97 %; all 52/77, 3.52 -> 3.34 px.  Paired on the photos both
+      measure, the *tuning* half gets worse (better on 5 of 19, median 3.84 ->
+      4.91 px), the held-out half better (13 of 32, 3.14 -> 2.80 px).  No photo
+      gained a measurement (the unmeasured A10 / Redmi scenes have no thin
+      straight bars), and the detector about doubles the estimator's time on
+      these photos (median 11 -> 22 x a bare decode): NOT adopted (off by
+      default).  Taking the bars' Canny borders out of the edges was worse (44/77,
       3.89 px): sharpening halos beside step edges are thin bands too.
 
     Attributes
