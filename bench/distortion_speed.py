@@ -11,7 +11,9 @@ Photos:
   real scene content at the target size (upsampling smooths texture a little, so
   these are slightly kinder than a native 12 MP photo);
 * native 4032x3024 Pixel 5 photos of the corpus (``cartridgeocr``), close-ups with
-  few lines: the cost when there is little to find.
+  few lines: the cost when there is little to find;
+* the native 1600x1200 Canon PowerShot G2 photo of the corpus, the size issue #14
+  budgets the whole analysis on (reported apart: it is not 4032x3024).
 
 For each, the CPU time (``time.process_time``, OpenCV and BLAS held to one thread)
 of the estimate is divided by the CPU time of a bare ``cv2.imdecode`` of the same
@@ -72,6 +74,10 @@ def photos(shared: Path):
     pixel = shared / "corpus" / "cartridgeocr" / "deviceComparison" / "androidPixel5"
     for path in sorted(pixel.glob("*.jpg"))[:3]:
         yield f"androidPixel5/{path.name}", np.fromfile(path, np.uint8), "native, few lines"
+    # The 1600x1200 photo #14's whole-analysis budget is set on (a still life).
+    g2 = shared / "corpus" / "digicam_corpus" / "Canon" / "PowerShot G2" / "IMG_0306.JPG"
+    if g2.is_file():
+        yield f"PowerShot G2/{g2.name}", np.fromfile(g2, np.uint8), "native 1600x1200, Canon G2"
 
 
 def main() -> None:
