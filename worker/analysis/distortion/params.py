@@ -100,6 +100,13 @@ class DistortionParams:
       these photos (median 11 -> 22 x a bare decode): NOT adopted (off by
       default).  Taking the bars' Canny borders out of the edges was worse (44/77,
       3.89 px): sharpening halos beside step edges are thin bands too.
+    * Sweeps of the error analysis (``bench/distortion_sfm_errors.py``), paired on
+      the tuning photos both settings measure, none adopted: ``smoothing_sigma_px``
+      0.7 / 1.5: 16 / 15 of 44 measured (20 at 1.0), better on 11 of 15 / 8 of 14;
+      ``robust_scale_sigmas`` 4: better on 4 of 20; ``outlier_rms_sigmas`` 4:
+      better on 4 of 20; ``min_lines`` 4: no photo gained (they fail the
+      uncertainty gate instead).  None moved the clean facade's bias (E4200
+      data7: -1.6 to -1.9 px at r = 0.75 under all of them).
 
     Attributes
     ----------

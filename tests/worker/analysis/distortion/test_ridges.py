@@ -12,6 +12,7 @@ import pytest
 from lensprint.worker.analysis.distortion import estimate_distortion, worst_radius_displacement
 from lensprint.worker.analysis.distortion.ridges import detect_ridges, refine_ridge_centre
 from lensprint.worker.analysis.distortion.segments import trace_edge_chains
+from lensprint.worker.analysis.errors import AnalysisError
 
 _THRESHOLDS = {"smoothing_sigma_px": 1.0, "low_threshold": 3.75, "high_threshold": 9.375}
 
@@ -120,3 +121,12 @@ def test_faint_thin_lines_are_measured_with_ridges_and_not_without():
     error, _ = worst_radius_displacement(with_ridges.k1 - k1, with_ridges.k2 - k2)
     error_px = error * math.hypot(*image.shape) / 2
     assert error_px < max(1.0, 3 * with_ridges.worst_radius_std_px)
+
+
+def test_ridge_thresholds_are_validated():
+    image = np.full((100, 100), 128, np.uint8)
+    with pytest.raises(AnalysisError) as raised:
+        estimate_distortion(image, ridge_lines=True, ridge_low=10.0, ridge_high=5.0)
+    assert raised.value.code == "bad_parameter"
+    with pytest.raises(AnalysisError):
+        estimate_distortion(image, ridge_low=-1.0)
