@@ -150,8 +150,12 @@ class RadialProblem:
         mean = self._sums(np.ones(len(z)), z) / np.maximum(self.count, 1.0)[:, None]
         self.z = z - mean[segment_id]
         self._moments = np.concatenate(
-            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL],
-             _noise_moments(points, r2)], axis=1)
+            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL]],
+            axis=1)
+        # The noise moments serve only a noise-corrected fit (``noise_var`` > 0, off by
+        # default): built on first use, they cost as much as all the others.
+        self._points = points
+        self._noise: np.ndarray | None = None
 
     def _set(self, segment_id: np.ndarray, n_segments: int, count: np.ndarray) -> None:
         self.segment_id = segment_id
@@ -171,6 +175,8 @@ class RadialProblem:
         problem._set(new_id, int(keep.sum()), self.count[keep].astype(np.int64))
         problem.z = self.z[rows]
         problem._moments = self._moments[rows]
+        problem._points = self._points[rows]
+        problem._noise = None if self._noise is None else self._noise[rows]
         return problem
 
     def _sums(self, weight: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -189,7 +195,12 @@ class RadialProblem:
         sums = self._sums(weight, self._moments)
         total = np.maximum(sums[:, 0], 1e-300)
         mean = sums[:, 1:7] / total[:, None]
-        upper = sums[:, 7:28] - noise_var * sums[:, 28:]
+        upper = sums[:, 7:]
+        if noise_var:
+            if self._noise is None:
+                points = self._points
+                self._noise = _noise_moments(points, np.einsum("ij,ij->i", points, points))
+            upper = upper - noise_var * self._sums(weight, self._noise)
         second = np.empty((self.n_segments, 6, 6))
         second[:, _PAIR_ROW, _PAIR_COL] = upper
         second[:, _PAIR_COL, _PAIR_ROW] = upper
