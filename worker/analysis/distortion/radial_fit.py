@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
 
 # Upper-triangle (row, column) index pairs of a 6x6 symmetric matrix.
 _PAIR_ROW, _PAIR_COL = np.triu_indices(6)
@@ -161,10 +160,10 @@ class RadialProblem:
         self.segment_id = segment_id
         self.n_segments = n_segments
         self.count = count.astype(float)
-        # Segment-by-point matrix whose values are the point weights: a weighted
-        # per-segment sum of all moments is one sparse product.
-        self._indptr = np.r_[0, np.cumsum(count)].astype(np.int64)
-        self._indices = np.arange(len(segment_id))
+        # Where each segment's points start, for the segments that have any
+        # (subsampling can leave a short one empty).
+        self._nonempty = count > 0
+        self._starts = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)[self._nonempty]
 
     def select(self, keep: np.ndarray) -> RadialProblem:
         """The same problem restricted to the segments flagged by boolean ``keep``."""
@@ -180,10 +179,16 @@ class RadialProblem:
         return problem
 
     def _sums(self, weight: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Per-segment weighted sums of the rows of ``values``."""
-        matrix = csr_matrix((weight, self._indices, self._indptr),
-                            shape=(self.n_segments, len(weight)))
-        return np.asarray(matrix @ values)
+        """Per-segment weighted sums of the rows of ``values``.
+
+        Each sum is accumulated in point order, as a sparse segment-by-point
+        product does, but without building the matrix at every call (most of the
+        cost at a few thousand points)."""
+        sums = np.zeros((self.n_segments, values.shape[1]))
+        if len(weight):
+            sums[self._nonempty] = np.add.reduceat(weight[:, None] * values,
+                                                   self._starts, axis=0)
+        return sums
 
     def scatter(self, weight: np.ndarray, noise_var: float = 0.0
                 ) -> tuple[np.ndarray, np.ndarray]:
