@@ -164,6 +164,10 @@ def cut_at_corners(
     if len(first) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     min_points = max(int(min_points), 2)
+    # Row and column apart: gathers from contiguous 1-D arrays, and per-interval
+    # values spread by np.repeat, are the cheap kinds of indexing.
+    row = np.ascontiguousarray(points_px[:, 0])
+    col = np.ascontiguousarray(points_px[:, 1])
     # Intervals [lo, hi] (inclusive vertex ends) still to be checked, and the
     # accepted ones: straight within the tolerance.
     lo, hi = first, last
@@ -174,25 +178,29 @@ def cut_at_corners(
         lo, hi = lo[long_enough], hi[long_enough]
         if len(lo) == 0:
             break
+        # Every interval left has interior points (hi - lo >= min_points >= 2).
         interior = ranges_to_index(lo + 1, hi)
         n_interior = hi - lo - 1
-        interval = np.repeat(np.arange(len(lo)), n_interior)
-        anchor = points_px[lo]
-        chord = points_px[hi] - anchor
-        offset = points_px[interior] - anchor[interval]
+        anchor_row, anchor_col = row[lo], col[lo]
+        chord_row, chord_col = row[hi] - anchor_row, col[hi] - anchor_col
         # |offset x chord| is the distance to the chord times its length: compare
         # it with tolerance x length (a chord of length 0 accepts, as OpenCV does).
-        cross = np.abs(offset[:, 0] * chord[interval, 1] - offset[:, 1] * chord[interval, 0])
+        cross = np.abs(
+            (row[interior] - np.repeat(anchor_row, n_interior)) * np.repeat(chord_col, n_interior)
+            - (col[interior] - np.repeat(anchor_col, n_interior))
+            * np.repeat(chord_row, n_interior))
         interval_start = np.r_[0, np.cumsum(n_interior)[:-1]]
         farthest = np.maximum.reduceat(cross, interval_start)
-        split = farthest > tolerance_px * np.hypot(chord[:, 0], chord[:, 1])
+        split = farthest > tolerance_px * np.hypot(chord_row, chord_col)
         accepted_lo.append(lo[~split])
         accepted_hi.append(hi[~split])
         if not split.any():
             break
         # First point reaching the maximum, as the recursive algorithm picks it.
-        at_max = np.flatnonzero(split[interval] & (cross == farthest[interval]))
-        first_hit = at_max[np.r_[True, interval[at_max[1:]] != interval[at_max[:-1]]]]
+        at_max = np.flatnonzero(np.repeat(split, n_interior)
+                                & (cross == np.repeat(farthest, n_interior)))
+        interval = np.searchsorted(interval_start, at_max, side="right") - 1
+        first_hit = at_max[np.r_[True, interval[1:] != interval[:-1]]]
         vertex = interior[first_hit]
         lo = np.concatenate([lo[split], vertex])
         hi = np.concatenate([vertex, hi[split]])
