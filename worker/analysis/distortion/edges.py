@@ -24,6 +24,7 @@ from lensprint.worker.analysis.errors import AnalysisError
 # tan(22.5 deg): boundary between an axis-aligned and a diagonal gradient direction.
 _TAN_22_5 = 0.41421356
 _REMAP_ROWS = 32_000
+_REMAP_COLS = 1024
 
 
 @dataclass(frozen=True)
@@ -205,12 +206,19 @@ def sample_profiles(
     profile : ndarray of float64, shape (n, 2 half_width_px + 1)
     """
     offsets = np.arange(-half_width_px, half_width_px + 1, dtype=np.float64)
-    rows = points_px[:, :1] + unit[:, :1] * offsets
-    cols = points_px[:, 1:] + unit[:, 1:] * offsets
+    shape = (len(points_px), len(offsets))
+    # All samples in one map of _REMAP_COLS columns: cv2.remap's cost is mostly per
+    # map row (a third less than one row of 2 h + 1 samples per point), and each
+    # sample is computed alone, so the values are the same.
+    n_samples = shape[0] * shape[1]
+    n_map_rows = -(-n_samples // _REMAP_COLS)
+    maps = np.zeros((2, n_map_rows * _REMAP_COLS), np.float32)
+    maps[0, :n_samples] = (points_px[:, 1:] + unit[:, 1:] * offsets).ravel()
+    maps[1, :n_samples] = (points_px[:, :1] + unit[:, :1] * offsets).ravel()
+    maps = maps.reshape(2, n_map_rows, _REMAP_COLS)
     # cv2.remap takes maps of fewer than 2^15 rows: long point lists go in blocks.
     profile = np.concatenate([
-        cv2.remap(smooth, cols[i:i + _REMAP_ROWS].astype(np.float32),
-                  rows[i:i + _REMAP_ROWS].astype(np.float32), cv2.INTER_LINEAR,
-                  borderMode=cv2.BORDER_REPLICATE)
-        for i in range(0, len(points_px), _REMAP_ROWS)]).astype(np.float64)
-    return offsets, profile
+        cv2.remap(smooth, maps[0, i:i + _REMAP_ROWS], maps[1, i:i + _REMAP_ROWS],
+                  cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).ravel()
+        for i in range(0, n_map_rows, _REMAP_ROWS)])[:n_samples]
+    return offsets, profile.reshape(shape).astype(np.float64)

@@ -223,6 +223,10 @@ def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray
     found = cKDTree(np.r_[coords, extra]).query_pairs(np.sqrt(2.0), output_type="ndarray")
     if len(found) == 0:
         return np.zeros((0, 2), dtype=np.int64)
+    if not wrap.any():
+        # No copies: query_pairs lists each pair once, i < j.  The callers only
+        # join pairs into connected components, so their order does not matter.
+        return found.astype(np.int64, copy=False)
     a, b = index[found[:, 0]], index[found[:, 1]]
     distinct = a != b
     low = np.minimum(a[distinct], b[distinct]).astype(np.int64)
