@@ -354,8 +354,13 @@ def _lines(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # Scatter of the undistorted points, K C K^T.
     s = lift.T @ (scatter @ lift)
     angle = 0.5 * np.arctan2(2.0 * s[:, 0, 1], s[:, 0, 0] - s[:, 1, 1])
-    direction = np.column_stack([np.cos(angle), np.sin(angle)])
-    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    # Filled in place: this runs at every Gauss-Newton step on a few dozen rows,
+    # where building arrays costs more than the arithmetic.
+    cos, sin = np.cos(angle), np.sin(angle)
+    direction = np.empty((len(angle), 2))
+    direction[:, 0], direction[:, 1] = cos, sin
+    normal = np.empty((len(angle), 2))
+    normal[:, 0], normal[:, 1] = -sin, cos
     return normal, direction
 
 
@@ -370,10 +375,14 @@ def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.n
     are entries of one Gram matrix V^T C V, V = [g, f, e_1, e_2].
     """
     normal, direction = _lines(k, scatter)
-    zero = np.zeros_like(normal)
-    vectors = np.stack([_lift(k, normal), _lift(k, direction),
-                        np.concatenate([zero, normal, zero], axis=1),
-                        np.concatenate([zero, zero, normal], axis=1)], axis=2)  # (s, 6, 4)
+    # V (s, 6, 4), its columns g = K^T n, f = K^T d, e_1, e_2 written block by block.
+    vectors = np.zeros((len(normal), 6, 4))
+    for block, factor in enumerate((1.0, k[0], k[1])):
+        rows = slice(2 * block, 2 * block + 2)
+        vectors[:, rows, 0] = normal if block == 0 else factor * normal
+        vectors[:, rows, 1] = direction if block == 0 else factor * direction
+    vectors[:, 2:4, 2] = normal
+    vectors[:, 4:6, 3] = normal
     gram = np.swapaxes(vectors, 1, 2) @ (scatter @ vectors)  # (s, 4, 4)
     f_c_f = np.maximum(gram[:, 1, 1], 1e-300)
     e_c_f = gram[:, 2:, 1]
