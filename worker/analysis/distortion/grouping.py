@@ -23,12 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from lensprint.worker.analysis.distortion.segments import (
     Segments,
+    component_labels,
     grouped_lines,
     ranges_to_index,
     worst_line_distance,
@@ -79,21 +78,24 @@ def group_distant_collinear(
     group = np.arange(n)
     if len(pairs):
         a, b = pairs[:, 0], pairs[:, 1]
+        # The tests one after another, each on the pairs the last one kept (the
+        # direction test, the cheapest, drops most).
         cross = np.abs(direction[a, 0] * direction[b, 1] - direction[a, 1] * direction[b, 0])
+        parallel = cross < np.sin(max_angle_rad)
+        a, b = a[parallel], b[parallel]
         # Both ends of each within the tolerance of the other's line.
         off = np.maximum.reduce([
             _distance(head[b], centroid[a], normal[a]), _distance(tail[b], centroid[a], normal[a]),
             _distance(head[a], centroid[b], normal[b]), _distance(tail[a], centroid[b], normal[b]),
         ])
+        a, b = a[off < tolerance_px], b[off < tolerance_px]
         # Extents along a's direction must not overlap (beyond the tolerance).
         b_lo = np.einsum("ij,ij->i", head[b] - centroid[a], direction[a])
         b_hi = np.einsum("ij,ij->i", tail[b] - centroid[a], direction[a])
         b_min, b_max = np.minimum(b_lo, b_hi), np.maximum(b_lo, b_hi)
         apart = (b_min >= hi[a] - tolerance_px) | (b_max <= lo[a] + tolerance_px)
-        ok = (cross < np.sin(max_angle_rad)) & (off < tolerance_px) & apart
-        if np.any(ok):
-            graph = coo_matrix((np.ones(ok.sum()), (a[ok], b[ok])), shape=(n, n))
-            _, group = connected_components(graph, directed=False)
+        if np.any(apart):
+            group = component_labels(n, a[apart], b[apart])
     size = np.bincount(group, minlength=n)
     joined = size[group] > 1
     if np.any(joined):
@@ -163,8 +165,7 @@ def pair_parallel_twins(
             & (overlap >= 0.5 * shorter))
     if not np.any(twin):
         return np.arange(n)
-    graph = coo_matrix((np.ones(twin.sum()), (a[twin], b[twin])), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+    return component_labels(n, a[twin], b[twin])
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from lensprint.worker.analysis.distortion.edges import SubpixelEdges
@@ -261,10 +259,7 @@ def join_collinear(
             & (np.abs(along_b) > half_a)
         )
         if np.any(ok):
-            graph = coo_matrix(
-                (np.ones(ok.sum()), (a[ok], b[ok])), shape=(n_pieces, n_pieces)
-            )
-            _, group = connected_components(graph, directed=False)
+            group = component_labels(n_pieces, a[ok], b[ok])
     # Check each merged group's straightness (all groups at once); split back the
     # ones that bend.
     size = np.bincount(group, minlength=n_pieces)
@@ -348,6 +343,36 @@ def worst_line_distance(points: np.ndarray, group: np.ndarray, n_groups: int) ->
     worst = np.zeros(n_groups)
     np.maximum.at(worst, group, distance)
     return worst
+
+
+def component_labels(n_nodes: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected components of the undirected graph with edges (a[i], b[i]).
+
+    Labels 0 .. n_components - 1, numbered in the order of each component's
+    smallest node: the labels ``scipy.sparse.csgraph.connected_components`` gives
+    (it searches from nodes 0, 1, ... in turn).  Here every node takes the smallest
+    node it reaches by minimum-label propagation with pointer jumping (a few passes
+    over the edges), without building a sparse matrix for the few hundred edges of
+    one photo.
+    """
+    label = np.arange(n_nodes)
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    while True:
+        smaller = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, smaller)
+        np.minimum.at(new, b, smaller)
+        # Pointer jumping: a label is a node whose own label may be smaller still.
+        while True:
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1].reshape(-1)
 
 
 def ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
