@@ -17,17 +17,32 @@ Photos:
 
 For each, the CPU time (``time.process_time``, OpenCV and BLAS held to one thread)
 of the estimate is divided by the CPU time of a bare ``cv2.imdecode`` of the same
-JPEG to grey in the same run (best of 3 each), so load from other work affects
-both.  Target: <= 4x.
+JPEG to grey in the same run (best of ``--repeats``, default 5, decode and estimate
+taken in turn), so load from other work affects both.  Target: <= 4x.
+
+``--baseline REV`` also times the estimator of git revision REV (its
+``worker/analysis/distortion`` package, extracted to a temporary directory and
+imported under another name) in turn with the current one on the same decoded
+photos, and checks that both give the same answer: status, reason, line count,
+and every float field within 1e-9 (relative above 1).  A speed-up that is meant
+to leave the results unchanged is measured and checked in one run:
+``nice -n 5 python bench/distortion_speed.py --baseline bdc2241``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib
+import io
 import json
+import math
 import os
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,22 +58,81 @@ SIZE = (4032, 3024)
 DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
 
 
-def best_cpu_seconds(function, repeats: int = 3) -> tuple[float, object]:
-    best, value = float("inf"), None
+def cpu_seconds(function) -> tuple[float, object]:
+    start = time.process_time()
+    value = function()
+    return time.process_time() - start, value
+
+
+def measure(name: str, data: np.ndarray, kind: str, repeats: int, baseline=None) -> dict:
+    """Best CPU time of decode and estimate (and the baseline's), taken in turn."""
+    gray = cv2.imdecode(data, DECODE_FLAGS)
+    contenders = {"decode": lambda: cv2.imdecode(data, DECODE_FLAGS),
+                  "estimate": lambda: estimate_distortion(gray)}
+    if baseline is not None:
+        contenders["baseline"] = lambda: baseline(gray)
+    best = dict.fromkeys(contenders, math.inf)
+    values = {}
     for _ in range(repeats):
-        start = time.process_time()
-        value = function()
-        best = min(best, time.process_time() - start)
-    return best, value
+        for label, function in contenders.items():
+            seconds, values[label] = cpu_seconds(function)
+            best[label] = min(best[label], seconds)
+    estimate = values["estimate"]
+    row = {"file": name, "kind": kind, "width": gray.shape[1], "height": gray.shape[0],
+           "status": estimate.status, "n_lines": estimate.support.n_lines,
+           "decode_cpu_ms": 1e3 * best["decode"], "estimate_cpu_ms": 1e3 * best["estimate"],
+           "ratio_to_decode": best["estimate"] / best["decode"]}
+    if baseline is not None:
+        row.update(baseline_cpu_ms=1e3 * best["baseline"],
+                   baseline_ratio_to_decode=best["baseline"] / best["decode"],
+                   speedup=best["baseline"] / best["estimate"],
+                   differences=differences(values["baseline"], estimate))
+    return row
 
 
-def measure(name: str, data: np.ndarray, kind: str) -> dict:
-    decode_s, gray = best_cpu_seconds(lambda: cv2.imdecode(data, DECODE_FLAGS))
-    estimate_s, estimate = best_cpu_seconds(lambda: estimate_distortion(gray))
-    return {"file": name, "kind": kind, "width": gray.shape[1], "height": gray.shape[0],
-            "status": estimate.status, "n_lines": estimate.support.n_lines,
-            "decode_cpu_ms": 1e3 * decode_s, "estimate_cpu_ms": 1e3 * estimate_s,
-            "ratio_to_decode": estimate_s / decode_s}
+def _fields(result) -> dict:
+    flat = {"status": result.status}
+    for field in dataclasses.fields(result):
+        value = getattr(result, field.name)
+        if dataclasses.is_dataclass(value):
+            flat.update({f"{field.name}.{f.name}": getattr(value, f.name)
+                         for f in dataclasses.fields(value)})
+        else:
+            flat[field.name] = value
+    return flat
+
+
+def differences(before, after) -> list[str]:
+    """The fields of two results that differ (floats: by more than 1e-9, relative
+    above 1; the version string is not compared)."""
+    a, b = _fields(before), _fields(after)
+    found = []
+    for key in sorted((set(a) | set(b)) - {"version"}):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, float) and isinstance(y, float):
+            same = (math.isnan(x) and math.isnan(y)) or abs(x - y) <= 1e-9 * max(1.0, abs(x))
+        else:
+            same = x == y
+        if not same:
+            found.append(f"{key}: {x!r} -> {y!r}")
+    return found
+
+
+def load_baseline(revision: str, workdir: Path):
+    """``estimate_distortion`` of ``revision``'s distortion package, importable
+    beside the current one (its absolute imports renamed)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision,
+                              "worker/analysis/distortion"], check=True,
+                             capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(workdir, filter="data")
+    package = workdir / "distortion_baseline"
+    (workdir / "worker" / "analysis" / "distortion").rename(package)
+    for module in package.glob("*.py"):
+        module.write_text(module.read_text().replace(
+            "lensprint.worker.analysis.distortion", "distortion_baseline"))
+    sys.path.insert(0, str(workdir))
+    return importlib.import_module("distortion_baseline").estimate_distortion
 
 
 def photos(shared: Path):
@@ -84,27 +158,46 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shared", type=Path, default=ROOT / ".." / "shared")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--baseline", metavar="REV",
+                        help="also time (and compare the answers of) this git revision")
     args = parser.parse_args()
     if not (args.shared / "realdev" / "cameras").is_dir():
         print(f"skipped: no real photos at {args.shared / 'realdev' / 'cameras'}")
         sys.exit(0)
     cv2.setNumThreads(1)
     rows = []
-    with threadpool_limits(limits=1):
+    with tempfile.TemporaryDirectory() as workdir, threadpool_limits(limits=1):
+        baseline = load_baseline(args.baseline, Path(workdir)) if args.baseline else None
         load_before = os.getloadavg()
         for name, data, kind in photos(args.shared):
-            rows.append(measure(name, data, kind))
+            rows.append(measure(name, data, kind, args.repeats, baseline))
             r = rows[-1]
-            print(f"{name:40s} {r['status']:18s} lines {r['n_lines']:3d} decode "
-                  f"{r['decode_cpu_ms']:5.0f} ms estimate {r['estimate_cpu_ms']:6.0f} ms "
-                  f"ratio {r['ratio_to_decode']:.1f}", flush=True)
+            line = (f"{name:40s} {r['status']:18s} lines {r['n_lines']:3d} decode "
+                    f"{r['decode_cpu_ms']:5.0f} ms estimate {r['estimate_cpu_ms']:6.0f} ms "
+                    f"ratio {r['ratio_to_decode']:.1f}")
+            if baseline is not None:
+                line += (f" | baseline {r['baseline_cpu_ms']:6.0f} ms ratio "
+                         f"{r['baseline_ratio_to_decode']:.1f} speed-up {r['speedup']:.2f} "
+                         f"{'same answer' if not r['differences'] else r['differences']}")
+            print(line, flush=True)
         load_after = os.getloadavg()
     summary = {}
     for kind in sorted({r["kind"] for r in rows}):
-        ratios = [r["ratio_to_decode"] for r in rows if r["kind"] == kind]
+        subset = [r for r in rows if r["kind"] == kind]
+        ratios = [r["ratio_to_decode"] for r in subset]
         summary[kind] = {"n": len(ratios), "median_ratio_to_decode": statistics.median(ratios),
-                         "max_ratio_to_decode": max(ratios)}
+                         "max_ratio_to_decode": max(ratios),
+                         "total_estimate_cpu_s": 1e-3 * sum(r["estimate_cpu_ms"] for r in subset)}
+        if baseline is not None:
+            base = [r["baseline_ratio_to_decode"] for r in subset]
+            summary[kind].update(
+                baseline_median_ratio_to_decode=statistics.median(base),
+                baseline_max_ratio_to_decode=max(base),
+                baseline_total_cpu_s=1e-3 * sum(r["baseline_cpu_ms"] for r in subset),
+                photos_with_different_answers=sum(bool(r["differences"]) for r in subset))
     result = {"version": DISTORTION_VERSION, "size": SIZE, "target_ratio": 4.0,
+              "repeats": args.repeats, "baseline_revision": args.baseline,
               "summary": summary, "photos": rows,
               "load_average_before_after": [load_before, load_after]}
     args.out.parent.mkdir(parents=True, exist_ok=True)
