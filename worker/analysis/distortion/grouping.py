@@ -103,12 +103,12 @@ def group_distant_collinear(
     label = np.where(joined, group, n + np.arange(n))
     order = np.lexsort((np.arange(n), label))
     ordered = label[order]
-    begins = np.r_[True, ordered[1:] != ordered[:-1]]
+    begins = np.concatenate(([True], ordered[1:] != ordered[:-1]))
     lengths = np.diff(segments.bounds)[order]
     point_index = segments.point_index[ranges_to_index(starts[order], starts[order]
                                                        + lengths)]
-    piece_start = np.r_[0, np.cumsum(lengths)]
-    bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
+    piece_start = np.concatenate(([0], np.cumsum(lengths)))
+    bounds = np.append(piece_start[:-1][begins], piece_start[-1]).astype(np.int64)
     return Segments(point_index, bounds)
 
 
@@ -220,8 +220,9 @@ def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray
     coords = np.column_stack([angle / max_angle_rad, offset / offset_scale])
     extra = np.column_stack([(angle[wrap] - np.pi) / max_angle_rad,
                              -offset[wrap] / offset_scale])
-    index = np.r_[np.arange(n), np.flatnonzero(wrap)]
-    found = cKDTree(np.r_[coords, extra]).query_pairs(np.sqrt(2.0), output_type="ndarray")
+    index = np.concatenate([np.arange(n), np.flatnonzero(wrap)])
+    found = cKDTree(np.concatenate([coords, extra])).query_pairs(np.sqrt(2.0),
+                                                                 output_type="ndarray")
     if len(found) == 0:
         return np.zeros((0, 2), dtype=np.int64)
     if not wrap.any():

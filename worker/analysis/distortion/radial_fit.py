@@ -163,7 +163,7 @@ class RadialProblem:
         # Where each segment's points start, for the segments that have any
         # (subsampling can leave a short one empty).
         self._nonempty = count > 0
-        self._starts = np.r_[0, np.cumsum(count)[:-1]].astype(np.int64)[self._nonempty]
+        self._starts = np.concatenate(([0], np.cumsum(count)[:-1])).astype(np.int64)[self._nonempty]
 
     def select(self, keep: np.ndarray) -> RadialProblem:
         """The same problem restricted to the segments flagged by boolean ``keep``."""

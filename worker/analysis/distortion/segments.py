@@ -110,14 +110,14 @@ def trace_edge_chains(edges: SubpixelEdges, *, min_points: int, step: int = 1) -
     run_id = np.cumsum(new_run) - 1
     run_id = run_id[keep]
     kept_linear = linear[keep]
-    run_start = np.flatnonzero(np.r_[True, run_id[1:] != run_id[:-1]])
-    run_length = np.diff(np.r_[run_start, len(run_id)])
+    run_start = np.flatnonzero(np.concatenate(([True], run_id[1:] != run_id[:-1])))
+    run_length = np.diff(np.append(run_start, len(run_id)))
     long_run = run_length >= min_points
     starts = run_start[long_run]
     lengths = (run_length[long_run] + step - 1) // step
     take = ranges_to_index(np.zeros_like(starts), lengths) * step + np.repeat(starts, lengths)
     points, gradient = edges.at(kept_linear[take])
-    bounds = np.r_[0, np.cumsum(lengths)].astype(np.int64)
+    bounds = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
     return EdgeChains(points, bounds, gradient)
 
 
@@ -187,7 +187,7 @@ def cut_at_corners(
             (row[interior] - np.repeat(anchor_row, n_interior)) * np.repeat(chord_col, n_interior)
             - (col[interior] - np.repeat(anchor_col, n_interior))
             * np.repeat(chord_row, n_interior))
-        interval_start = np.r_[0, np.cumsum(n_interior)[:-1]]
+        interval_start = np.concatenate(([0], np.cumsum(n_interior)[:-1]))
         farthest = np.maximum.reduceat(cross, interval_start)
         split = farthest > tolerance_px * np.hypot(chord_row, chord_col)
         accepted_lo.append(lo[~split])
@@ -198,7 +198,7 @@ def cut_at_corners(
         at_max = np.flatnonzero(np.repeat(split, n_interior)
                                 & (cross == np.repeat(farthest, n_interior)))
         interval = np.searchsorted(interval_start, at_max, side="right") - 1
-        first_hit = at_max[np.r_[True, interval[1:] != interval[:-1]]]
+        first_hit = at_max[np.concatenate(([True], interval[1:] != interval[:-1]))]
         vertex = interior[first_hit]
         lo = np.concatenate([lo[split], vertex])
         hi = np.concatenate([vertex, hi[split]])
@@ -281,11 +281,11 @@ def join_collinear(
     # a group that stays joined.
     order = np.lexsort((np.arange(n_pieces), group, merged))
     ordered_group = group[order]
-    begins = ~joined[order] | np.r_[True, ordered_group[1:] != ordered_group[:-1]]
+    begins = ~joined[order] | np.concatenate(([True], ordered_group[1:] != ordered_group[:-1]))
     lengths = stops[order] - starts[order]
     point_index = ranges_to_index(starts[order], stops[order])
-    piece_start = np.r_[0, np.cumsum(lengths)]
-    bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
+    piece_start = np.concatenate(([0], np.cumsum(lengths)))
+    bounds = np.append(piece_start[:-1][begins], piece_start[-1]).astype(np.int64)
     return Segments(point_index, bounds)
 
 
@@ -306,7 +306,7 @@ def select_segments(segments: Segments, keep: np.ndarray) -> Segments:
     starts = segments.bounds[:-1][keep]
     stops = segments.bounds[1:][keep]
     point_index = segments.point_index[ranges_to_index(starts, stops)]
-    return Segments(point_index, np.r_[0, np.cumsum(stops - starts)].astype(np.int64))
+    return Segments(point_index, np.concatenate(([0], np.cumsum(stops - starts))).astype(np.int64))
 
 
 def _piece_lines(
@@ -381,5 +381,5 @@ def ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     total = int(lengths.sum())
     if total == 0:
         return np.zeros(0, dtype=np.int64)
-    offsets = np.repeat(starts - np.r_[0, np.cumsum(lengths)[:-1]], lengths)
+    offsets = np.repeat(starts - np.concatenate(([0], np.cumsum(lengths)[:-1])), lengths)
     return np.arange(total, dtype=np.int64) + offsets
