@@ -10,11 +10,18 @@ import math
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
-from lensprint.worker.analysis.distortion import estimate_distortion, worst_radius_displacement
+from lensprint.worker.analysis.distortion import (
+    edges,
+    estimate_distortion,
+    worst_radius_displacement,
+)
 from lensprint.worker.analysis.distortion.edges import detect_subpixel_edges, refine_along_gradient
 from lensprint.worker.analysis.distortion.radial_fit import RadialProblem, fit_radial_distortion
 from lensprint.worker.analysis.distortion.segments import (
+    component_labels,
     cut_at_corners,
     join_collinear,
     trace_edge_chains,
@@ -185,16 +192,40 @@ def test_tracing_keeps_every_nth_point_of_each_chain():
     np.testing.assert_array_equal(thinned.bounds, [0, len(whole.points_px[::3])])
 
 
-def test_refinement_takes_more_points_than_one_opencv_remap():
-    """cv2.remap maps are limited to 2^15 rows: 70,000 points are refined in blocks."""
+def test_refinement_takes_more_points_than_one_opencv_remap(monkeypatch):
+    """cv2.remap maps are limited to 2^15 rows: long point lists are refined in
+    blocks of map rows (made small here so that 70,000 points need many), with the
+    same result as in one map."""
     cols = np.arange(100, dtype=np.float64)
     from scipy.special import erf
     row_profile = 60 + 120 * 0.5 * (1 + erf((cols - 40.3) / (1.5 * math.sqrt(2))))
     image = np.tile(row_profile, (50, 1)).astype(np.float32)
     rows = np.linspace(10, 40, 70_000)
     start = np.column_stack([rows, np.full(len(rows), 39.5)])
-    refined = refine_along_gradient(image, start, np.tile([0.0, 1.0], (len(rows), 1)))
-    np.testing.assert_allclose(refined[:, 1], 40.3, atol=0.03)
+    gradient = np.tile([0.0, 1.0], (len(rows), 1))
+    whole = refine_along_gradient(image, start, gradient)
+    np.testing.assert_allclose(whole[:, 1], 40.3, atol=0.03)
+    monkeypatch.setattr(edges, "_REMAP_ROWS", 16)
+    np.testing.assert_array_equal(refine_along_gradient(image, start, gradient), whole)
+
+
+def test_component_labels_match_scipy_connected_components():
+    """Same labels, numbered the same way (the joins' segment order depends on it),
+    on random graphs, long paths in shuffled order and graphs with lone nodes."""
+    rng = np.random.default_rng(13)
+    for trial in range(300):
+        n = int(rng.integers(1, 200))
+        if trial % 3 == 0:
+            path = rng.permutation(n)
+            a, b = path[:-1], path[1:]
+            keep = rng.random(len(a)) < 0.9
+            a, b = a[keep], b[keep]
+        else:
+            m = int(rng.integers(1, 2 * n + 2))
+            a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        expected = connected_components(
+            coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)[1]
+        np.testing.assert_array_equal(component_labels(n, a, b), expected)
 
 
 def test_twins_counted_as_one_cluster_do_not_halve_the_uncertainty():
