@@ -160,6 +160,7 @@ class RadialProblem:
         self.segment_id = segment_id
         self.n_segments = n_segments
         self.count = count.astype(float)
+        self._counts = count.astype(np.int64)
         # Where each segment's points start, for the segments that have any
         # (subsampling can leave a short one empty).
         self._nonempty = count > 0
@@ -215,7 +216,11 @@ class RadialProblem:
         """Signed distance (normalised units) of every point to its segment's line."""
         normal, _ = _lines(k, scatter)
         g = _lift(k, normal)
-        return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
+        # Segments are contiguous runs of points: np.repeat spreads the per-segment
+        # rows at half the cost of gathering them by segment id.
+        counts = self._counts
+        return np.einsum("ij,ij->i", self.z - np.repeat(mean, counts, axis=0),
+                         np.repeat(g, counts, axis=0))
 
     def covariances(self, k: np.ndarray, weight: np.ndarray | None,
                     cluster: np.ndarray | None = None, noise_var: float = 0.0,
