@@ -23,12 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from lensprint.worker.analysis.distortion.segments import (
     Segments,
+    component_labels,
     grouped_lines,
     ranges_to_index,
     worst_line_distance,
@@ -79,21 +78,24 @@ def group_distant_collinear(
     group = np.arange(n)
     if len(pairs):
         a, b = pairs[:, 0], pairs[:, 1]
+        # The tests one after another, each on the pairs the last one kept (the
+        # direction test, the cheapest, drops most).
         cross = np.abs(direction[a, 0] * direction[b, 1] - direction[a, 1] * direction[b, 0])
+        parallel = cross < np.sin(max_angle_rad)
+        a, b = a[parallel], b[parallel]
         # Both ends of each within the tolerance of the other's line.
         off = np.maximum.reduce([
             _distance(head[b], centroid[a], normal[a]), _distance(tail[b], centroid[a], normal[a]),
             _distance(head[a], centroid[b], normal[b]), _distance(tail[a], centroid[b], normal[b]),
         ])
+        a, b = a[off < tolerance_px], b[off < tolerance_px]
         # Extents along a's direction must not overlap (beyond the tolerance).
         b_lo = np.einsum("ij,ij->i", head[b] - centroid[a], direction[a])
         b_hi = np.einsum("ij,ij->i", tail[b] - centroid[a], direction[a])
         b_min, b_max = np.minimum(b_lo, b_hi), np.maximum(b_lo, b_hi)
         apart = (b_min >= hi[a] - tolerance_px) | (b_max <= lo[a] + tolerance_px)
-        ok = (cross < np.sin(max_angle_rad)) & (off < tolerance_px) & apart
-        if np.any(ok):
-            graph = coo_matrix((np.ones(ok.sum()), (a[ok], b[ok])), shape=(n, n))
-            _, group = connected_components(graph, directed=False)
+        if np.any(apart):
+            group = component_labels(n, a[apart], b[apart])
     size = np.bincount(group, minlength=n)
     joined = size[group] > 1
     if np.any(joined):
@@ -101,12 +103,12 @@ def group_distant_collinear(
     label = np.where(joined, group, n + np.arange(n))
     order = np.lexsort((np.arange(n), label))
     ordered = label[order]
-    begins = np.r_[True, ordered[1:] != ordered[:-1]]
+    begins = np.concatenate(([True], ordered[1:] != ordered[:-1]))
     lengths = np.diff(segments.bounds)[order]
     point_index = segments.point_index[ranges_to_index(starts[order], starts[order]
                                                        + lengths)]
-    piece_start = np.r_[0, np.cumsum(lengths)]
-    bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
+    piece_start = np.concatenate(([0], np.cumsum(lengths)))
+    bounds = np.append(piece_start[:-1][begins], piece_start[-1]).astype(np.int64)
     return Segments(point_index, bounds)
 
 
@@ -163,8 +165,7 @@ def pair_parallel_twins(
             & (overlap >= 0.5 * shorter))
     if not np.any(twin):
         return np.arange(n)
-    graph = coo_matrix((np.ones(twin.sum()), (a[twin], b[twin])), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+    return component_labels(n, a[twin], b[twin])
 
 
 @dataclass(frozen=True)
@@ -219,10 +220,15 @@ def _candidate_pairs(angle: np.ndarray, offset: np.ndarray, centroid: np.ndarray
     coords = np.column_stack([angle / max_angle_rad, offset / offset_scale])
     extra = np.column_stack([(angle[wrap] - np.pi) / max_angle_rad,
                              -offset[wrap] / offset_scale])
-    index = np.r_[np.arange(n), np.flatnonzero(wrap)]
-    found = cKDTree(np.r_[coords, extra]).query_pairs(np.sqrt(2.0), output_type="ndarray")
+    index = np.concatenate([np.arange(n), np.flatnonzero(wrap)])
+    found = cKDTree(np.concatenate([coords, extra])).query_pairs(np.sqrt(2.0),
+                                                                 output_type="ndarray")
     if len(found) == 0:
         return np.zeros((0, 2), dtype=np.int64)
+    if not wrap.any():
+        # No copies: query_pairs lists each pair once, i < j.  The callers only
+        # join pairs into connected components, so their order does not matter.
+        return found.astype(np.int64, copy=False)
     a, b = index[found[:, 0]], index[found[:, 1]]
     distinct = a != b
     low = np.minimum(a[distinct], b[distinct]).astype(np.int64)

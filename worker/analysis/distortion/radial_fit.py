@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
 
 # Upper-triangle (row, column) index pairs of a 6x6 symmetric matrix.
 _PAIR_ROW, _PAIR_COL = np.triu_indices(6)
@@ -150,17 +149,22 @@ class RadialProblem:
         mean = self._sums(np.ones(len(z)), z) / np.maximum(self.count, 1.0)[:, None]
         self.z = z - mean[segment_id]
         self._moments = np.concatenate(
-            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL],
-             _noise_moments(points, r2)], axis=1)
+            [np.ones((len(z), 1)), self.z, self.z[:, _PAIR_ROW] * self.z[:, _PAIR_COL]],
+            axis=1)
+        # The noise moments serve only a noise-corrected fit (``noise_var`` > 0, off by
+        # default): built on first use, they cost as much as all the others.
+        self._points = points
+        self._noise: np.ndarray | None = None
 
     def _set(self, segment_id: np.ndarray, n_segments: int, count: np.ndarray) -> None:
         self.segment_id = segment_id
         self.n_segments = n_segments
         self.count = count.astype(float)
-        # Segment-by-point matrix whose values are the point weights: a weighted
-        # per-segment sum of all moments is one sparse product.
-        self._indptr = np.r_[0, np.cumsum(count)].astype(np.int64)
-        self._indices = np.arange(len(segment_id))
+        self._counts = count.astype(np.int64)
+        # Where each segment's points start, for the segments that have any
+        # (subsampling can leave a short one empty).
+        self._nonempty = count > 0
+        self._starts = np.concatenate(([0], np.cumsum(count)[:-1])).astype(np.int64)[self._nonempty]
 
     def select(self, keep: np.ndarray) -> RadialProblem:
         """The same problem restricted to the segments flagged by boolean ``keep``."""
@@ -171,13 +175,21 @@ class RadialProblem:
         problem._set(new_id, int(keep.sum()), self.count[keep].astype(np.int64))
         problem.z = self.z[rows]
         problem._moments = self._moments[rows]
+        problem._points = self._points[rows]
+        problem._noise = None if self._noise is None else self._noise[rows]
         return problem
 
     def _sums(self, weight: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """Per-segment weighted sums of the rows of ``values``."""
-        matrix = csr_matrix((weight, self._indices, self._indptr),
-                            shape=(self.n_segments, len(weight)))
-        return np.asarray(matrix @ values)
+        """Per-segment weighted sums of the rows of ``values``.
+
+        Each sum is accumulated in point order, as a sparse segment-by-point
+        product does, but without building the matrix at every call (most of the
+        cost at a few thousand points)."""
+        sums = np.zeros((self.n_segments, values.shape[1]))
+        if len(weight):
+            sums[self._nonempty] = np.add.reduceat(weight[:, None] * values,
+                                                   self._starts, axis=0)
+        return sums
 
     def scatter(self, weight: np.ndarray, noise_var: float = 0.0
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -189,7 +201,12 @@ class RadialProblem:
         sums = self._sums(weight, self._moments)
         total = np.maximum(sums[:, 0], 1e-300)
         mean = sums[:, 1:7] / total[:, None]
-        upper = sums[:, 7:28] - noise_var * sums[:, 28:]
+        upper = sums[:, 7:]
+        if noise_var:
+            if self._noise is None:
+                points = self._points
+                self._noise = _noise_moments(points, np.einsum("ij,ij->i", points, points))
+            upper = upper - noise_var * self._sums(weight, self._noise)
         second = np.empty((self.n_segments, 6, 6))
         second[:, _PAIR_ROW, _PAIR_COL] = upper
         second[:, _PAIR_COL, _PAIR_ROW] = upper
@@ -199,7 +216,11 @@ class RadialProblem:
         """Signed distance (normalised units) of every point to its segment's line."""
         normal, _ = _lines(k, scatter)
         g = _lift(k, normal)
-        return np.einsum("ij,ij->i", self.z - mean[self.segment_id], g[self.segment_id])
+        # Segments are contiguous runs of points: np.repeat spreads the per-segment
+        # rows at half the cost of gathering them by segment id.
+        counts = self._counts
+        return np.einsum("ij,ij->i", self.z - np.repeat(mean, counts, axis=0),
+                         np.repeat(g, counts, axis=0))
 
     def covariances(self, k: np.ndarray, weight: np.ndarray | None,
                     cluster: np.ndarray | None = None, noise_var: float = 0.0,
@@ -338,8 +359,13 @@ def _lines(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # Scatter of the undistorted points, K C K^T.
     s = lift.T @ (scatter @ lift)
     angle = 0.5 * np.arctan2(2.0 * s[:, 0, 1], s[:, 0, 0] - s[:, 1, 1])
-    direction = np.column_stack([np.cos(angle), np.sin(angle)])
-    normal = np.column_stack([-direction[:, 1], direction[:, 0]])
+    # Filled in place: this runs at every Gauss-Newton step on a few dozen rows,
+    # where building arrays costs more than the arithmetic.
+    cos, sin = np.cos(angle), np.sin(angle)
+    direction = np.empty((len(angle), 2))
+    direction[:, 0], direction[:, 1] = cos, sin
+    normal = np.empty((len(angle), 2))
+    normal[:, 0], normal[:, 1] = -sin, cos
     return normal, direction
 
 
@@ -354,10 +380,14 @@ def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.n
     are entries of one Gram matrix V^T C V, V = [g, f, e_1, e_2].
     """
     normal, direction = _lines(k, scatter)
-    zero = np.zeros_like(normal)
-    vectors = np.stack([_lift(k, normal), _lift(k, direction),
-                        np.concatenate([zero, normal, zero], axis=1),
-                        np.concatenate([zero, zero, normal], axis=1)], axis=2)  # (s, 6, 4)
+    # V (s, 6, 4), its columns g = K^T n, f = K^T d, e_1, e_2 written block by block.
+    vectors = np.zeros((len(normal), 6, 4))
+    for block, factor in enumerate((1.0, k[0], k[1])):
+        rows = slice(2 * block, 2 * block + 2)
+        vectors[:, rows, 0] = normal if block == 0 else factor * normal
+        vectors[:, rows, 1] = direction if block == 0 else factor * direction
+    vectors[:, 2:4, 2] = normal
+    vectors[:, 4:6, 3] = normal
     gram = np.swapaxes(vectors, 1, 2) @ (scatter @ vectors)  # (s, 4, 4)
     f_c_f = np.maximum(gram[:, 1, 1], 1e-300)
     e_c_f = gram[:, 2:, 1]

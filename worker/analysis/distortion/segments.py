@@ -18,8 +18,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from lensprint.worker.analysis.distortion.edges import SubpixelEdges
@@ -112,14 +110,14 @@ def trace_edge_chains(edges: SubpixelEdges, *, min_points: int, step: int = 1) -
     run_id = np.cumsum(new_run) - 1
     run_id = run_id[keep]
     kept_linear = linear[keep]
-    run_start = np.flatnonzero(np.r_[True, run_id[1:] != run_id[:-1]])
-    run_length = np.diff(np.r_[run_start, len(run_id)])
+    run_start = np.flatnonzero(np.concatenate(([True], run_id[1:] != run_id[:-1])))
+    run_length = np.diff(np.append(run_start, len(run_id)))
     long_run = run_length >= min_points
     starts = run_start[long_run]
     lengths = (run_length[long_run] + step - 1) // step
     take = ranges_to_index(np.zeros_like(starts), lengths) * step + np.repeat(starts, lengths)
     points, gradient = edges.at(kept_linear[take])
-    bounds = np.r_[0, np.cumsum(lengths)].astype(np.int64)
+    bounds = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
     return EdgeChains(points, bounds, gradient)
 
 
@@ -164,6 +162,10 @@ def cut_at_corners(
     if len(first) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     min_points = max(int(min_points), 2)
+    # Row and column apart: gathers from contiguous 1-D arrays, and per-interval
+    # values spread by np.repeat, are the cheap kinds of indexing.
+    row = np.ascontiguousarray(points_px[:, 0])
+    col = np.ascontiguousarray(points_px[:, 1])
     # Intervals [lo, hi] (inclusive vertex ends) still to be checked, and the
     # accepted ones: straight within the tolerance.
     lo, hi = first, last
@@ -174,25 +176,29 @@ def cut_at_corners(
         lo, hi = lo[long_enough], hi[long_enough]
         if len(lo) == 0:
             break
+        # Every interval left has interior points (hi - lo >= min_points >= 2).
         interior = ranges_to_index(lo + 1, hi)
         n_interior = hi - lo - 1
-        interval = np.repeat(np.arange(len(lo)), n_interior)
-        anchor = points_px[lo]
-        chord = points_px[hi] - anchor
-        offset = points_px[interior] - anchor[interval]
+        anchor_row, anchor_col = row[lo], col[lo]
+        chord_row, chord_col = row[hi] - anchor_row, col[hi] - anchor_col
         # |offset x chord| is the distance to the chord times its length: compare
         # it with tolerance x length (a chord of length 0 accepts, as OpenCV does).
-        cross = np.abs(offset[:, 0] * chord[interval, 1] - offset[:, 1] * chord[interval, 0])
-        interval_start = np.r_[0, np.cumsum(n_interior)[:-1]]
+        cross = np.abs(
+            (row[interior] - np.repeat(anchor_row, n_interior)) * np.repeat(chord_col, n_interior)
+            - (col[interior] - np.repeat(anchor_col, n_interior))
+            * np.repeat(chord_row, n_interior))
+        interval_start = np.concatenate(([0], np.cumsum(n_interior)[:-1]))
         farthest = np.maximum.reduceat(cross, interval_start)
-        split = farthest > tolerance_px * np.hypot(chord[:, 0], chord[:, 1])
+        split = farthest > tolerance_px * np.hypot(chord_row, chord_col)
         accepted_lo.append(lo[~split])
         accepted_hi.append(hi[~split])
         if not split.any():
             break
         # First point reaching the maximum, as the recursive algorithm picks it.
-        at_max = np.flatnonzero(split[interval] & (cross == farthest[interval]))
-        first_hit = at_max[np.r_[True, interval[at_max[1:]] != interval[at_max[:-1]]]]
+        at_max = np.flatnonzero(np.repeat(split, n_interior)
+                                & (cross == np.repeat(farthest, n_interior)))
+        interval = np.searchsorted(interval_start, at_max, side="right") - 1
+        first_hit = at_max[np.concatenate(([True], interval[1:] != interval[:-1]))]
         vertex = interior[first_hit]
         lo = np.concatenate([lo[split], vertex])
         hi = np.concatenate([vertex, hi[split]])
@@ -253,10 +259,7 @@ def join_collinear(
             & (np.abs(along_b) > half_a)
         )
         if np.any(ok):
-            graph = coo_matrix(
-                (np.ones(ok.sum()), (a[ok], b[ok])), shape=(n_pieces, n_pieces)
-            )
-            _, group = connected_components(graph, directed=False)
+            group = component_labels(n_pieces, a[ok], b[ok])
     # Check each merged group's straightness (all groups at once); split back the
     # ones that bend.
     size = np.bincount(group, minlength=n_pieces)
@@ -278,11 +281,11 @@ def join_collinear(
     # a group that stays joined.
     order = np.lexsort((np.arange(n_pieces), group, merged))
     ordered_group = group[order]
-    begins = ~joined[order] | np.r_[True, ordered_group[1:] != ordered_group[:-1]]
+    begins = ~joined[order] | np.concatenate(([True], ordered_group[1:] != ordered_group[:-1]))
     lengths = stops[order] - starts[order]
     point_index = ranges_to_index(starts[order], stops[order])
-    piece_start = np.r_[0, np.cumsum(lengths)]
-    bounds = np.r_[piece_start[:-1][begins], piece_start[-1]].astype(np.int64)
+    piece_start = np.concatenate(([0], np.cumsum(lengths)))
+    bounds = np.append(piece_start[:-1][begins], piece_start[-1]).astype(np.int64)
     return Segments(point_index, bounds)
 
 
@@ -303,7 +306,7 @@ def select_segments(segments: Segments, keep: np.ndarray) -> Segments:
     starts = segments.bounds[:-1][keep]
     stops = segments.bounds[1:][keep]
     point_index = segments.point_index[ranges_to_index(starts, stops)]
-    return Segments(point_index, np.r_[0, np.cumsum(stops - starts)].astype(np.int64))
+    return Segments(point_index, np.concatenate(([0], np.cumsum(stops - starts))).astype(np.int64))
 
 
 def _piece_lines(
@@ -342,11 +345,41 @@ def worst_line_distance(points: np.ndarray, group: np.ndarray, n_groups: int) ->
     return worst
 
 
+def component_labels(n_nodes: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Connected components of the undirected graph with edges (a[i], b[i]).
+
+    Labels 0 .. n_components - 1, numbered in the order of each component's
+    smallest node: the labels ``scipy.sparse.csgraph.connected_components`` gives
+    (it searches from nodes 0, 1, ... in turn).  Here every node takes the smallest
+    node it reaches by minimum-label propagation with pointer jumping (a few passes
+    over the edges), without building a sparse matrix for the few hundred edges of
+    one photo.
+    """
+    label = np.arange(n_nodes)
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    while True:
+        smaller = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, smaller)
+        np.minimum.at(new, b, smaller)
+        # Pointer jumping: a label is a node whose own label may be smaller still.
+        while True:
+            jumped = new[new]
+            if np.array_equal(jumped, new):
+                break
+            new = jumped
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1].reshape(-1)
+
+
 def ranges_to_index(starts: np.ndarray, stops: np.ndarray) -> np.ndarray:
     """Concatenation of ``arange(start, stop)`` for every pair, vectorised."""
     lengths = stops - starts
     total = int(lengths.sum())
     if total == 0:
         return np.zeros(0, dtype=np.int64)
-    offsets = np.repeat(starts - np.r_[0, np.cumsum(lengths)[:-1]], lengths)
+    offsets = np.repeat(starts - np.concatenate(([0], np.cumsum(lengths)[:-1])), lengths)
     return np.arange(total, dtype=np.int64) + offsets
