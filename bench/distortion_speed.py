@@ -27,6 +27,11 @@ photos, and checks that both give the same answer: status, reason, line count,
 and every float field within 1e-9 (relative above 1).  A speed-up that is meant
 to leave the results unchanged is measured and checked in one run:
 ``nice -n 5 python bench/distortion_speed.py --baseline bdc2241``.
+
+``--param NAME=VALUE`` (repeatable) overrides a ``DistortionParams`` field of the
+current estimator only, so a parameter that trades answers for speed is timed
+against the unchanged baseline in the same run, with the answers it changes listed
+photo by photo (its accuracy is for ``bench/distortion_sfm.py --param`` to judge).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ import cv2
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from distortion import parse_param
 from lensprint.worker.analysis.distortion import DISTORTION_VERSION, estimate_distortion
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,11 +70,14 @@ def cpu_seconds(function) -> tuple[float, object]:
     return time.process_time() - start, value
 
 
-def measure(name: str, data: np.ndarray, kind: str, repeats: int, baseline=None) -> dict:
-    """Best CPU time of decode and estimate (and the baseline's), taken in turn."""
+def measure(name: str, data: np.ndarray, kind: str, repeats: int, baseline=None,
+            params: dict | None = None) -> dict:
+    """Best CPU time of decode and estimate (and the baseline's), taken in turn;
+    ``params`` go to the current estimator only."""
     gray = cv2.imdecode(data, DECODE_FLAGS)
+    params = params or {}
     contenders = {"decode": lambda: cv2.imdecode(data, DECODE_FLAGS),
-                  "estimate": lambda: estimate_distortion(gray)}
+                  "estimate": lambda: estimate_distortion(gray, **params)}
     if baseline is not None:
         contenders["baseline"] = lambda: baseline(gray)
     best = dict.fromkeys(contenders, math.inf)
@@ -161,7 +170,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--baseline", metavar="REV",
                         help="also time (and compare the answers of) this git revision")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a DistortionParams field of the current estimator "
+                             "(repeatable; the baseline keeps its defaults)")
     args = parser.parse_args()
+    params = dict(parse_param(p) for p in args.param)
     if not (args.shared / "realdev" / "cameras").is_dir():
         print(f"skipped: no real photos at {args.shared / 'realdev' / 'cameras'}")
         sys.exit(0)
@@ -171,7 +184,7 @@ def main() -> None:
         baseline = load_baseline(args.baseline, Path(workdir)) if args.baseline else None
         load_before = os.getloadavg()
         for name, data, kind in photos(args.shared):
-            rows.append(measure(name, data, kind, args.repeats, baseline))
+            rows.append(measure(name, data, kind, args.repeats, baseline, params))
             r = rows[-1]
             line = (f"{name:40s} {r['status']:18s} lines {r['n_lines']:3d} decode "
                     f"{r['decode_cpu_ms']:5.0f} ms estimate {r['estimate_cpu_ms']:6.0f} ms "
@@ -197,7 +210,7 @@ def main() -> None:
                 baseline_total_cpu_s=1e-3 * sum(r["baseline_cpu_ms"] for r in subset),
                 photos_with_different_answers=sum(bool(r["differences"]) for r in subset))
     result = {"version": DISTORTION_VERSION, "size": SIZE, "target_ratio": 4.0,
-              "repeats": args.repeats, "baseline_revision": args.baseline,
+              "repeats": args.repeats, "baseline_revision": args.baseline, "params": params,
               "summary": summary, "photos": rows,
               "load_average_before_after": [load_before, load_after]}
     args.out.parent.mkdir(parents=True, exist_ok=True)
