@@ -111,7 +111,7 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     """
     n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
-    coefficients = _band_dct(_band_dct(planes, weights.shape[0], axis=1), weights.shape[1], axis=2)
+    coefficients = _band_coefficients(planes, *weights.shape, scratch)
     filtered = weights * coefficients
     filtered_difference = difference_weights * coefficients
     square_ratio = _safe_ratio(np.square(filtered_difference, dtype=np.float64).sum(axis=(1, 2)),
@@ -148,6 +148,28 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
                 totals[plane] += cv2.norm(p[first:last], q[first:last], cv2.NORM_L1)
         norms.append(totals)
     return _safe_ratio(norms[0], norms[1]), square_ratio
+
+
+def _band_coefficients(planes: np.ndarray, n_rows: int, n_cols: int,
+                       scratch: _Scratch) -> np.ndarray:
+    """The orthonormal 2-D DCT-II coefficients (u < n_rows, v < n_cols) of each
+    plane of a (P, rows, cols) float32 stack, (P, n_rows, n_cols) float32.
+
+    Even-sided planes go through ``cv2.dct`` (OpenCV's FFT-based transform,
+    even sizes only), whole-plane and then cut to the band: at 256 px it
+    costs about 0.8 of the folded band-limited products of :func:`_band_dct`,
+    which take the odd-sided ones.  Both are the same orthonormal DCT-II and
+    differ by float32 rounding (about 1e-6 of the largest coefficient).
+    """
+    rows, cols = planes.shape[1:]
+    if rows % 2 or cols % 2:
+        return _band_dct(_band_dct(planes, n_rows, axis=1), n_cols, axis=2)
+    out = np.empty((planes.shape[0], n_rows, n_cols), np.float32)
+    full = scratch("hvs_dct", (rows, cols))
+    for plane, coefficients in zip(planes, out, strict=True):
+        cv2.dct(plane, dst=full)
+        coefficients[...] = full[:n_rows, :n_cols]
+    return out
 
 
 def _band_dct(values: np.ndarray, n_coefficients: int, axis: int) -> np.ndarray:

@@ -51,3 +51,17 @@ def test_folded_hvs_inverse_matches_the_direct_products(shape):
 
     absolute_ratio, _ = iqm_hvs._hvs_ratios(channel[None], scratch_buffers._Scratch())
     assert absolute_ratio[0] == pytest.approx(l1(difference_weights) / l1(weights), rel=1e-5)
+
+
+@pytest.mark.parametrize("shape", [(256, 256), (40, 64), (45, 71), (64, 33)])
+def test_band_coefficients_match_the_dct_basis_products(shape):
+    # Even sides take cv2.dct, odd ones the folded products: both must be the
+    # band of the orthonormal DCT-II.
+    rng = np.random.default_rng(6)
+    planes = rng.integers(0, 256, (2, *shape)).astype(np.float32)
+    n_rows, n_cols = min(shape[0], iqm_hvs.HVS_BAND_LIMIT), min(shape[1], iqm_hvs.HVS_BAND_LIMIT)
+    row_basis = iqm_hvs._dct_basis(shape[0], n_rows).astype(np.float64)
+    col_basis = iqm_hvs._dct_basis(shape[1], n_cols).astype(np.float64)
+    expected = row_basis @ planes.astype(np.float64) @ col_basis.T
+    got = iqm_hvs._band_coefficients(planes, n_rows, n_cols, scratch_buffers._Scratch())
+    np.testing.assert_allclose(got, expected, atol=2e-6 * np.abs(expected).max())
