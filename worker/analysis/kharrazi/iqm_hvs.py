@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.kharrazi.iqm_denoise import _denoise_dct_gain
-from lensprint.worker.analysis.kharrazi.iqm_tiling import _STRIP_PIXELS, _STRIP_ROWS
+from lensprint.worker.analysis.kharrazi.iqm_tiling import _BATCH_STRIP_PIXELS, _STRIP_ROWS
 from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 
 #: The HVS measures keep the DCT coefficients with both indices below this.
@@ -105,7 +105,7 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     column, odd ones antisymmetric: with P the even-k and Q the odd-k part
     of a row on columns m < M/2, the row holds P + Q at m and P - Q at
     M-1-m, so sum |U| = sum |P - Q| + sum |P + Q| from half-width products
-    (half the multiply-adds).  It runs a strip of about _STRIP_PIXELS at a
+    (half the multiply-adds).  It runs a strip of about _BATCH_STRIP_PIXELS at a
     time (the rows of all planes end to end) so that each product is summed
     while in cache.
     """
@@ -119,7 +119,7 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     even, odd, middle = _folded_basis(cols, weights.shape[1])
     half = cols // 2
     total_rows = n_planes * rows
-    strip_rows = max(_STRIP_ROWS, _STRIP_PIXELS // max(half, 1))
+    strip_rows = max(_STRIP_ROWS, _BATCH_STRIP_PIXELS // max(half, 1))
     norms = []
     for band in (filtered_difference, filtered):
         # The inverse down the columns, split by the parity of the column index k.

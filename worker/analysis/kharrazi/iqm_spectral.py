@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.kharrazi.iqm_tiling import (
+    _BATCH_STRIP_PIXELS,
     _STRIP_PIXELS,
     BLOCK_SIZE_PX,
     _block_means,
@@ -34,10 +35,13 @@ from lensprint.worker.analysis.kharrazi.scratch_buffers import _Scratch
 #: case; real bins this small are rare.)
 PHASE_MAGNITUDE_TOLERANCE = 1e-5
 
-#: Blocks per strip of the block-spectral pass: about 4 block rows across a
+#: Blocks per strip of the block-spectral pass: about 2 block rows across a
 #: 12-megapixel photo; many block rows of narrow planes (the kharrazi-3 tiles
-#: stacked end to end), so the batched products stay large.
-_STRIP_BLOCKS = 512
+#: stacked end to end), so the batched products stay large.  256 rather than
+#: 512 keeps a strip's spectra in the processor's L2 cache: on 24 planes of
+#: 256 x 256, one thread, the pass took 20.4 ms against 21.9 ms, with
+#: bit-identical values (each block's sums are its own).
+_STRIP_BLOCKS = 256
 
 
 def _unpack_ccs_column(packed: np.ndarray) -> np.ndarray:
@@ -181,7 +185,7 @@ def _whole_spectral_errors(
     magnitude_sums, phase_sums = np.zeros(n_planes), np.zeros(n_planes)
     # Strips of rows within a large plane, of whole planes when they are small.
     strip = _strip_rows(rows, cols) if n_bins > _STRIP_PIXELS else \
-        max(1, _STRIP_PIXELS // (rows * max(n_inner, 1))) * rows
+        max(1, _BATCH_STRIP_PIXELS // (rows * max(n_inner, 1))) * rows
     for start in range(0, n_planes * rows, strip):
         n = min(strip, n_planes * rows - start)
         polar = [_polar(s[start : start + n], str(i), scratch) for i, s in enumerate(inner)]

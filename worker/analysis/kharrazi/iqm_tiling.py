@@ -29,6 +29,14 @@ assert _STRIP_ROWS % BLOCK_SIZE_PX == 0
 #: the batched passes over many small planes take about this many at a time.
 _STRIP_PIXELS = _STRIP_ROWS * 4096
 
+#: Pixels the batched passes over many small planes (the kharrazi-3 tiles:
+#: HVS inverse transforms, whole-plane spectra) take at a time: half of
+#: _STRIP_PIXELS, so that a strip's products and polar arrays stay in the
+#: processor's L2 cache; measured on 24 planes of 256 x 256, one thread, it
+#: cut those two passes by about 7-10 % against _STRIP_PIXELS (values change
+#: only by the grouping of float64 sums).
+_BATCH_STRIP_PIXELS = _STRIP_PIXELS // 2
+
 
 def _strip_rows(rows: int, cols: int) -> int:
     """Rows per strip of a rows x cols plane: the whole plane when it holds at
