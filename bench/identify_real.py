@@ -192,6 +192,8 @@ def main() -> None:
     parser.add_argument("--simulated", type=int, default=0, metavar="N",
                         help="simulated photos per camera instead of realdev")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--prepare-only", action="store_true",
+                        help="stop after analysing the photos and forged copies (cached)")
     args = parser.parse_args()
     started = time.time()
     kind = f"simulated{args.simulated}" if args.simulated else "real"
@@ -218,6 +220,8 @@ def main() -> None:
         shutil.move(partial, base)
     print(f"analysed {sum(map(len, photos.values()))} photos and {len(forged)} forged copies "
           f"({time.time() - started:.0f} s)", flush=True)
+    if args.prepare_only:
+        return
     previous = json.loads(out.read_text(encoding="utf-8")) if out.exists() else {}
     print("  picture evidence alone (feature table):", flush=True)
     picture = picture_figures(*load_pool(base, photos), refs=args.refs, repeats=args.repeats,

@@ -82,10 +82,12 @@ class SubModelSummary:
         Feature groups it uses.
     feature_names : tuple of str
     classes : tuple of str
-        Classes it can predict (those every group classifier knows, with >=
-        `MIN_IMAGES_PER_CLASS` images having all its groups).
+        Classes it can predict: those any of its group classifiers knows (a
+        group classifier is neutral on a class it does not know,
+        `GroupClassifier.fusion_terms`).
     n_per_class : dict
-        Training images per class having all its groups.
+        Training images per class having all its groups (the fusion weights and
+        temperature are chosen on those of the classes every group knows).
     C, gamma : float or None
         SVM hyper-parameters of its single group classifier; None when fused
         (see `components`).
@@ -162,6 +164,37 @@ class GroupClassifier:
     def prior_of(self, classes: Sequence[str]) -> np.ndarray:
         return self.prior[class_columns(self.classifier.classes_, classes)]
 
+    def fusion_terms(self, values: np.ndarray, classes: Sequence[str]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior and prior of `classes` for the product rule, neutral on the
+        classes this classifier was not trained on.
+
+        A camera with fewer than `MIN_IMAGES_PER_CLASS` references where this
+        group was measured (k measured on 1 of 10 Redmi 4 photos) gets the
+        likelihood ratio 1: the prior-weighted mean of the known cameras'
+        ratios, so this group neither favours nor excludes it, and the other
+        groups decide between it and the rest.  On the known classes both are
+        renormalised to sum to 1 (the ratio's mean is then 1); with every class
+        known that changes nothing, the product rule renormalising anyway.
+
+        Returns
+        -------
+        posterior, prior : numpy.ndarray
+            (n, len(classes)) each; 1 in both on the unknown classes.
+        """
+        own = {str(c) for c in self.classifier.classes_}
+        known = [j for j, c in enumerate(classes) if c in own]
+        n = len(values)
+        posterior = np.ones((n, len(classes)))
+        prior = np.ones((n, len(classes)))
+        if known:
+            names = [classes[j] for j in known]
+            p = self.probabilities(values, names)
+            posterior[:, known] = p / np.clip(p.sum(axis=1, keepdims=True), 1e-300, None)
+            q = self.prior_of(names)
+            prior[:, known] = q / q.sum()
+        return posterior, prior
+
 
 @dataclass(frozen=True)
 class SubModel:
@@ -177,7 +210,8 @@ class SubModel:
     classes : tuple of str
         Column order of its probabilities and of `profiles`.
     prior : numpy.ndarray
-        Class frequencies of its training images (those having all its groups).
+        Class frequencies of the enrolled images (per class, the most images any
+        of its group classifiers was trained on).
     summary : SubModelSummary
     """
 
@@ -195,12 +229,12 @@ class SubModel:
     def uncalibrated(self, values: np.ndarray) -> np.ndarray:
         """The posterior before the temperature: the single group classifier's
         (renormalised over `classes`), or the weighted product rule of all."""
-        parts = [c.probabilities(values, self.classes) for c in self.components]
-        if len(parts) == 1:
-            p = parts[0]
+        if len(self.components) == 1:
+            p = self.components[0].probabilities(values, self.classes)
             return p / p.sum(axis=1, keepdims=True)
+        terms = [c.fusion_terms(values, self.classes) for c in self.components]
         return product_rule(
-            parts, group_priors=[c.prior_of(self.classes) for c in self.components],
+            [t[0] for t in terms], group_priors=[t[1] for t in terms],
             prior=self.prior, weights=self.summary.weights,
         )
 

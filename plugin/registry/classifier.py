@@ -228,12 +228,18 @@ def _train_submodel(
     if any(c is None for c in components):
         return None
     columns, rows = _usable(table, labels, pattern)
-    known = set.intersection(*(set(c.summary.classes) for c in components))  # type: ignore[union-attr]
+    summaries = [c.summary for c in components]  # type: ignore[union-attr]
+    # The sub-model names every camera one of its groups knows; a group that
+    # does not know a camera (too few references with it measured) is neutral on
+    # it (`GroupClassifier.fusion_terms`). Fusion weights and temperature are
+    # chosen on the rows every group knows.
+    known = set.intersection(*(set(s.classes) for s in summaries))
     rows &= np.isin(labels, sorted(known))
     values, y = table.values[rows], labels[rows]
-    classes = tuple(sorted(set(y.tolist())))
-    if len(classes) < 2:
+    trained = tuple(sorted(set(y.tolist())))
+    if len(trained) < 2:
         return None
+    classes = tuple(sorted(set().union(*(s.classes for s in summaries))))
     x = values[:, list(columns)]
     folds = _cv_folds(y, seed)
     single = len(components) == 1
@@ -247,31 +253,28 @@ def _train_submodel(
     # them (a class with too few images) the plain product rule and T = 1 are used.
     weights: tuple[float, ...] = (1.0,) * len(components)
     temperature, reliability = 1.0, None
-    oof = _out_of_fold_probabilities(values, y, classes, components, folds, seed)  # type: ignore[arg-type]
-    if not single and len(classes) < max(len(c.summary.classes)  # type: ignore[union-attr]
-                                         for c in components):
-        # A fusion that leaves out a camera whose k was too rarely measured among
-        # its references would force that camera's photos onto others: they are
-        # scored by the sub-model without distortion instead. Measured on realdev
-        # with 5 references (k measured on 1 of 10 Redmi 4 photos): all features
-        # 84.1 % -> 89.3 %, the Kharrazi figure.
-        return None
+    oof = _out_of_fold_probabilities(values, y, trained, components, folds, seed)  # type: ignore[arg-type]
     if oof is not None:
         if single:
             fused = oof[0][0] / oof[0][0].sum(axis=1, keepdims=True)
         else:
-            weights, fused = choose_weights(*oof, y, classes, FUSION_WEIGHTS)
+            weights, fused = choose_weights(*oof, y, trained, FUSION_WEIGHTS)
             if cross_validated_summary:
                 # Slightly optimistic: the weight was chosen on these same folds.
-                predicted = np.asarray(classes)[fused.argmax(axis=1)]
+                predicted = np.asarray(trained)[fused.argmax(axis=1)]
                 matrix = confusion_matrix(y, predicted, labels=list(classes))
                 cv_confusion = tuple(tuple(int(v) for v in r) for r in matrix)
-        truth = np.array([classes.index(c) for c in y])
+        truth = np.array([trained.index(c) for c in y])
         temperature = fit_temperature(fused, truth)
         calibrated = apply_temperature(fused, temperature)
         reliability = reliability_diagram(calibrated.max(axis=1),
                                           calibrated.argmax(axis=1) == truth)
     counts = np.array([np.sum(y == c) for c in classes], dtype=float)
+    # The fused prior: each camera's enrolled images (the most any group saw),
+    # not only those with every group measured, which would count against a
+    # camera the very measurements it lacks.
+    enrolled = np.array([max(s.n_per_class.get(c, 0) for s in summaries) for c in classes],
+                        dtype=float)
     summary = SubModelSummary(
         groups=group_names(pattern),
         feature_names=tuple(table.columns[i] for i in columns),
@@ -287,7 +290,7 @@ def _train_submodel(
         temperature=temperature,
         reliability=reliability,
     )
-    return SubModel(pattern, columns, components, classes, counts / counts.sum(),  # type: ignore[arg-type]
+    return SubModel(pattern, columns, components, classes, enrolled / enrolled.sum(),  # type: ignore[arg-type]
                     summary)
 
 

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import sklearn
@@ -90,3 +92,33 @@ def test_needs_two_trainable_cameras(clusters, kharrazi_names):
     table = build_feature_table(measurements, "kharrazi", kharrazi_names)
     with pytest.raises(ValueError, match="two cameras"):
         train_camera_model(table.rows(range(6)), labels[:6])
+
+
+def test_camera_with_k_too_rarely_measured_stays_in_the_fused_model(clusters, kharrazi_names):
+    # camera_2's k was measured on one reference only: the distortion classifier
+    # cannot know it, so it is neutral on it, and its photos with k measured are
+    # still scored by the fused sub-model (not forced onto the other cameras, nor
+    # sent to the sub-model without distortion).
+    measurements, labels = clusters(3, 16, seed=3)
+    labels = np.asarray(labels)
+    train = np.concatenate([np.flatnonzero(labels == c)[:10] for c in np.unique(labels)])
+    test = np.setdiff1d(np.arange(len(labels)), train)
+    rare = [i for i in train if labels[i] == "camera_2"][1:]
+    refs = [replace(m, k1=None, k2=None) if i in rare else m
+            for i, m in enumerate(measurements)]
+    table = build_feature_table(refs, "all", kharrazi_names)
+    model = train_camera_model(table.rows(train), labels[train], seed=0)
+    fused = model.submodels[0]
+    assert fused.summary.fusion == "product"
+    assert fused.classes == ("camera_0", "camera_1", "camera_2")
+    assert fused.summary.n_per_class["camera_2"] == 0
+    distortion = fused.components[0]
+    assert "camera_2" not in distortion.summary.classes
+    posterior, prior = distortion.fusion_terms(table.values[test], fused.classes)
+    assert np.all(posterior[:, 2] == 1.0) and np.all(prior[:, 2] == 1.0)
+    assert np.allclose(posterior[:, :2].sum(axis=1), 1.0)
+    predictions = model.predict(table.rows(test))
+    own = labels[test] == "camera_2"
+    assert {predictions.groups_used[i] for i in np.flatnonzero(own)} == {
+        ("distortion", "kharrazi")}
+    assert np.mean(np.asarray(predictions.predicted)[own] == "camera_2") >= 0.8
