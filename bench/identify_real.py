@@ -71,6 +71,7 @@ REALDEV = ROOT.parent / "shared" / "realdev"
 RESULTS = ROOT / "bench" / "results"
 FEATURE_SETS = ("kharrazi", "distortion", "all")
 FORGERS = ("piexif", "in_place")
+MISMATCH_FLAGS = ("exif_model_mismatch", "quantization_mismatch", "header_mismatch")
 SIMULATED_CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX", "Canon IXUS 55",
                      "Olympus C-50Z")
 
@@ -148,6 +149,15 @@ def _split_figures(rows: list[Row], truth: dict[str, str], claims: dict[str, tup
         "picture_only_correct": float(sum(r.picture_only == truth[r.path] for r in genuine)
                                       / len(genuine)),
         "genuine_unknown": rate(genuine, ("unknown_camera",)),
+        # unknown_camera on a genuine photo whose closed-set camera was right (what
+        # alpha bounds) and on one it was wrong (a wrong attribution spared).
+        "genuine_unknown_when_closed_set_right": rate(
+            [r for r in genuine if r.best_label == truth[r.path]], ("unknown_camera",)),
+        "genuine_unknown_when_closed_set_wrong": rate(
+            [r for r in genuine if r.best_label != truth[r.path]], ("unknown_camera",)),
+        # Q1 of session 5: the mismatch flags on genuine photos, apart from
+        # unknown_camera (a known-camera rejection).
+        "genuine_mismatch_flagged": rate(genuine, MISMATCH_FLAGS),
         "genuine_flagged": rate(genuine, GENUINE_FLAGS),
         "genuine_flag_rates": {f: rate(genuine, (f,)) for f in GENUINE_FLAGS},
         "genuine_p_at_least_0_8": float(sum(

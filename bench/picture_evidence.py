@@ -81,9 +81,19 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
         correct.append(hits[scorable])
         rejected.append(predictions.unknown[scorable])
     stated_all, correct_all = np.concatenate(stated), np.concatenate(correct)
+    rejected_all = np.concatenate(rejected)
     return {"accuracy": float(np.mean(per_camera)),
-            "known_rejected": float(np.concatenate(rejected).mean()),
+            "known_rejected": float(rejected_all.mean()),
+            # A known photo the closed set attributes to the wrong camera and the
+            # open set then rejects is spared a wrong attribution: apart from the
+            # correctly attributed ones, which alpha bounds.
+            "known_rejected_when_correct": _mean_or_none(rejected_all[correct_all]),
+            "known_rejected_when_wrong": _mean_or_none(rejected_all[~correct_all]),
             "reliability": reliability_diagram(stated_all, correct_all)}
+
+
+def _mean_or_none(values: np.ndarray) -> float | None:
+    return float(values.mean()) if values.size else None
 
 
 def picture_figures(measurements, labels, refs: int, repeats: int, seed: int) -> dict:

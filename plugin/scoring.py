@@ -123,6 +123,12 @@ def _attribute(predictions, index: int, picture: dict[str, float],
     if predictions.group_p[index]:
         details["open_set_p"] = _finite(predictions.open_set_p[index])
         details["open_set_group_p"] = predictions.group_p[index]
+    # Which evidence the open-set verdict rests on, and whether the picture's
+    # test could have rejected this photo at all (too few references: then its
+    # acceptance says nothing, and only the header stands for the open set).
+    details["open_set_basis"] = open_set_basis(predictions.group_p[index], bool(header_checks))
+    can_reject = predictions.open_set_can_reject
+    details["picture_can_reject"] = bool(can_reject[index]) if can_reject is not None else None
     if unknown:
         details["open_set"] = f"picture: {predictions.open_set_reason[index]}"
     probabilities = picture
@@ -140,6 +146,13 @@ def _attribute(predictions, index: int, picture: dict[str, float],
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
     return _Verdict(label, probability, probabilities, unknown, low)
+
+
+def open_set_basis(group_p: dict[str, float], header_checked: bool) -> list[str]:
+    """The evidence an open-set verdict rests on: the header signature when
+    enrolled cameras' header profiles were checked, then each picture group
+    that was tested (``distortion`` only when k was measured)."""
+    return (["header signature"] if header_checked else []) + sorted(group_p)
 
 
 def _finite(value: float) -> float | None:

@@ -32,13 +32,16 @@ from lensprint.plugin.registry.openset import (
     low_confidence,
 )
 
+# /7: the distortion group's open-set test reads the photo's own stated k
+# uncertainty (distortion_novelty.CurveNovelty), joined by a weighted union
+# bound; a group classifier is neutral on a camera it does not know.
 # /6: per-group conformal open-set test (openset.OpenSetTest) replaces the
 # sub-models' distortion profiles; posterior temperature (calibration).
 # /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/6"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/7"
 
 
 class ModelFormatError(ValueError):
@@ -263,6 +266,9 @@ class Predictions:
         Per image, feature group -> its conformal p-value under the predicted camera.
     open_set_reason : tuple of (str or None)
         Why a rejected image was rejected (the group and its p-value).
+    open_set_can_reject : numpy.ndarray of bool
+        Whether the open-set test could have rejected the image at all (False:
+        too few references for its tested groups; an acceptance says nothing).
     low_confidence : numpy.ndarray of bool
     groups_used : tuple of (tuple of str or None)
     """
@@ -278,6 +284,7 @@ class Predictions:
     open_set_reason: tuple[str | None, ...]
     low_confidence: np.ndarray
     groups_used: tuple[tuple[str, ...] | None, ...]
+    open_set_can_reject: np.ndarray | None = None
 
 
 def group_names(pattern: frozenset[FeatureGroup]) -> tuple[str, ...]:
@@ -391,7 +398,7 @@ class CameraModel:
                 predicted[i] = self.classes[int(np.argmax(probabilities[i]))]
         low = np.zeros(n, dtype=bool)
         low[scorable] = low_confidence(probabilities[scorable], low_confidence_threshold)
-        verdict = self.open_set.evaluate(table.values, predicted)
+        verdict = self.open_set.evaluate(table.values, predicted, table)
         return Predictions(
             classes=self.classes,
             probabilities=probabilities,
@@ -404,4 +411,5 @@ class CameraModel:
             open_set_reason=verdict.reason,
             low_confidence=low,
             groups_used=tuple(groups_used),
+            open_set_can_reject=verdict.can_reject & scorable,
         )

@@ -85,7 +85,13 @@ from lensprint.plugin.registry.camera_model import (
 )
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
 from lensprint.plugin.registry.fusion import choose_weights
-from lensprint.plugin.registry.openset import DEFAULT_ALPHA, fit_open_set
+from lensprint.plugin.registry.distortion_novelty import fit_curve_novelty
+from lensprint.plugin.registry.openset import (
+    DEFAULT_ALPHA,
+    MIN_IMAGES_FOR_PROFILE,
+    PRIOR_IMAGES,
+    fit_open_set,
+)
 
 __all__ = [
     "C_GRID", "FUSION_WEIGHTS", "GAMMA_FACTORS", "MAX_CV_FOLDS", "MIN_IMAGES_PER_CLASS",
@@ -108,6 +114,9 @@ GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
 # that group out. Chosen per sub-model by the
 # out-of-fold errors, then log-loss, of the fused prediction (`fusion.choose_weights`).
 FUSION_WEIGHTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
+# The distortion group's open-set test (`train_camera_model`).
+DISTORTION_NOVELTIES = ("curve", "columns")
+DISTORTION_NOVELTY = "curve"
 
 
 def _cv_folds(y: np.ndarray, seed: int) -> StratifiedKFold:
@@ -301,6 +310,7 @@ def train_camera_model(
     patterns: Sequence[frozenset[FeatureGroup]] | None = None,
     alpha: float = DEFAULT_ALPHA,
     cross_validated_summary: bool = True,
+    distortion_novelty: str = DISTORTION_NOVELTY,
 ) -> CameraModel:
     """Train the classifier (and its open-set profiles) on enrollment images.
 
@@ -320,6 +330,11 @@ def train_camera_model(
         rejected as ``unknown_camera`` with probability at most this.
     cross_validated_summary : bool
         Also compute the cross-validated confusion matrix for the summary.
+    distortion_novelty : str
+        The distortion group's open-set test: ``"curve"`` (the photo's
+        displacement curve within its covered radius against the camera's,
+        standardised by both uncertainties, `distortion_novelty`) or
+        ``"columns"`` (Mahalanobis on the classifier's columns, `openset`).
 
     Returns
     -------
@@ -362,17 +377,26 @@ def train_camera_model(
         classes=classes,
         n_per_class={c: int(np.sum(y == c)) for c in classes},
         submodels=tuple(sorted(submodels, key=lambda s: -len(s.pattern))),
-        open_set=fit_open_set(table.values, y, novelty_groups(table), alpha),
+        open_set=fit_open_set(
+            table.values, y, novelty_groups(table, distortion_novelty), alpha,
+            [fit_curve_novelty(table, y, "distortion", MIN_IMAGES_FOR_PROFILE, PRIOR_IMAGES)
+             if distortion_novelty == "curve" and FeatureGroup.DISTORTION in table.groups
+             else None]),
     )
 
 
-def novelty_groups(table: FeatureTable) -> list[tuple[str, tuple[int, ...], int | None]]:
-    """The open-set test's feature groups (name, columns, dimensions): the
-    distortion group on its standardised k1, k2 (and focal length), the Kharrazi
-    group on its 34 standardised statistics (see `openset` for why not fewer)."""
+def novelty_groups(table: FeatureTable, distortion_novelty: str = DISTORTION_NOVELTY
+                   ) -> list[tuple[str, tuple[int, ...], int | None]]:
+    """The open-set test's column-space feature groups (name, columns,
+    dimensions): the distortion group on its standardised columns (and focal
+    length) when `distortion_novelty` is ``"columns"`` (``"curve"`` tests it
+    by `distortion_novelty.fit_curve_novelty` instead), the Kharrazi group on
+    its 34 standardised statistics (see `openset` for why not fewer)."""
+    if distortion_novelty not in DISTORTION_NOVELTIES:
+        raise ValueError(f"distortion_novelty: one of {DISTORTION_NOVELTIES}")
     out: list[tuple[str, tuple[int, ...], int | None]] = []
     lens = frozenset(g for g in (FeatureGroup.DISTORTION, FeatureGroup.FOCAL) if g in table.groups)
-    if FeatureGroup.DISTORTION in lens:
+    if FeatureGroup.DISTORTION in lens and distortion_novelty == "columns":
         out.append(("distortion", table.columns_of(lens), None))
     if FeatureGroup.KHARRAZI in table.groups:
         out.append(("kharrazi", table.columns_of(frozenset({FeatureGroup.KHARRAZI})), None))

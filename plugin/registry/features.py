@@ -117,6 +117,15 @@ class FeatureTable:
         radius (`stabilise.covered_displacement_std`, half-diagonals), NaN where
         k was not measured or no uncertainty was stated: the distortion group's
         reliability on each photo.
+    k : numpy.ndarray or None
+        (n_images, 2) the measured (k1, k2) as stated, before any prior (NaN
+        where not measured): what the distortion novelty test compares.
+    k_covariance : numpy.ndarray or None
+        (n_images, 2, 2) their stated covariance (zeros when no std is stated,
+        NaN where k was not measured).
+    covered_radius : numpy.ndarray or None
+        (n_images,) largest radius the photo's lines reach, half-diagonals (NaN:
+        not stated).
     """
 
     values: np.ndarray
@@ -124,6 +133,9 @@ class FeatureTable:
     groups: Mapping[FeatureGroup, tuple[int, ...]]
     column_std: np.ndarray | None = None
     covered_displacement_std: np.ndarray | None = None
+    k: np.ndarray | None = None
+    k_covariance: np.ndarray | None = None
+    covered_radius: np.ndarray | None = None
 
     def available(self) -> np.ndarray:
         """(n_images, n_groups) booleans: group present (all its values finite),
@@ -147,11 +159,14 @@ class FeatureTable:
     def rows(self, index: np.ndarray | Sequence[int]) -> FeatureTable:
         """A table of a subset of rows."""
         index = np.asarray(index, dtype=int)
+
+        def pick(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[index]
+
         return FeatureTable(
-            self.values[index], self.columns, self.groups,
-            None if self.column_std is None else self.column_std[index],
-            None if self.covered_displacement_std is None
-            else self.covered_displacement_std[index])
+            self.values[index], self.columns, self.groups, pick(self.column_std),
+            pick(self.covered_displacement_std), pick(self.k), pick(self.k_covariance),
+            pick(self.covered_radius))
 
 
 def default_kharrazi_names() -> tuple[str, ...]:
@@ -221,6 +236,9 @@ def build_feature_table(
     values = np.full((len(measurements), len(columns)), np.nan)
     column_std = np.full_like(values, np.nan)
     covered_std = np.full(len(measurements), np.nan)
+    k = np.full((len(measurements), 2), np.nan)
+    k_covariance = np.full((len(measurements), 2, 2), np.nan)
+    covered_radius = np.full(len(measurements), np.nan)
     for row, m in enumerate(measurements):
         if FeatureGroup.DISTORTION in group_index and m.has_distortion:
             covariance = measurement_covariance(m.k1_std, m.k2_std, m.k1_k2_correlation)
@@ -228,6 +246,10 @@ def build_feature_table(
             values[row, cols], column_std[row, cols] = displacement_coordinates(
                 m.k1, m.k2, covariance)
             covered_std[row] = covered_displacement_std(covariance, m.covered_radius)
+            k[row] = (m.k1, m.k2)
+            k_covariance[row] = np.zeros((2, 2)) if covariance is None else covariance
+            if m.covered_radius is not None:
+                covered_radius[row] = m.covered_radius
         if FeatureGroup.FOCAL in group_index and m.focal_length_mm is not None:
             values[row, group_index[FeatureGroup.FOCAL][0]] = m.focal_length_mm
         if FeatureGroup.KHARRAZI in group_index and m.kharrazi is not None:
@@ -236,7 +258,8 @@ def build_feature_table(
                 m.kharrazi, kharrazi_names or ()
             )
     return FeatureTable(values=values, columns=tuple(columns), groups=group_index,
-                        column_std=column_std, covered_displacement_std=covered_std)
+                        column_std=column_std, covered_displacement_std=covered_std,
+                        k=k, k_covariance=k_covariance, covered_radius=covered_radius)
 
 
 def scorable_patterns(groups: Sequence[FeatureGroup]) -> tuple[frozenset[FeatureGroup], ...]:

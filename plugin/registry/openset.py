@@ -54,9 +54,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar, Protocol
 
 import numpy as np
 from sklearn.covariance import LedoitWolf
+
+from lensprint.plugin.registry.features import FeatureTable
 
 # Level of the conformal test: a photo of an enrolled camera is rejected with
 # probability at most this (see the module docstring for the assumption).
@@ -66,6 +69,12 @@ DEFAULT_ALPHA = 0.05
 MIN_IMAGES_FOR_PROFILE = 3
 # Weight, in images, of the pooled within-camera covariance in each camera's.
 PRIOR_IMAGES = 10.0
+# Share of alpha given to a parametric group (the distortion curve test) when it
+# is tested beside the conformal ones; the rest goes to the conformal part.  Not
+# tuned: the conformal Kharrazi test of a registry of 5 cameras x 5 references
+# (25 pooled) reaches p = 1/26 = 0.038, and 0.8 * 0.05 = 0.04 keeps that
+# attainable; the curve test's p is continuous, so 0.01 costs it little.
+PARAMETRIC_SHARE = 0.2
 # Top probability below which a prediction is reported as low_confidence. Measured
 # on held-out simulated images (bench/identify.py --quick --seed 77, five cameras,
 # 16 reference images, all features with zoom profiles): below 0.6 fall 19 % of
@@ -106,6 +115,19 @@ def tail_p_values(scores: np.ndarray, calibration: np.ndarray) -> np.ndarray:
     return (1.0 + above) / (len(ordered) + 1.0)
 
 
+class GroupTest(Protocol):
+    """What the combination needs of one group's novelty test (``parametric``:
+    its p-value comes from a model, not from the references' ranks)."""
+
+    name: str
+    calibration: np.ndarray
+    reference_rows: np.ndarray
+    parametric: bool
+
+    def p_values(self, values: np.ndarray, predicted: Sequence[str],
+                 table: FeatureTable | None = None) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class GroupNovelty:
     """The novelty test of one feature group on every enrolled camera.
@@ -141,6 +163,7 @@ class GroupNovelty:
     precisions: dict[str, np.ndarray]
     calibration: np.ndarray
     reference_rows: np.ndarray
+    parametric: ClassVar[bool] = False
 
     def project(self, values: np.ndarray) -> np.ndarray:
         """Rows of the full table in this group's space."""
@@ -157,8 +180,10 @@ class GroupNovelty:
                 out[i] = _mahalanobis(z[i], self.means[label], self.precisions[label])[0]
         return out
 
-    def p_values(self, values: np.ndarray, predicted: Sequence[str]) -> np.ndarray:
-        """Conformal p-value of each row under its predicted camera (NaN: untested)."""
+    def p_values(self, values: np.ndarray, predicted: Sequence[str],
+                 table: FeatureTable | None = None) -> np.ndarray:
+        """Conformal p-value of each row under its predicted camera (NaN:
+        untested); `table` (the rows' full table) is not needed here."""
         s = self.scores(values, predicted)
         out = np.full(len(s), np.nan)
         ok = np.isfinite(s)
@@ -257,43 +282,66 @@ class OpenSetVerdict:
     rejected : numpy.ndarray of bool
         ``unknown_camera``: the combined p-value is at most alpha.
     p_value : numpy.ndarray
-        Combined conformal p-value (NaN: no group tested).
+        Combined p-value (NaN: no group tested).
     group_p : tuple of dict
-        Per photo, group name -> its own conformal p-value (tested groups only).
+        Per photo, group name -> its own p-value (tested groups only).
     reason : tuple of (str or None)
-        For rejected photos, the group with the smallest p-value and its p.
+        For rejected photos, the group that rejected it and its p.
+    can_reject : numpy.ndarray of bool
+        Whether any p-value this photo's tested groups can take could have
+        rejected it (False: the test had too few references to reject, or no
+        group was tested): an acceptance then says nothing.
     """
 
     rejected: np.ndarray
     p_value: np.ndarray
     group_p: tuple[dict[str, float], ...]
     reason: tuple[str | None, ...]
+    can_reject: np.ndarray
 
 
 @dataclass(frozen=True)
 class OpenSetTest:
-    """Per-group conformal novelty tests combined into one conformal p-value.
+    """Per-group novelty tests combined into one p-value.
+
+    The conformal groups (`GroupNovelty`) are combined by the calibrated
+    minimum (module docstring).  A parametric group (``parametric`` true:
+    `distortion_novelty.CurveNovelty`, whose p-value is continuous) is joined to
+    that by a weighted Bonferroni union bound (Holm 1979, Scand. J. Statist.
+    6(2), weighted form): with both tested, the conformal part is tested at
+    ``alpha * (1 - parametric_share)`` and the parametric groups at ``alpha *
+    parametric_share`` together, so a known photo is rejected with probability
+    at most alpha; with one kind tested it gets all of alpha.  A conformal
+    p-value cannot fall below 1/(N + 1) for N pooled references, which is why
+    the share is small: `PARAMETRIC_SHARE`.
 
     Attributes
     ----------
-    groups : tuple of GroupNovelty
+    groups : tuple of GroupTest
     reference_p : numpy.ndarray
-        (n_references, n_groups) each reference's p-value per group against the
-        *other* references' scores (NaN where the group was not tested on it).
+        (n_references, n_conformal_groups) each reference's p-value per
+        conformal group (order of `groups` without the parametric ones) against
+        the *other* references' scores (NaN where the group was not tested on it).
     alpha : float
+    parametric_share : float
     """
 
-    groups: tuple[GroupNovelty, ...]
+    groups: tuple[GroupTest, ...]
     reference_p: np.ndarray
     alpha: float
+    parametric_share: float = 0.0
 
     @property
     def can_reject(self) -> bool:
-        """Whether enough references are pooled for any p-value to reach alpha."""
+        """Whether some photo could be rejected: a parametric group, or enough
+        references pooled for a conformal p-value to reach alpha."""
+        if any(getattr(g, "parametric", False) for g in self.groups):
+            return True
         n = int(np.sum(np.isfinite(self.reference_p).any(axis=1)))
         return n > 0 and 1.0 / (n + 1) <= self.alpha
 
-    def evaluate(self, values: np.ndarray, predicted: Sequence[str | None]) -> OpenSetVerdict:
+    def evaluate(self, values: np.ndarray, predicted: Sequence[str | None],
+                 table: FeatureTable | None = None) -> OpenSetVerdict:
         """Test rows of the full table against their predicted cameras.
 
         Parameters
@@ -302,38 +350,65 @@ class OpenSetTest:
             (n, n_columns) feature-table rows.
         predicted : sequence of (str or None)
             Predicted camera of each row; None rows are not tested.
+        table : FeatureTable, optional
+            The rows' table, for tests that read the photo's stated k
+            (`distortion_novelty`); without it those are not tested.
         """
         n = len(values)
         labels = [p if p is not None else "" for p in predicted]
-        per_group = (np.column_stack([g.p_values(values, labels) for g in self.groups])
+        per_group = (np.column_stack([g.p_values(values, labels, table) for g in self.groups])
                      if self.groups else np.full((n, 0), np.nan))
+        parametric = np.array([bool(getattr(g, "parametric", False)) for g in self.groups],
+                              dtype=bool)
+        conformal = np.flatnonzero(~parametric)
         p_value = np.full(n, np.nan)
         rejected = np.zeros(n, dtype=bool)
+        can_reject = np.zeros(n, dtype=bool)
         group_p, reasons = [], []
         for i in range(n):
             tested = np.flatnonzero(np.isfinite(per_group[i]))
             group_p.append({self.groups[g].name: float(per_group[i, g]) for g in tested})
             reason = None
-            if tested.size:
-                p_value[i] = self._combined(per_group[i, tested].min(), tested)
+            tested_conformal = [g for g in tested if not parametric[g]]
+            tested_parametric = [g for g in tested if parametric[g]]
+            share = (self.parametric_share if tested_conformal and tested_parametric
+                     else float(bool(tested_parametric)))
+            # (p adjusted to the level alpha, group index) for each part.
+            parts: list[tuple[float, int]] = []
+            if tested_conformal:
+                columns = np.searchsorted(conformal, tested_conformal)
+                smallest = per_group[i, tested_conformal].min()
+                combined, floor = self._combined(smallest, columns)
+                if np.isfinite(combined):
+                    worst = tested_conformal[int(np.argmin(per_group[i, tested_conformal]))]
+                    parts.append((combined / (1.0 - share), worst))
+                    can_reject[i] |= floor / (1.0 - share) <= self.alpha
+            for g in tested_parametric:
+                parts.append((per_group[i, g] * len(tested_parametric) / share, g))
+                can_reject[i] = True
+            if parts:
+                adjusted, worst = min(parts)
+                p_value[i] = min(adjusted, 1.0)
                 rejected[i] = p_value[i] <= self.alpha
                 if rejected[i]:
-                    worst = tested[int(np.argmin(per_group[i, tested]))]
-                    reason = (f"{self.groups[worst].name} does not fit {predicted[i]}: "
-                              f"p = {per_group[i, worst]:.3f} ({self.groups[worst].name}), "
-                              f"combined p = {p_value[i]:.3f} <= alpha {self.alpha:g}")
+                    name = self.groups[worst].name
+                    reason = (f"{name} does not fit {predicted[i]}: "
+                              f"p = {per_group[i, worst]:.3g} ({name}), "
+                              f"combined p = {p_value[i]:.3g} <= alpha {self.alpha:g}")
             reasons.append(reason)
-        return OpenSetVerdict(rejected, p_value, tuple(group_p), tuple(reasons))
+        return OpenSetVerdict(rejected, p_value, tuple(group_p), tuple(reasons), can_reject)
 
-    def _combined(self, smallest: float, tested: np.ndarray) -> float:
-        """Conformal p-value of a photo's smallest group p-value, against the
-        references on which all of `tested` were tested."""
+    def _combined(self, smallest: float, tested: np.ndarray) -> tuple[float, float]:
+        """Conformal p-value of a photo's smallest conformal group p-value,
+        against the references on which all of `tested` (columns of
+        `reference_p`) were tested, and the smallest value it can take."""
         block = self.reference_p[:, tested]
         usable = np.isfinite(block).all(axis=1)
         if not usable.any():
-            return float("nan")
+            return float("nan"), float("nan")
         minima = block[usable].min(axis=1)
-        return float((1.0 + np.sum(minima <= smallest)) / (usable.sum() + 1.0))
+        return (float((1.0 + np.sum(minima <= smallest)) / (usable.sum() + 1.0)),
+                1.0 / (usable.sum() + 1.0))
 
 
 def fit_open_set(
@@ -341,6 +416,7 @@ def fit_open_set(
     labels: Sequence[str],
     groups: Sequence[tuple[str, tuple[int, ...], int | None]],
     alpha: float = DEFAULT_ALPHA,
+    fitted_tests: Sequence[GroupTest | None] = (),
 ) -> OpenSetTest:
     """Fit the per-group tests and their combination on the references.
 
@@ -350,9 +426,14 @@ def fit_open_set(
         (n, n_columns) feature-table rows of the references.
     labels : sequence of str
     groups : sequence of (name, column_index, n_dimensions)
-        The feature groups; n_dimensions None = standardised columns as they are.
+        The feature groups tested by `fit_group_novelty`; n_dimensions None =
+        standardised columns as they are.
     alpha : float
         Test level in (0, 1).
+    fitted_tests : sequence of GroupTest or None
+        Group tests fitted elsewhere on the same rows (e.g.
+        `distortion_novelty.fit_curve_novelty`), tested first; None entries
+        (a test that could not be fitted) are skipped.
 
     Returns
     -------
@@ -361,14 +442,16 @@ def fit_open_set(
     if not 0 < alpha < 1:
         raise ValueError("alpha: must be in (0, 1)")
     y = np.asarray([str(c) for c in labels])
-    fitted = [g for g in (fit_group_novelty(values, y, *spec) for spec in groups)
-              if g is not None]
-    reference_p = np.full((len(y), len(fitted)), np.nan)
-    for k, g in enumerate(fitted):
+    fitted = [g for g in fitted_tests if g is not None]
+    fitted += [g for g in (fit_group_novelty(values, y, *spec) for spec in groups)
+               if g is not None]
+    conformal = [g for g in fitted if not getattr(g, "parametric", False)]
+    reference_p = np.full((len(y), len(conformal)), np.nan)
+    for k, g in enumerate(conformal):
         for s, row in zip(g.calibration, g.reference_rows, strict=True):
             others = g.calibration[g.reference_rows != row]
             reference_p[row, k] = tail_p_values([s], others)[0]
-    return OpenSetTest(tuple(fitted), reference_p, alpha)
+    return OpenSetTest(tuple(fitted), reference_p, alpha, PARAMETRIC_SHARE)
 
 
 def low_confidence(

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lensprint.plugin.registry.classifier import train_camera_model
+from lensprint.plugin.registry.classifier import DISTORTION_NOVELTY, train_camera_model
 from lensprint.plugin.registry.features import FeatureTable
 from lensprint.plugin.registry.openset import DEFAULT_ALPHA
 from lensprint.plugin.registry.protocol import split_per_camera
@@ -53,6 +53,7 @@ def leave_one_camera_out(
     train_per_camera: int,
     seed: int = 0,
     alpha: float = DEFAULT_ALPHA,
+    distortion_novelty: str = DISTORTION_NOVELTY,
 ) -> RejectionResult:
     """Rejection rate of unenrolled cameras and false rejection rate of enrolled ones.
 
@@ -67,6 +68,8 @@ def leave_one_camera_out(
     seed : int
     alpha : float
         Level of the open-set test passed to the classifier.
+    distortion_novelty : str
+        The distortion group's test (`classifier.train_camera_model`).
 
     Returns
     -------
@@ -89,6 +92,7 @@ def leave_one_camera_out(
             seed=seed,
             alpha=alpha,
             cross_validated_summary=False,
+            distortion_novelty=distortion_novelty,
         )
         unknown_rows = model.predict(table.rows(np.flatnonzero(y == left_out)))
         known_rows = model.predict(table.rows(known_test))

@@ -22,6 +22,7 @@ from lensprint.plugin.cases import find_case
 from lensprint.plugin.report.case_summary import summarise_case
 from lensprint.plugin.report.containers import container_lines, container_records
 from lensprint.plugin.report.filters import ReportFilter
+from lensprint.plugin.report.flag_text import open_set_line
 from lensprint.plugin.report.provenance import Provenance
 from lensprint.plugin.report.registry_view import current_model, load_registry
 from lensprint.plugin.report.render import to_csv, to_json, to_table
@@ -85,14 +86,16 @@ def build_report(session: Session, url: str, case: str, fmt: str,
     elif fmt == "table":
         text = to_table(shown, title=f"camera-match report — case {case}",
                         header=[*provenance.lines(), *container_lines(containers),
-                                PROBABILITY_MEANING])
+                                PROBABILITY_MEANING, *filter(None, [open_set_line(shown)])])
     else:
         # Imported here: its plots need matplotlib, half a second that the
         # other formats (and every `lensprint report` in a script) should not pay.
         from lensprint.plugin.report.html import to_html
 
         summary = summarise_case(session, find_case(session, case).id, rows)
-        text = to_html(shown, provenance, summary, view, PROBABILITY_MEANING)
+        basis = open_set_line(shown)
+        text = to_html(shown, provenance, summary, view,
+                       PROBABILITY_MEANING + (f". {basis[0].upper()}{basis[1:]}" if basis else ""))
     return Report(fmt, text, provenance, containers)
 
 

@@ -64,6 +64,11 @@ _REASON_OF_FLAG = {
 }
 
 
+def _basis_without_picture(details: dict[str, Any]) -> str:
+    header = "header signature" in (details.get("open_set_basis") or ())
+    return "the header signature alone" if header else "nothing: no open-set evidence"
+
+
 def attribution_reasons(flags: list[str], details: dict[str, Any] | None) -> list[str]:
     """Why a match reads as it does, in the words scoring stored with it.
 
@@ -90,6 +95,9 @@ def attribution_reasons(flags: list[str], details: dict[str, Any] | None) -> lis
     p = details.get("open_set_p")
     if details.get("open_set"):
         reasons.append(f"unknown_camera: {details['open_set']}")
+    elif details.get("picture_can_reject") is False and "unknown_camera" not in flags:
+        reasons.append("open set: too few references for the picture's test to reject "
+                       f"anything; the verdict rests on {_basis_without_picture(details)}")
     elif isinstance(p, int | float) and "unknown_camera" not in flags:
         reasons.append(f"open set: the picture fits the predicted camera (p = {p:.3g})")
     for flag, key in _REASON_OF_FLAG.items():
@@ -98,3 +106,20 @@ def attribution_reasons(flags: list[str], details: dict[str, Any] | None) -> lis
     if details.get("zoom_profile_pooled"):
         reasons.append(f"zoom profile: {details['zoom_profile_pooled']}")
     return reasons
+
+
+def open_set_line(rows: list[dict[str, Any]]) -> str | None:
+    """One line on what the open-set verdicts of `rows` rest on: the evidence
+    tested (over the rows) and how many rows the picture's test could not have
+    rejected (too few references); None when no row was scored."""
+    scored = [r for r in rows if r.get("open_set_basis")]
+    if not scored:
+        return None
+    basis = sorted({b for r in scored for b in r["open_set_basis"]},
+                   key=lambda b: (b != "header signature", b))
+    blind = sum(r.get("open_set_can_reject") is False for r in scored)
+    line = f"open set tested by: {', '.join(basis)}"
+    if blind:
+        line += (f"; for {blind} of {len(scored)} files the picture's test had too few "
+                 "references to reject")
+    return line

@@ -58,7 +58,8 @@ def _ellipse(profile: Profile, colour) -> Ellipse | None:
     angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
     return Ellipse(profile.mean, 2 * ELLIPSE_SCALE_95 * math.sqrt(values[1]),
                    2 * ELLIPSE_SCALE_95 * math.sqrt(values[0]), angle=angle,
-                   fill=False, edgecolor=colour, linewidth=1.6)
+                   fill=False, edgecolor=colour, linewidth=1.6,
+                   linestyle="--" if profile.pooled else "-")
 
 
 def k_scatter_png(profiles: Sequence[Profile], references: Sequence[ReferencePoint],
@@ -111,7 +112,10 @@ def k_scatter_png(profiles: Sequence[Profile], references: Sequence[ReferencePoi
         ax.scatter(mine[:, 0], mine[:, 1], s=28, marker="x", color="black", linewidths=1.2,
                    label="case images")
         name = UNKNOWN_INTERVAL if unknown else f"zoom interval {interval}"
-        ax.set_title(f"{name} — {len(mine)} case image{'s' if len(mine) != 1 else ''}")
+        pooled = sorted({p.camera for p in profiles if p.pooled and p.interval == interval})
+        pooled_note = f"\npooled profile: {', '.join(pooled)}" if pooled and not unknown else ""
+        ax.set_title(f"{name} — {len(mine)} case image{'s' if len(mine) != 1 else ''}"
+                     f"{pooled_note}")
         ax.set_xlabel("k1")
         ax.set_ylabel("k2")
         ax.grid(alpha=0.3)
@@ -119,7 +123,8 @@ def k_scatter_png(profiles: Sequence[Profile], references: Sequence[ReferencePoi
     handles, labels = axes.flat[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="outside upper center", ncols=min(6, len(labels)),
                   title="enrollment images (dots), 95 % ellipse and mean (+) of each zoom "
-                        "profile; case images (×)")
+                        "profile (dashed: the camera's pooled profile, too few references "
+                        "in the interval); case images (×)")
     return _png(figure)
 
 

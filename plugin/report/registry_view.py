@@ -34,6 +34,9 @@ class Profile:
     n_measured: int
     mean: tuple[float, float] | None
     covariance: tuple[tuple[float, float], tuple[float, float]] | None
+    # The interval had too few measured references: it carries the camera's
+    # pooled statistics (`ZoomProfile.pooled`).
+    pooled: bool = False
 
 
 @dataclass(frozen=True)
@@ -260,7 +263,7 @@ def load_registry(session: Session) -> RegistryView:
             Profile(display, z.interval, z.n_intervals, z.focal_min_mm, z.focal_max_mm,
                     z.n_images, z.n_measured,
                     (z.mean_k1, z.mean_k2) if z.mean_k1 is not None and z.mean_k2 is not None
-                    else None, _pair(z.covariance))
+                    else None, _pair(z.covariance), bool(z.pooled))
             for z, display in session.execute(
                 select(ZoomProfile, Camera.display)
                 .join(Camera, Camera.id == ZoomProfile.camera_id)

@@ -38,7 +38,7 @@ REPORT_FIELDS += ("deleted",)
 EXTRA_FIELDS = ("status", "error_code", "k1_std", "k2_std", "n_lines", "residual_px",
                 "distortion_reason", "exif_software", "exif_datetime_original",
                 "model_version", "algorithm_version", "carved", *UNIT_FIELDS,
-                "containers", "attribution_reasons")
+                "containers", "attribution_reasons", "open_set_basis", "open_set_can_reject")
 ALL_FIELDS = REPORT_FIELDS + EXTRA_FIELDS
 
 _JOB_COLUMNS = ("status", "error_code", "error_reason", "algorithm_version")
@@ -181,6 +181,10 @@ def case_rows(session: Session, case_name: str) -> list[dict[str, Any]]:
             "containers": containers_of(file_paths, known_containers),
             "attribution_reasons": attribution_reasons(match.flags, match.details)
             if match else [],
+            "open_set_basis": list((match.details or {}).get("open_set_basis") or [])
+            if match else [],
+            "open_set_can_reject": (match.details or {}).get("picture_can_reject")
+            if match else None,
         })
     return rows
 

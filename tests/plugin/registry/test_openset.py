@@ -86,6 +86,44 @@ def test_too_few_references_cannot_reject():
     assert fit_group_novelty(values[:4], labels[:4], "lens", (0, 1)) is None
 
 
+class _FixedParametric:
+    """A parametric group test whose p-value is the row's first column."""
+
+    name = "curve"
+    parametric = True
+    calibration = np.zeros(0)
+    reference_rows = np.zeros(0, dtype=int)
+
+    def p_values(self, values, predicted, table=None):
+        return np.asarray(values, dtype=float)[:, 0]
+
+
+def test_parametric_group_joins_the_conformal_part_by_a_union_bound():
+    rng = np.random.default_rng(5)
+    _, values, labels = _gaussian_cameras(rng, 3, 10, 3)
+    test = fit_open_set(values, labels, [("stats", (1, 2), None)], alpha=0.05,
+                        fitted_tests=[_FixedParametric()])
+    near = values[:1, :].copy()  # fits its camera on the conformal group
+    rows = np.vstack([near] * 3)
+    rows[:, 0] = [0.009, 0.011, np.nan]  # curve p: below / above alpha * 0.2; untested
+    verdict = test.evaluate(rows, ["cam0"] * 3)
+    assert verdict.rejected.tolist() == [True, False, False]
+    assert verdict.reason[0].startswith("curve does not fit cam0")
+    assert verdict.p_value[0] == pytest.approx(0.009 / 0.2)
+    # Alone (the conformal group untested) the parametric group gets all of alpha.
+    alone = np.array([[0.04, np.nan, np.nan]])
+    assert test.evaluate(alone, ["cam0"]).rejected.all()
+    assert test.can_reject and verdict.can_reject.all()
+
+
+def test_can_reject_per_photo_follows_the_references_of_its_groups():
+    rng = np.random.default_rng(2)
+    _, values, labels = _gaussian_cameras(rng, 3, 5, 2)
+    test = fit_open_set(values, labels, [("lens", (0, 1), None)])
+    verdict = test.evaluate(values[:2], ["cam0", None])
+    assert verdict.can_reject.tolist() == [False, False]  # 15 references; untested
+
+
 def test_alpha_validated():
     with pytest.raises(ValueError, match="alpha"):
         fit_open_set(np.zeros((6, 2)), ["a"] * 3 + ["b"] * 3, [("lens", (0, 1), None)], alpha=0)

@@ -26,16 +26,16 @@ def _from_csv(record: dict[str, str]) -> dict:
     for key, cell in record.items():
         if cell == "":
             row[key] = [] if key in ("paths", "flags", "unit_pces", "containers",
-                                     "attribution_reasons") else None
+                                     "attribution_reasons", "open_set_basis") else None
         elif key == "attribution_reasons":  # one JSON array: its sentences hold ";"
             row[key] = json.loads(cell)
         elif key == "unit_pces":  # sensor fingerprints' PCE per unit (issue #15)
             row[key] = [json.loads(v) for v in cell.split(";")]
         elif key in _NUMBERS:
             row[key] = _NUMBERS[key](cell)
-        elif key in ("deleted", "carved"):
+        elif key in ("deleted", "carved", "open_set_can_reject"):
             row[key] = {"True": True, "False": False}[cell]
-        elif key in ("paths", "flags", "containers"):
+        elif key in ("paths", "flags", "containers", "open_set_basis"):
             row[key] = [csv_text_value(v) for v in cell.split(";")]
         else:
             row[key] = csv_text_value(cell)
