@@ -20,8 +20,10 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
    another enrolled camera (both forgers).  Per feature set (``kharrazi``,
    ``distortion``, ``all``): attributed correctly (``unknown_camera`` counts as
    wrong), the closed-set top camera, the picture-only top camera (before the
-   header signature conditions the probabilities), genuine flag rates, forged
-   flag rates, reliability diagram of the stated probability.
+   header signature conditions the probabilities), genuine flag rates (the
+   mismatch flags, ``genuine_mismatch_flagged``, apart from ``unknown_camera``,
+   and ``unknown_camera`` split by whether the closed-set camera was right),
+   forged flag rates, reliability diagram of the stated probability.
 2. ``open_set``: each camera left out in turn (references of the others from the
    first split): share of its photos rejected as ``unknown_camera`` and share of
    the enrolled cameras' test photos rejected; ``*_by_picture`` the same for the

@@ -5,7 +5,9 @@ Used by ``bench/identify_real.py`` for realdev and its simulated set:
 
 - ``splits``: R seeded splits with ``refs`` references per camera; per feature set
   the closed-set accuracy of the picture's top camera, its share rejected as
-  ``unknown_camera`` (a known camera's photo: false rejection), and the
+  ``unknown_camera`` (a known camera's photo: false rejection; also apart for
+  the photos the closed set attributes rightly, which alpha bounds, and wrongly,
+  whose rejection spares a wrong attribution), and the
   reliability diagram with its expected calibration error (ECE, Naeini, Cooper &
   Hauskrecht 2015: the bin-size-weighted mean gap between stated probability and
   accuracy) of the stated top probability;

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from sqlalchemy import delete, select
@@ -36,7 +37,7 @@ from lensprint.plugin.registry.header_profiles import (
     learn_header_profile,
 )
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
-from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD
+from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD, OpenSetVerdict
 from lensprint.plugin.registry.zoom import ZoomRange
 from lensprint.plugin.training import (
     current_model,
@@ -109,11 +110,15 @@ class _Verdict:
 
 def _attribute(predictions, index: int, picture: dict[str, float],
                header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
-               details: dict) -> _Verdict:
+               details: dict, retest: Callable[[str], OpenSetVerdict] | None = None
+               ) -> _Verdict:
     """The picture's closed-set answer conditioned on the header signature: cameras
     whose header profile the file contradicts get probability 0; a file whose
     header fits no enrolled camera is ``unknown_camera`` (the reason, in
-    ``details["open_set"]``, names the group that rejected it)."""
+    ``details["open_set"]``, names the group that rejected it).  When the header
+    moves the attribution to another camera, the picture's open-set test is
+    taken again against that camera (`retest`): the photo must fit the camera
+    it is attributed to, not the one its header excluded."""
     label = predictions.predicted[index]
     probability = float(predictions.top_probability[index])
     probability = probability if math.isfinite(probability) else None
@@ -142,10 +147,26 @@ def _attribute(predictions, index: int, picture: dict[str, float],
         elif header.excluded:
             details["picture_only"] = {"camera": label, "probability": probability}
             probabilities = header.probabilities
-            label = max(probabilities, key=probabilities.get)
+            moved = max(probabilities, key=probabilities.get)
+            if moved != label and retest is not None:
+                unknown = _retested(retest(moved), details)
+            label = moved
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
     return _Verdict(label, probability, probabilities, unknown, low)
+
+
+def _retested(verdict: OpenSetVerdict, details: dict) -> bool:
+    """Record the picture's open-set verdict against the header's camera."""
+    unknown = bool(verdict.rejected[0])
+    details["picture_rejected"] = unknown
+    details["open_set_p"] = _finite(verdict.p_value[0])
+    details["open_set_group_p"] = verdict.group_p[0]
+    details["picture_can_reject"] = bool(verdict.can_reject[0])
+    details.pop("open_set", None)
+    if unknown:
+        details["open_set"] = f"picture: {verdict.reason[0]}"
+    return unknown
 
 
 def open_set_basis(group_p: dict[str, float], header_checked: bool) -> list[str]:
@@ -271,7 +292,10 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
                                         strict=True)}
         header_checks = {c: header_check(image.header_signature, header_profiles.get(c),
                                          names[c].display) for c in names}
-        verdict = _attribute(predictions, index, picture, header_checks, details)
+        verdict = _attribute(
+            predictions, index, picture, header_checks, details,
+            lambda camera, i=index: model.open_set.evaluate(
+                table.values[[i]], [camera], table.rows([i])))
         label, probability = verdict.label, verdict.probability
         probabilities = verdict.probabilities
         camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None

@@ -25,7 +25,7 @@ from sklearn.calibration import CalibratedClassifierCV
 
 from lensprint.plugin.registry.calibration import apply_temperature
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, best_pattern
-from lensprint.plugin.registry.fusion import product_rule
+from lensprint.plugin.registry.fusion import photo_reliability, product_rule
 from lensprint.plugin.registry.openset import (
     DEFAULT_LOW_CONFIDENCE_THRESHOLD,
     OpenSetTest,
@@ -113,6 +113,14 @@ class SubModelSummary:
         `calibration.reliability_diagram` of the out-of-fold top probabilities
         after the temperature (slightly optimistic: T was fitted on them); None
         when no out-of-fold posteriors could be computed.
+    reference_displacement_std : float or None
+        The references' median stated displacement uncertainty within the
+        covered radius: each photo's distortion weight is scaled by its own
+        precision relative to it (`fusion.photo_reliability`); None = no
+        per-photo weighting.
+    displacement_spread : float
+        The references' pooled within-camera standard deviation of the
+        displacement at r = 1 (`fusion.photo_reliability`).
     """
 
     groups: tuple[str, ...]
@@ -128,6 +136,8 @@ class SubModelSummary:
     weights: tuple[float, ...] = (1.0,)
     temperature: float = 1.0
     reliability: dict | None = None
+    reference_displacement_std: float | None = None
+    displacement_spread: float = 0.0
 
 
 def class_columns(fitted_classes: Sequence, classes: Sequence[str]) -> list[int]:
@@ -225,20 +235,33 @@ class SubModel:
     prior: np.ndarray
     summary: SubModelSummary
 
-    def probabilities(self, values: np.ndarray) -> np.ndarray:
-        """(n, len(classes)) calibrated probabilities of full table rows."""
-        return apply_temperature(self.uncalibrated(values), self.summary.temperature)
+    def probabilities(self, values: np.ndarray,
+                      displacement_std: np.ndarray | None = None) -> np.ndarray:
+        """(n, len(classes)) calibrated probabilities of full table rows
+        (`displacement_std`: the rows' `FeatureTable.covered_displacement_std`)."""
+        return apply_temperature(self.uncalibrated(values, displacement_std),
+                                 self.summary.temperature)
 
-    def uncalibrated(self, values: np.ndarray) -> np.ndarray:
+    def uncalibrated(self, values: np.ndarray,
+                     displacement_std: np.ndarray | None = None) -> np.ndarray:
         """The posterior before the temperature: the single group classifier's
-        (renormalised over `classes`), or the weighted product rule of all."""
+        (renormalised over `classes`), or the weighted product rule of all, the
+        distortion group's weight scaled per photo by its own stated precision
+        when the sub-model was trained so and `displacement_std` is given."""
         if len(self.components) == 1:
             p = self.components[0].probabilities(values, self.classes)
             return p / p.sum(axis=1, keepdims=True)
         terms = [c.fusion_terms(values, self.classes) for c in self.components]
+        weights: list = list(self.summary.weights)
+        if displacement_std is not None and self.summary.reference_displacement_std:
+            factor = photo_reliability(displacement_std,
+                                       self.summary.reference_displacement_std,
+                                       self.summary.displacement_spread)
+            weights = [w * factor if FeatureGroup.DISTORTION in c.groups else w
+                       for w, c in zip(weights, self.components, strict=True)]
         return product_rule(
             [t[0] for t in terms], group_priors=[t[1] for t in terms],
-            prior=self.prior, weights=self.summary.weights,
+            prior=self.prior, weights=weights,
         )
 
 
@@ -382,7 +405,9 @@ class CameraModel:
             if rows.size == 0:
                 continue
             values = table.values[rows]
-            sub_probabilities = sub.probabilities(values)
+            stated = (None if table.covered_displacement_std is None
+                      else table.covered_displacement_std[rows])
+            sub_probabilities = sub.probabilities(values, stated)
             full = np.zeros((rows.size, len(self.classes)))
             for j, label in enumerate(sub.classes):
                 full[:, self.classes.index(label)] = sub_probabilities[:, j]

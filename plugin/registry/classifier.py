@@ -84,7 +84,11 @@ from lensprint.plugin.registry.camera_model import (
     group_names,
 )
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
-from lensprint.plugin.registry.fusion import choose_weights
+from lensprint.plugin.registry.fusion import (
+    choose_weights,
+    out_of_fold_score,
+    photo_reliability,
+)
 from lensprint.plugin.registry.distortion_novelty import fit_curve_novelty
 from lensprint.plugin.registry.openset import (
     DEFAULT_ALPHA,
@@ -117,6 +121,8 @@ FUSION_WEIGHTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
 # The distortion group's open-set test (`train_camera_model`).
 DISTORTION_NOVELTIES = ("curve", "columns")
 DISTORTION_NOVELTY = "curve"
+# Whether fused sub-models weight the distortion group per photo (`train_camera_model`).
+PER_PHOTO_WEIGHTING = True
 
 
 def _cv_folds(y: np.ndarray, seed: int) -> StratifiedKFold:
@@ -221,6 +227,13 @@ def _out_of_fold_probabilities(
     return parts, [priors] * len(components)
 
 
+def _within_camera_std(x: np.ndarray, y: np.ndarray) -> float:
+    """Pooled within-camera standard deviation of one column."""
+    residuals = np.concatenate([x[y == c] - x[y == c].mean() for c in np.unique(y)])
+    dof = max(len(residuals) - len(np.unique(y)), 1)
+    return float(np.sqrt(np.sum(residuals**2) / dof))
+
+
 def _train_submodel(
     table: FeatureTable,
     labels: np.ndarray,
@@ -228,6 +241,7 @@ def _train_submodel(
     groups: dict[frozenset[FeatureGroup], GroupClassifier | None],
     seed: int,
     cross_validated_summary: bool,
+    per_photo_weighting: bool = True,
 ) -> SubModel | None:
     blocks = _evidence_blocks(pattern)
     for block in blocks:
@@ -263,11 +277,36 @@ def _train_submodel(
     weights: tuple[float, ...] = (1.0,) * len(components)
     temperature, reliability = 1.0, None
     oof = _out_of_fold_probabilities(values, y, trained, components, folds, seed)  # type: ignore[arg-type]
+    reference_std, spread = None, 0.0
+    if (oof is not None and not single and per_photo_weighting
+            and table.covered_displacement_std is not None):
+        stated = table.covered_displacement_std[rows]
+        if np.isfinite(stated).any():
+            reference_std = float(np.nanmedian(stated))
+            spread = _within_camera_std(values[:, table.groups[FeatureGroup.DISTORTION][0]], y)
     if oof is not None:
         if single:
             fused = oof[0][0] / oof[0][0].sum(axis=1, keepdims=True)
         else:
             weights, fused = choose_weights(*oof, y, trained, FUSION_WEIGHTS)
+            if reference_std is not None:
+                # Per-photo weighting is kept only where it makes fewer
+                # out-of-fold errors (then lower log-loss) on the references
+                # themselves: the stated k uncertainty tracks the real error on
+                # realdev (accuracy 91.2 -> 93.5 %), not on our simulator, whose
+                # stated uncertainty is no guide to its error (80.9 -> 76.4 %).
+                factors = [photo_reliability(table.covered_displacement_std[rows],
+                                             reference_std, spread)
+                           if FeatureGroup.DISTORTION in c.groups else None
+                           for c in components]  # type: ignore[union-attr]
+                weighted, fused_weighted = choose_weights(*oof, y, trained, FUSION_WEIGHTS,
+                                                          factors)
+                truth_index = np.array([trained.index(c) for c in y])
+                if (out_of_fold_score(fused_weighted, truth_index)
+                        < out_of_fold_score(fused, truth_index)):
+                    weights, fused = weighted, fused_weighted
+                else:
+                    reference_std = None
             if cross_validated_summary:
                 # Slightly optimistic: the weight was chosen on these same folds.
                 predicted = np.asarray(trained)[fused.argmax(axis=1)]
@@ -298,6 +337,8 @@ def _train_submodel(
         weights=weights,
         temperature=temperature,
         reliability=reliability,
+        reference_displacement_std=reference_std,
+        displacement_spread=spread,
     )
     return SubModel(pattern, columns, components, classes, enrolled / enrolled.sum(),  # type: ignore[arg-type]
                     summary)
@@ -311,6 +352,7 @@ def train_camera_model(
     alpha: float = DEFAULT_ALPHA,
     cross_validated_summary: bool = True,
     distortion_novelty: str = DISTORTION_NOVELTY,
+    per_photo_weighting: bool = PER_PHOTO_WEIGHTING,
 ) -> CameraModel:
     """Train the classifier (and its open-set profiles) on enrollment images.
 
@@ -335,6 +377,9 @@ def train_camera_model(
         displacement curve within its covered radius against the camera's,
         standardised by both uncertainties, `distortion_novelty`) or
         ``"columns"`` (Mahalanobis on the classifier's columns, `openset`).
+    per_photo_weighting : bool
+        Scale the distortion group's fusion weight on each photo by its own
+        stated precision within the covered radius (`fusion.photo_reliability`).
 
     Returns
     -------
@@ -358,7 +403,8 @@ def train_camera_model(
         if pattern in tried:
             continue
         tried.add(pattern)
-        sub = _train_submodel(table, y, pattern, groups, seed, cross_validated_summary)
+        sub = _train_submodel(table, y, pattern, groups, seed, cross_validated_summary,
+                              per_photo_weighting)
         if sub is not None:
             submodels.append(sub)
         else:

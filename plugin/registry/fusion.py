@@ -54,12 +54,13 @@ def product_rule(
     floor : float
         Probabilities (and priors) are clipped to at least this before the
         logarithm.
-    weights : sequence of float, optional
+    weights : sequence of (float or numpy.ndarray), optional
         Exponent of each group's likelihood ratio ``P_i(w | x_i) / P_i(w)``: the
         weighted product (logarithmic opinion pool, Genest & Zidek 1986,
         "Combining probability distributions", Statistical Science 1(1)), which
         tempers a group whose probabilities are overconfident or not independent
-        of the others. Default all 1 (the product rule).
+        of the others; an (n,) array gives each row its own weight (the photo's
+        own reliability, `photo_reliability`). Default all 1 (the product rule).
 
     Returns
     -------
@@ -85,7 +86,8 @@ def product_rule(
         term = np.log(np.clip(np.asarray(p, dtype=float), floor, None))
         if group_priors is not None:
             term = term - np.log(np.clip(np.asarray(group_priors[i], dtype=float), floor, None))
-        log_p += (1.0 if weights is None else float(weights[i])) * term
+        weight = 1.0 if weights is None else np.asarray(weights[i], dtype=float)
+        log_p += (weight[:, None] if np.ndim(weight) else weight) * term
     if prior is not None:
         log_p += np.log(np.clip(np.asarray(prior, dtype=float), floor, None))
     log_p -= log_p.max(axis=1, keepdims=True)
@@ -99,6 +101,7 @@ def choose_weights(
     y: np.ndarray,
     classes: Sequence[str],
     candidates: Sequence[float],
+    row_factors: Sequence[np.ndarray | None] | None = None,
 ) -> tuple[tuple[float, ...], np.ndarray]:
     """Pool weights for `product_rule`, chosen on out-of-fold posteriors.
 
@@ -124,6 +127,9 @@ def choose_weights(
     classes : sequence of str
     candidates : sequence of float
         Weights to try.
+    row_factors : sequence of (numpy.ndarray or None), optional
+        Per group, an (n,) factor multiplying its weight on each row (the
+        photo's own reliability, `photo_reliability`); None = 1.
 
     Returns
     -------
@@ -136,13 +142,57 @@ def choose_weights(
     best: tuple[tuple[int, float], tuple[float, ...], np.ndarray] | None = None
     pairs = [(1.0, *([float(w)] * (len(parts) - 1))) for w in candidates]
     pairs += [(float(w), *([1.0] * (len(parts) - 1))) for w in candidates if float(w) != 1.0]
+    factors = list(row_factors) if row_factors is not None else [None] * len(parts)
     for weights in pairs:
-        fused = product_rule(parts, group_priors=priors, prior=priors[0], weights=weights)
-        errors = int(np.sum(fused.argmax(axis=1) != truth))
-        loss = float(-np.mean(np.log(np.clip(fused[np.arange(len(y)), truth],
-                                             PROBABILITY_FLOOR, None))))
-        if best is None or (errors, loss) < best[0]:
-            best = ((errors, loss), weights, fused)
+        per_row = [w if f is None else w * f for w, f in zip(weights, factors, strict=True)]
+        fused = product_rule(parts, group_priors=priors, prior=priors[0], weights=per_row)
+        score = out_of_fold_score(fused, truth)
+        if best is None or score < best[0]:
+            best = (score, weights, fused)
     if best is None:
         raise ValueError("candidates: at least one weight is required")
     return best[1], best[2]
+
+
+def out_of_fold_score(fused: np.ndarray, truth: np.ndarray) -> tuple[int, float]:
+    """(errors, log-loss) of a fused out-of-fold posterior: what the fusion's
+    choices minimise, in that order."""
+    errors = int(np.sum(fused.argmax(axis=1) != truth))
+    loss = float(-np.mean(np.log(np.clip(fused[np.arange(len(truth)), truth],
+                                         PROBABILITY_FLOOR, None))))
+    return errors, loss
+
+
+def photo_reliability(stated_std: np.ndarray, reference_std: float | None,
+                      spread: float = 0.0) -> np.ndarray:
+    """Per-photo factor on the distortion group's weight: the precision of the
+    photo's displacement as evidence of its camera relative to a typical
+    reference's, ``min(1, (spread² + reference_std²) / (spread² + stated_std²))``.
+
+    What separates a photo from its camera's mean is the camera's own
+    shot-to-shot spread plus the photo's measurement error; the weight of a
+    Gaussian log-likelihood scales with that total precision.  A photo measured
+    as well as a typical reference (or better) keeps the group's weight; one
+    whose lines leave an error much larger than the spread gets a fraction, so a
+    poorly measured k no longer outvotes the Kharrazi statistics as confidently
+    as a well measured one, while photos whose error is small beside the spread
+    (all of a simulated set's) keep it.  NaN (k stated without uncertainty) or
+    no `reference_std` gives 1.
+
+    Parameters
+    ----------
+    stated_std : numpy.ndarray
+        (n,) `FeatureTable.covered_displacement_std` of the photos.
+    reference_std : float or None
+        The references' median of the same.
+    spread : float
+        Pooled within-camera standard deviation of the displacement at r = 1
+        over the references (same unit, half-diagonals).
+    """
+    stated = np.asarray(stated_std, dtype=float)
+    if reference_std is None or not np.isfinite(reference_std) or reference_std <= 0:
+        return np.ones(len(stated))
+    spread2 = float(spread) ** 2 if np.isfinite(spread) else 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.minimum(1.0, (spread2 + reference_std**2) / (spread2 + stated**2))
+    return np.where(np.isfinite(factor), factor, 1.0)

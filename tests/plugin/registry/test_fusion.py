@@ -1,11 +1,13 @@
 """The product rule (Kittler et al. 1998) and late fusion against one concatenated SVM."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from lensprint.plugin.registry.classifier import FUSION_WEIGHTS, _fit_svm, train_camera_model
 from lensprint.plugin.registry.features import ImageMeasurement, build_feature_table
-from lensprint.plugin.registry.fusion import choose_weights, product_rule
+from lensprint.plugin.registry.fusion import choose_weights, photo_reliability, product_rule
 
 KHARRAZI_NAMES = tuple(f"stat_{i:02d}" for i in range(34))
 
@@ -128,3 +130,40 @@ def test_fused_submodel_records_its_weights(clusters, kharrazi_names):
     summary = train_camera_model(table, labels, seed=0).summary[0]
     assert summary.fusion == "product"
     assert 1.0 in summary.weights and set(summary.weights) <= set(FUSION_WEIGHTS)
+
+
+def test_photo_reliability_is_the_precision_relative_to_the_references():
+    factor = photo_reliability(np.array([0.001, 0.002, 0.004, np.nan, 0.0]), 0.002)
+    wide = photo_reliability(np.array([0.004]), 0.002, spread=0.004)
+    assert factor.tolist() == [1.0, 1.0, 0.25, 1.0, 1.0]
+    assert photo_reliability(np.array([0.5]), None).tolist() == [1.0]
+    assert wide[0] == pytest.approx((0.004**2 + 0.002**2) / (2 * 0.004**2))
+
+
+def test_product_rule_takes_a_weight_per_row():
+    a = np.array([[0.9, 0.1], [0.9, 0.1]])
+    b = np.array([[0.2, 0.8], [0.2, 0.8]])
+    fused = product_rule([a, b], weights=[np.array([1.0, 0.0]), 1.0])
+    assert np.allclose(fused[0], product_rule([a[:1], b[:1]])[0])
+    assert np.allclose(fused[1], b[1])  # the first group weighted out on row 1
+
+
+def test_fused_submodel_weights_distortion_per_photo(clusters, kharrazi_names):
+    measurements, labels = clusters(3, 10, seed=6)
+    table = build_feature_table(measurements, "all", kharrazi_names)
+    fused = train_camera_model(table, labels, seed=0).submodels[0]
+    assert fused.summary.fusion == "product"
+    # Kept only when it makes fewer out-of-fold errors on the references:
+    # either way the choice is recorded.
+    assert fused.summary.reference_displacement_std in (
+        None, pytest.approx(float(np.nanmedian(table.covered_displacement_std))))
+    fused = replace(fused, summary=replace(
+        fused.summary, reference_displacement_std=float(
+            np.nanmedian(table.covered_displacement_std)), displacement_spread=0.01))
+    vague = table.covered_displacement_std * 1e3  # k measured a thousand times worse
+    p_vague = fused.uncalibrated(table.values, vague)
+    kharrazi = fused.components[1].probabilities(table.values, fused.classes)
+    # With the distortion group weighted out, what is left is the Kharrazi group's answer.
+    assert (p_vague.argmax(axis=1) == kharrazi.argmax(axis=1)).all()
+    off = train_camera_model(table, labels, seed=0, per_photo_weighting=False).submodels[0]
+    assert off.summary.reference_displacement_std is None
