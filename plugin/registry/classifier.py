@@ -292,9 +292,11 @@ def _train_submodel(
             if reference_std is not None:
                 # Per-photo weighting is kept only where it makes fewer
                 # out-of-fold errors (then lower log-loss) on the references
-                # themselves: the stated k uncertainty tracks the real error on
-                # realdev (accuracy 91.2 -> 93.5 %), not on our simulator, whose
-                # stated uncertainty is no guide to its error (80.9 -> 76.4 %).
+                # themselves. Always on, the picture's `all` accuracy (5 refs,
+                # 3 splits) went 91.2 -> 93.5 % on realdev, whose stated k
+                # uncertainty tracks the real error, but 80.9 -> 76.4 % on our
+                # simulator, whose stated uncertainty is no guide to its error;
+                # chosen this way: 91.2 -> 91.6 % real, 80.7 % = 80.7 % simulated.
                 factors = [photo_reliability(table.covered_displacement_std[rows],
                                              reference_std, spread)
                            if FeatureGroup.DISTORTION in c.groups else None

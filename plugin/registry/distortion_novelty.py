@@ -38,12 +38,15 @@ reject (session 5: 0 % of strangers, real and simulated).  `openset.OpenSetTest`
 joins it to the conformal groups by a weighted union bound.
 
 Measured (leave one camera out, 5 references per camera, strangers / known
-photos with k measured, each tested against the camera the distortion
-classifier predicts; p <= 0.01): realdev 38.8 % / 2.7 % (80 / 299 photos;
-references' own leave-one-out 1.1 %), simulated 80.2 % / 1.2 % (81 / 242;
-references 6.1 %).  At 0.05: real 42.5 % / 5.4 % (references 8.4 %), simulated
-88.9 % / 6.2 % (references 14.6 %): the model is not exact, which is why it
-gets a small share of alpha.
+photos with k measured, bench/identify_real.py ``picture``): the distortion
+group alone at alpha = 0.05, realdev 40.0 % / 3.7 % (80 / 296 photos),
+simulated 87.7 % / 9.5 % (81 / 243; the Mahalanobis test on the columns
+rejected 0 % of strangers on both).  Before the references' scale
+(`reference_scale`), at p <= 0.01, known photos were rejected at 2.7 % real and
+1.2 % simulated, the references' own leave-one-out photos at 1.1 % and 6.1 %:
+the model is not exact, which is why it gets a small share of alpha beside the
+Kharrazi test.  Real known photos differ from the references in scene (realdev's
+README), so their rejection is measured, not guaranteed.
 """
 
 from __future__ import annotations
