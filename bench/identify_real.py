@@ -20,8 +20,10 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
    another enrolled camera (both forgers).  Per feature set (``kharrazi``,
    ``distortion``, ``all``): attributed correctly (``unknown_camera`` counts as
    wrong), the closed-set top camera, the picture-only top camera (before the
-   header signature conditions the probabilities), genuine flag rates, forged
-   flag rates, reliability diagram of the stated probability.
+   header signature conditions the probabilities), genuine flag rates (the
+   mismatch flags, ``genuine_mismatch_flagged``, apart from ``unknown_camera``,
+   and ``unknown_camera`` split by whether the closed-set camera was right),
+   forged flag rates, reliability diagram of the stated probability.
 2. ``open_set``: each camera left out in turn (references of the others from the
    first split): share of its photos rejected as ``unknown_camera`` and share of
    the enrolled cameras' test photos rejected; ``*_by_picture`` the same for the
@@ -71,6 +73,7 @@ REALDEV = ROOT.parent / "shared" / "realdev"
 RESULTS = ROOT / "bench" / "results"
 FEATURE_SETS = ("kharrazi", "distortion", "all")
 FORGERS = ("piexif", "in_place")
+MISMATCH_FLAGS = ("exif_model_mismatch", "quantization_mismatch", "header_mismatch")
 SIMULATED_CAMERAS = ("Canon PowerShot A80", "Casio EX-Z4", "Ricoh Caplio GX", "Canon IXUS 55",
                      "Olympus C-50Z")
 
@@ -148,6 +151,15 @@ def _split_figures(rows: list[Row], truth: dict[str, str], claims: dict[str, tup
         "picture_only_correct": float(sum(r.picture_only == truth[r.path] for r in genuine)
                                       / len(genuine)),
         "genuine_unknown": rate(genuine, ("unknown_camera",)),
+        # unknown_camera on a genuine photo whose closed-set camera was right (what
+        # alpha bounds) and on one it was wrong (a wrong attribution spared).
+        "genuine_unknown_when_closed_set_right": rate(
+            [r for r in genuine if r.best_label == truth[r.path]], ("unknown_camera",)),
+        "genuine_unknown_when_closed_set_wrong": rate(
+            [r for r in genuine if r.best_label != truth[r.path]], ("unknown_camera",)),
+        # Q1 of session 5: the mismatch flags on genuine photos, apart from
+        # unknown_camera (a known-camera rejection).
+        "genuine_mismatch_flagged": rate(genuine, MISMATCH_FLAGS),
         "genuine_flagged": rate(genuine, GENUINE_FLAGS),
         "genuine_flag_rates": {f: rate(genuine, (f,)) for f in GENUINE_FLAGS},
         "genuine_p_at_least_0_8": float(sum(
@@ -192,6 +204,8 @@ def main() -> None:
     parser.add_argument("--simulated", type=int, default=0, metavar="N",
                         help="simulated photos per camera instead of realdev")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--prepare-only", action="store_true",
+                        help="stop after analysing the photos and forged copies (cached)")
     args = parser.parse_args()
     started = time.time()
     kind = f"simulated{args.simulated}" if args.simulated else "real"
@@ -218,6 +232,8 @@ def main() -> None:
         shutil.move(partial, base)
     print(f"analysed {sum(map(len, photos.values()))} photos and {len(forged)} forged copies "
           f"({time.time() - started:.0f} s)", flush=True)
+    if args.prepare_only:
+        return
     previous = json.loads(out.read_text(encoding="utf-8")) if out.exists() else {}
     print("  picture evidence alone (feature table):", flush=True)
     picture = picture_figures(*load_pool(base, photos), refs=args.refs, repeats=args.repeats,

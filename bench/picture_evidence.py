@@ -5,7 +5,9 @@ Used by ``bench/identify_real.py`` for realdev and its simulated set:
 
 - ``splits``: R seeded splits with ``refs`` references per camera; per feature set
   the closed-set accuracy of the picture's top camera, its share rejected as
-  ``unknown_camera`` (a known camera's photo: false rejection), and the
+  ``unknown_camera`` (a known camera's photo: false rejection; also apart for
+  the photos the closed set attributes rightly, which alpha bounds, and wrongly,
+  whose rejection spares a wrong attribution), and the
   reliability diagram with its expected calibration error (ECE, Naeini, Cooper &
   Hauskrecht 2015: the bin-size-weighted mean gap between stated probability and
   accuracy) of the stated top probability;
@@ -81,9 +83,19 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
         correct.append(hits[scorable])
         rejected.append(predictions.unknown[scorable])
     stated_all, correct_all = np.concatenate(stated), np.concatenate(correct)
+    rejected_all = np.concatenate(rejected)
     return {"accuracy": float(np.mean(per_camera)),
-            "known_rejected": float(np.concatenate(rejected).mean()),
+            "known_rejected": float(rejected_all.mean()),
+            # A known photo the closed set attributes to the wrong camera and the
+            # open set then rejects is spared a wrong attribution: apart from the
+            # correctly attributed ones, which alpha bounds.
+            "known_rejected_when_correct": _mean_or_none(rejected_all[correct_all]),
+            "known_rejected_when_wrong": _mean_or_none(rejected_all[~correct_all]),
             "reliability": reliability_diagram(stated_all, correct_all)}
+
+
+def _mean_or_none(values: np.ndarray) -> float | None:
+    return float(values.mean()) if values.size else None
 
 
 def picture_figures(measurements, labels, refs: int, repeats: int, seed: int) -> dict:

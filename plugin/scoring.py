@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from sqlalchemy import delete, select
@@ -37,7 +38,7 @@ from lensprint.plugin.registry.header_profiles import (
     learn_header_profile,
 )
 from lensprint.plugin.registry.names import CameraName, normalise_camera, same_camera
-from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD
+from lensprint.plugin.registry.openset import DEFAULT_LOW_CONFIDENCE_THRESHOLD, OpenSetVerdict
 from lensprint.plugin.registry.zoom import ZoomRange
 from lensprint.plugin.training import (
     current_model,
@@ -116,12 +117,16 @@ class _Verdict:
 
 def _attribute(predictions, index: int, picture: dict[str, float],
                header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
-               details: dict, unenrolled: str | None = None) -> _Verdict:
+               details: dict, retest: Callable[[str], OpenSetVerdict] | None = None,
+               unenrolled: str | None = None) -> _Verdict:
     """The picture's closed-set answer conditioned on the header signature: cameras
     whose header profile the file contradicts get probability 0; a file whose
     header fits no enrolled camera, or whose EXIF names a camera that is not
     enrolled (``unenrolled``, the reason; see `exif_claim`), is ``unknown_camera``
-    (the reasons, in ``details["open_set"]``, name the evidence that rejected it)."""
+    (the reasons, in ``details["open_set"]``, name the evidence that rejected it).
+    When the header moves the attribution to another camera, the picture's
+    open-set test is taken again against that camera (`retest`): the photo must
+    fit the camera it is attributed to, not the one its header excluded."""
     label = predictions.predicted[index]
     probability = float(predictions.top_probability[index])
     probability = probability if math.isfinite(probability) else None
@@ -131,6 +136,12 @@ def _attribute(predictions, index: int, picture: dict[str, float],
     if predictions.group_p[index]:
         details["open_set_p"] = _finite(predictions.open_set_p[index])
         details["open_set_group_p"] = predictions.group_p[index]
+    # Which evidence the open-set verdict rests on, and whether the picture's
+    # test could have rejected this photo at all (too few references: then its
+    # acceptance says nothing, and only the header stands for the open set).
+    details["open_set_basis"] = open_set_basis(predictions.group_p[index], bool(header_checks))
+    can_reject = predictions.open_set_can_reject
+    details["picture_can_reject"] = bool(can_reject[index]) if can_reject is not None else None
     if unknown:
         details["open_set"] = f"picture: {predictions.open_set_reason[index]}"
     probabilities = picture
@@ -144,7 +155,10 @@ def _attribute(predictions, index: int, picture: dict[str, float],
         elif header.excluded:
             details["picture_only"] = {"camera": label, "probability": probability}
             probabilities = header.probabilities
-            label = max(probabilities, key=probabilities.get)
+            moved = max(probabilities, key=probabilities.get)
+            if moved != label and retest is not None:
+                unknown = _retested(retest(moved), details)
+            label = moved
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
     if picture and unenrolled is not None:
@@ -154,6 +168,26 @@ def _attribute(predictions, index: int, picture: dict[str, float],
                                                       else None, unenrolled)))
         unknown = True
     return _Verdict(label, probability, probabilities, unknown, low)
+
+
+def _retested(verdict: OpenSetVerdict, details: dict) -> bool:
+    """Record the picture's open-set verdict against the header's camera."""
+    unknown = bool(verdict.rejected[0])
+    details["picture_rejected"] = unknown
+    details["open_set_p"] = _finite(verdict.p_value[0])
+    details["open_set_group_p"] = verdict.group_p[0]
+    details["picture_can_reject"] = bool(verdict.can_reject[0])
+    details.pop("open_set", None)
+    if unknown:
+        details["open_set"] = f"picture: {verdict.reason[0]}"
+    return unknown
+
+
+def open_set_basis(group_p: dict[str, float], header_checked: bool) -> list[str]:
+    """The evidence an open-set verdict rests on: the header signature when
+    enrolled cameras' header profiles were checked, then each picture group
+    that was tested (``distortion`` only when k was measured)."""
+    return (["header signature"] if header_checked else []) + sorted(group_p)
 
 
 def _finite(value: float) -> float | None:
@@ -274,8 +308,13 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
         header_checks = {c: header_check(image.header_signature, header_profiles.get(c),
                                          names[c].display) for c in names}
         claimed = _exif_camera(image)
-        verdict = _attribute(predictions, index, picture, header_checks, details,
-                             unenrolled_claim(claimed, enrolled_names))
+        verdict = _attribute(
+            predictions, index, picture, header_checks, details,
+            lambda camera, i=index: model.open_set.evaluate(
+                table.values[[i]], [camera], table.rows([i])),
+            unenrolled_claim(claimed, enrolled_names))
+        if claimed is not None:  # tested against the enrolled names (`exif_claim`)
+            details["open_set_basis"] = [*details["open_set_basis"], "EXIF camera claim"]
         label, probability = verdict.label, verdict.probability
         probabilities = verdict.probabilities
         camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None

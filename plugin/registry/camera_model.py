@@ -25,20 +25,23 @@ from sklearn.calibration import CalibratedClassifierCV
 
 from lensprint.plugin.registry.calibration import apply_temperature
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, best_pattern
-from lensprint.plugin.registry.fusion import product_rule
+from lensprint.plugin.registry.fusion import photo_reliability, product_rule
 from lensprint.plugin.registry.openset import (
     DEFAULT_LOW_CONFIDENCE_THRESHOLD,
     OpenSetTest,
     low_confidence,
 )
 
+# /7: the distortion group's open-set test reads the photo's own stated k
+# uncertainty (distortion_novelty.CurveNovelty), joined by a weighted union
+# bound; a group classifier is neutral on a camera it does not know.
 # /6: per-group conformal open-set test (openset.OpenSetTest) replaces the
 # sub-models' distortion profiles; posterior temperature (calibration).
 # /5: classifier coordinates (registry.stabilise), wider C/gamma grid; /4: weighted
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/6"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/7"
 
 
 class ModelFormatError(ValueError):
@@ -82,10 +85,12 @@ class SubModelSummary:
         Feature groups it uses.
     feature_names : tuple of str
     classes : tuple of str
-        Classes it can predict (those every group classifier knows, with >=
-        `MIN_IMAGES_PER_CLASS` images having all its groups).
+        Classes it can predict: those any of its group classifiers knows (a
+        group classifier is neutral on a class it does not know,
+        `GroupClassifier.fusion_terms`).
     n_per_class : dict
-        Training images per class having all its groups.
+        Training images per class having all its groups (the fusion weights and
+        temperature are chosen on those of the classes every group knows).
     C, gamma : float or None
         SVM hyper-parameters of its single group classifier; None when fused
         (see `components`).
@@ -108,6 +113,14 @@ class SubModelSummary:
         `calibration.reliability_diagram` of the out-of-fold top probabilities
         after the temperature (slightly optimistic: T was fitted on them); None
         when no out-of-fold posteriors could be computed.
+    reference_displacement_std : float or None
+        The references' median stated displacement uncertainty within the
+        covered radius: each photo's distortion weight is scaled by its own
+        precision relative to it (`fusion.photo_reliability`); None = no
+        per-photo weighting.
+    displacement_spread : float
+        The references' pooled within-camera standard deviation of the
+        displacement at r = 1 (`fusion.photo_reliability`).
     """
 
     groups: tuple[str, ...]
@@ -123,6 +136,8 @@ class SubModelSummary:
     weights: tuple[float, ...] = (1.0,)
     temperature: float = 1.0
     reliability: dict | None = None
+    reference_displacement_std: float | None = None
+    displacement_spread: float = 0.0
 
 
 def class_columns(fitted_classes: Sequence, classes: Sequence[str]) -> list[int]:
@@ -162,6 +177,37 @@ class GroupClassifier:
     def prior_of(self, classes: Sequence[str]) -> np.ndarray:
         return self.prior[class_columns(self.classifier.classes_, classes)]
 
+    def fusion_terms(self, values: np.ndarray, classes: Sequence[str]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior and prior of `classes` for the product rule, neutral on the
+        classes this classifier was not trained on.
+
+        A camera with fewer than `MIN_IMAGES_PER_CLASS` references where this
+        group was measured (k measured on 1 of 10 Redmi 4 photos) gets the
+        likelihood ratio 1: the prior-weighted mean of the known cameras'
+        ratios, so this group neither favours nor excludes it, and the other
+        groups decide between it and the rest.  On the known classes both are
+        renormalised to sum to 1 (the ratio's mean is then 1); with every class
+        known that changes nothing, the product rule renormalising anyway.
+
+        Returns
+        -------
+        posterior, prior : numpy.ndarray
+            (n, len(classes)) each; 1 in both on the unknown classes.
+        """
+        own = {str(c) for c in self.classifier.classes_}
+        known = [j for j, c in enumerate(classes) if c in own]
+        n = len(values)
+        posterior = np.ones((n, len(classes)))
+        prior = np.ones((n, len(classes)))
+        if known:
+            names = [classes[j] for j in known]
+            p = self.probabilities(values, names)
+            posterior[:, known] = p / np.clip(p.sum(axis=1, keepdims=True), 1e-300, None)
+            q = self.prior_of(names)
+            prior[:, known] = q / q.sum()
+        return posterior, prior
+
 
 @dataclass(frozen=True)
 class SubModel:
@@ -177,7 +223,8 @@ class SubModel:
     classes : tuple of str
         Column order of its probabilities and of `profiles`.
     prior : numpy.ndarray
-        Class frequencies of its training images (those having all its groups).
+        Class frequencies of the enrolled images (per class, the most images any
+        of its group classifiers was trained on).
     summary : SubModelSummary
     """
 
@@ -188,20 +235,33 @@ class SubModel:
     prior: np.ndarray
     summary: SubModelSummary
 
-    def probabilities(self, values: np.ndarray) -> np.ndarray:
-        """(n, len(classes)) calibrated probabilities of full table rows."""
-        return apply_temperature(self.uncalibrated(values), self.summary.temperature)
+    def probabilities(self, values: np.ndarray,
+                      displacement_std: np.ndarray | None = None) -> np.ndarray:
+        """(n, len(classes)) calibrated probabilities of full table rows
+        (`displacement_std`: the rows' `FeatureTable.covered_displacement_std`)."""
+        return apply_temperature(self.uncalibrated(values, displacement_std),
+                                 self.summary.temperature)
 
-    def uncalibrated(self, values: np.ndarray) -> np.ndarray:
+    def uncalibrated(self, values: np.ndarray,
+                     displacement_std: np.ndarray | None = None) -> np.ndarray:
         """The posterior before the temperature: the single group classifier's
-        (renormalised over `classes`), or the weighted product rule of all."""
-        parts = [c.probabilities(values, self.classes) for c in self.components]
-        if len(parts) == 1:
-            p = parts[0]
+        (renormalised over `classes`), or the weighted product rule of all, the
+        distortion group's weight scaled per photo by its own stated precision
+        when the sub-model was trained so and `displacement_std` is given."""
+        if len(self.components) == 1:
+            p = self.components[0].probabilities(values, self.classes)
             return p / p.sum(axis=1, keepdims=True)
+        terms = [c.fusion_terms(values, self.classes) for c in self.components]
+        weights: list = list(self.summary.weights)
+        if displacement_std is not None and self.summary.reference_displacement_std:
+            factor = photo_reliability(displacement_std,
+                                       self.summary.reference_displacement_std,
+                                       self.summary.displacement_spread)
+            weights = [w * factor if FeatureGroup.DISTORTION in c.groups else w
+                       for w, c in zip(weights, self.components, strict=True)]
         return product_rule(
-            parts, group_priors=[c.prior_of(self.classes) for c in self.components],
-            prior=self.prior, weights=self.summary.weights,
+            [t[0] for t in terms], group_priors=[t[1] for t in terms],
+            prior=self.prior, weights=weights,
         )
 
 
@@ -229,6 +289,9 @@ class Predictions:
         Per image, feature group -> its conformal p-value under the predicted camera.
     open_set_reason : tuple of (str or None)
         Why a rejected image was rejected (the group and its p-value).
+    open_set_can_reject : numpy.ndarray of bool
+        Whether the open-set test could have rejected the image at all (False:
+        too few references for its tested groups; an acceptance says nothing).
     low_confidence : numpy.ndarray of bool
     groups_used : tuple of (tuple of str or None)
     """
@@ -244,6 +307,7 @@ class Predictions:
     open_set_reason: tuple[str | None, ...]
     low_confidence: np.ndarray
     groups_used: tuple[tuple[str, ...] | None, ...]
+    open_set_can_reject: np.ndarray | None = None
 
 
 def group_names(pattern: frozenset[FeatureGroup]) -> tuple[str, ...]:
@@ -341,7 +405,9 @@ class CameraModel:
             if rows.size == 0:
                 continue
             values = table.values[rows]
-            sub_probabilities = sub.probabilities(values)
+            stated = (None if table.covered_displacement_std is None
+                      else table.covered_displacement_std[rows])
+            sub_probabilities = sub.probabilities(values, stated)
             full = np.zeros((rows.size, len(self.classes)))
             for j, label in enumerate(sub.classes):
                 full[:, self.classes.index(label)] = sub_probabilities[:, j]
@@ -357,7 +423,7 @@ class CameraModel:
                 predicted[i] = self.classes[int(np.argmax(probabilities[i]))]
         low = np.zeros(n, dtype=bool)
         low[scorable] = low_confidence(probabilities[scorable], low_confidence_threshold)
-        verdict = self.open_set.evaluate(table.values, predicted)
+        verdict = self.open_set.evaluate(table.values, predicted, table)
         return Predictions(
             classes=self.classes,
             probabilities=probabilities,
@@ -370,4 +436,5 @@ class CameraModel:
             open_set_reason=verdict.reason,
             low_confidence=low,
             groups_used=tuple(groups_used),
+            open_set_can_reject=verdict.can_reject & scorable,
         )

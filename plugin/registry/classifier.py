@@ -83,9 +83,19 @@ from lensprint.plugin.registry.camera_model import (
     class_columns,
     group_names,
 )
+from lensprint.plugin.registry.distortion_novelty import fit_curve_novelty
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
-from lensprint.plugin.registry.fusion import choose_weights
-from lensprint.plugin.registry.openset import DEFAULT_ALPHA, fit_open_set
+from lensprint.plugin.registry.fusion import (
+    choose_weights,
+    out_of_fold_score,
+    photo_reliability,
+)
+from lensprint.plugin.registry.openset import (
+    DEFAULT_ALPHA,
+    MIN_IMAGES_FOR_PROFILE,
+    PRIOR_IMAGES,
+    fit_open_set,
+)
 
 __all__ = [
     "C_GRID", "FUSION_WEIGHTS", "GAMMA_FACTORS", "MAX_CV_FOLDS", "MIN_IMAGES_PER_CLASS",
@@ -108,6 +118,20 @@ GAMMA_FACTORS = (0.01, 0.1, 1.0, 10.0)
 # that group out. Chosen per sub-model by the
 # out-of-fold errors, then log-loss, of the fused prediction (`fusion.choose_weights`).
 FUSION_WEIGHTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
+# The distortion group's open-set test (`train_camera_model`).  "curve" (the
+# photo's displacement curve against the camera's, standardised by both stated
+# uncertainties, `distortion_novelty`) rejects strangers the other groups miss
+# (picture only, product path: real 12 -> 40 %, simulated 1 -> 46 %), but on
+# real photos it rejects genuine ones well above alpha: known rejected 4.1 ->
+# 7.7 %, attributed correctly 97.6 -> 94.0 %, both past the issue's targets
+# (bench/results/identify_real_curve.json).  Its parametric p-value assumes the
+# stated k uncertainty is the whole error, which curved objects taken as lines
+# break (bench/distortion_sfm_errors.py).  So the default stays the columns test
+# until that holds on real photos.
+DISTORTION_NOVELTIES = ("curve", "columns")
+DISTORTION_NOVELTY = "columns"
+# Whether fused sub-models weight the distortion group per photo (`train_camera_model`).
+PER_PHOTO_WEIGHTING = True
 
 
 def _cv_folds(y: np.ndarray, seed: int) -> StratifiedKFold:
@@ -212,6 +236,13 @@ def _out_of_fold_probabilities(
     return parts, [priors] * len(components)
 
 
+def _within_camera_std(x: np.ndarray, y: np.ndarray) -> float:
+    """Pooled within-camera standard deviation of one column."""
+    residuals = np.concatenate([x[y == c] - x[y == c].mean() for c in np.unique(y)])
+    dof = max(len(residuals) - len(np.unique(y)), 1)
+    return float(np.sqrt(np.sum(residuals**2) / dof))
+
+
 def _train_submodel(
     table: FeatureTable,
     labels: np.ndarray,
@@ -219,6 +250,7 @@ def _train_submodel(
     groups: dict[frozenset[FeatureGroup], GroupClassifier | None],
     seed: int,
     cross_validated_summary: bool,
+    per_photo_weighting: bool = True,
 ) -> SubModel | None:
     blocks = _evidence_blocks(pattern)
     for block in blocks:
@@ -228,12 +260,18 @@ def _train_submodel(
     if any(c is None for c in components):
         return None
     columns, rows = _usable(table, labels, pattern)
-    known = set.intersection(*(set(c.summary.classes) for c in components))  # type: ignore[union-attr]
+    summaries = [c.summary for c in components]  # type: ignore[union-attr]
+    # The sub-model names every camera one of its groups knows; a group that
+    # does not know a camera (too few references with it measured) is neutral on
+    # it (`GroupClassifier.fusion_terms`). Fusion weights and temperature are
+    # chosen on the rows every group knows.
+    known = set.intersection(*(set(s.classes) for s in summaries))
     rows &= np.isin(labels, sorted(known))
     values, y = table.values[rows], labels[rows]
-    classes = tuple(sorted(set(y.tolist())))
-    if len(classes) < 2:
+    trained = tuple(sorted(set(y.tolist())))
+    if len(trained) < 2:
         return None
+    classes = tuple(sorted(set().union(*(s.classes for s in summaries))))
     x = values[:, list(columns)]
     folds = _cv_folds(y, seed)
     single = len(components) == 1
@@ -247,31 +285,55 @@ def _train_submodel(
     # them (a class with too few images) the plain product rule and T = 1 are used.
     weights: tuple[float, ...] = (1.0,) * len(components)
     temperature, reliability = 1.0, None
-    oof = _out_of_fold_probabilities(values, y, classes, components, folds, seed)  # type: ignore[arg-type]
-    if not single and len(classes) < max(len(c.summary.classes)  # type: ignore[union-attr]
-                                         for c in components):
-        # A fusion that leaves out a camera whose k was too rarely measured among
-        # its references would force that camera's photos onto others: they are
-        # scored by the sub-model without distortion instead. Measured on realdev
-        # with 5 references (k measured on 1 of 10 Redmi 4 photos): all features
-        # 84.1 % -> 89.3 %, the Kharrazi figure.
-        return None
+    oof = _out_of_fold_probabilities(values, y, trained, components, folds, seed)  # type: ignore[arg-type]
+    reference_std, spread = None, 0.0
+    if (oof is not None and not single and per_photo_weighting
+            and table.covered_displacement_std is not None):
+        stated = table.covered_displacement_std[rows]
+        if np.isfinite(stated).any():
+            reference_std = float(np.nanmedian(stated))
+            spread = _within_camera_std(values[:, table.groups[FeatureGroup.DISTORTION][0]], y)
     if oof is not None:
         if single:
             fused = oof[0][0] / oof[0][0].sum(axis=1, keepdims=True)
         else:
-            weights, fused = choose_weights(*oof, y, classes, FUSION_WEIGHTS)
+            weights, fused = choose_weights(*oof, y, trained, FUSION_WEIGHTS)
+            if reference_std is not None:
+                # Per-photo weighting is kept only where it makes fewer
+                # out-of-fold errors (then lower log-loss) on the references
+                # themselves. Always on, the picture's `all` accuracy (5 refs,
+                # 3 splits) went 91.2 -> 93.5 % on realdev, whose stated k
+                # uncertainty tracks the real error, but 80.9 -> 76.4 % on our
+                # simulator, whose stated uncertainty is no guide to its error;
+                # chosen this way: 91.2 -> 91.6 % real, 80.7 % = 80.7 % simulated.
+                factors = [photo_reliability(table.covered_displacement_std[rows],
+                                             reference_std, spread)
+                           if FeatureGroup.DISTORTION in c.groups else None
+                           for c in components]  # type: ignore[union-attr]
+                weighted, fused_weighted = choose_weights(*oof, y, trained, FUSION_WEIGHTS,
+                                                          factors)
+                truth_index = np.array([trained.index(c) for c in y])
+                if (out_of_fold_score(fused_weighted, truth_index)
+                        < out_of_fold_score(fused, truth_index)):
+                    weights, fused = weighted, fused_weighted
+                else:
+                    reference_std = None
             if cross_validated_summary:
                 # Slightly optimistic: the weight was chosen on these same folds.
-                predicted = np.asarray(classes)[fused.argmax(axis=1)]
+                predicted = np.asarray(trained)[fused.argmax(axis=1)]
                 matrix = confusion_matrix(y, predicted, labels=list(classes))
                 cv_confusion = tuple(tuple(int(v) for v in r) for r in matrix)
-        truth = np.array([classes.index(c) for c in y])
+        truth = np.array([trained.index(c) for c in y])
         temperature = fit_temperature(fused, truth)
         calibrated = apply_temperature(fused, temperature)
         reliability = reliability_diagram(calibrated.max(axis=1),
                                           calibrated.argmax(axis=1) == truth)
     counts = np.array([np.sum(y == c) for c in classes], dtype=float)
+    # The fused prior: each camera's enrolled images (the most any group saw),
+    # not only those with every group measured, which would count against a
+    # camera the very measurements it lacks.
+    enrolled = np.array([max(s.n_per_class.get(c, 0) for s in summaries) for c in classes],
+                        dtype=float)
     summary = SubModelSummary(
         groups=group_names(pattern),
         feature_names=tuple(table.columns[i] for i in columns),
@@ -286,8 +348,10 @@ def _train_submodel(
         weights=weights,
         temperature=temperature,
         reliability=reliability,
+        reference_displacement_std=reference_std,
+        displacement_spread=spread,
     )
-    return SubModel(pattern, columns, components, classes, counts / counts.sum(),  # type: ignore[arg-type]
+    return SubModel(pattern, columns, components, classes, enrolled / enrolled.sum(),  # type: ignore[arg-type]
                     summary)
 
 
@@ -298,6 +362,8 @@ def train_camera_model(
     patterns: Sequence[frozenset[FeatureGroup]] | None = None,
     alpha: float = DEFAULT_ALPHA,
     cross_validated_summary: bool = True,
+    distortion_novelty: str = DISTORTION_NOVELTY,
+    per_photo_weighting: bool = PER_PHOTO_WEIGHTING,
 ) -> CameraModel:
     """Train the classifier (and its open-set profiles) on enrollment images.
 
@@ -317,6 +383,14 @@ def train_camera_model(
         rejected as ``unknown_camera`` with probability at most this.
     cross_validated_summary : bool
         Also compute the cross-validated confusion matrix for the summary.
+    distortion_novelty : str
+        The distortion group's open-set test: ``"curve"`` (the photo's
+        displacement curve within its covered radius against the camera's,
+        standardised by both uncertainties, `distortion_novelty`) or
+        ``"columns"`` (Mahalanobis on the classifier's columns, `openset`).
+    per_photo_weighting : bool
+        Scale the distortion group's fusion weight on each photo by its own
+        stated precision within the covered radius (`fusion.photo_reliability`).
 
     Returns
     -------
@@ -340,7 +414,8 @@ def train_camera_model(
         if pattern in tried:
             continue
         tried.add(pattern)
-        sub = _train_submodel(table, y, pattern, groups, seed, cross_validated_summary)
+        sub = _train_submodel(table, y, pattern, groups, seed, cross_validated_summary,
+                              per_photo_weighting)
         if sub is not None:
             submodels.append(sub)
         else:
@@ -359,17 +434,26 @@ def train_camera_model(
         classes=classes,
         n_per_class={c: int(np.sum(y == c)) for c in classes},
         submodels=tuple(sorted(submodels, key=lambda s: -len(s.pattern))),
-        open_set=fit_open_set(table.values, y, novelty_groups(table), alpha),
+        open_set=fit_open_set(
+            table.values, y, novelty_groups(table, distortion_novelty), alpha,
+            [fit_curve_novelty(table, y, "distortion", MIN_IMAGES_FOR_PROFILE, PRIOR_IMAGES)
+             if distortion_novelty == "curve" and FeatureGroup.DISTORTION in table.groups
+             else None]),
     )
 
 
-def novelty_groups(table: FeatureTable) -> list[tuple[str, tuple[int, ...], int | None]]:
-    """The open-set test's feature groups (name, columns, dimensions): the
-    distortion group on its standardised k1, k2 (and focal length), the Kharrazi
-    group on its 34 standardised statistics (see `openset` for why not fewer)."""
+def novelty_groups(table: FeatureTable, distortion_novelty: str = DISTORTION_NOVELTY
+                   ) -> list[tuple[str, tuple[int, ...], int | None]]:
+    """The open-set test's column-space feature groups (name, columns,
+    dimensions): the distortion group on its standardised columns (and focal
+    length) when `distortion_novelty` is ``"columns"`` (``"curve"`` tests it
+    by `distortion_novelty.fit_curve_novelty` instead), the Kharrazi group on
+    its 34 standardised statistics (see `openset` for why not fewer)."""
+    if distortion_novelty not in DISTORTION_NOVELTIES:
+        raise ValueError(f"distortion_novelty: one of {DISTORTION_NOVELTIES}")
     out: list[tuple[str, tuple[int, ...], int | None]] = []
     lens = frozenset(g for g in (FeatureGroup.DISTORTION, FeatureGroup.FOCAL) if g in table.groups)
-    if FeatureGroup.DISTORTION in lens:
+    if FeatureGroup.DISTORTION in lens and distortion_novelty == "columns":
         out.append(("distortion", table.columns_of(lens), None))
     if FeatureGroup.KHARRAZI in table.groups:
         out.append(("kharrazi", table.columns_of(frozenset({FeatureGroup.KHARRAZI})), None))
