@@ -118,11 +118,12 @@ class _Verdict:
 def _attribute(predictions, index: int, picture: dict[str, float],
                header_checks: dict[str, tuple[consistency.Check, tuple[str, ...]]],
                details: dict, retest: Callable[[str], OpenSetVerdict] | None = None,
-               unenrolled: str | None = None) -> _Verdict:
+               claimed: CameraName | None = None,
+               enrolled: EnrolledNames | None = None) -> _Verdict:
     """The picture's closed-set answer conditioned on the header signature: cameras
     whose header profile the file contradicts get probability 0; a file whose
-    header fits no enrolled camera, or whose EXIF names a camera that is not
-    enrolled (``unenrolled``, the reason; see `exif_claim`), is ``unknown_camera``
+    header fits no enrolled camera, or whose EXIF names a camera (``claimed``)
+    that is not among the ``enrolled`` names (see `exif_claim`), is ``unknown_camera``
     (the reasons, in ``details["open_set"]``, name the evidence that rejected it).
     When the header moves the attribution to another camera, the picture's
     open-set test is taken again against that camera (`retest`): the photo must
@@ -130,20 +131,17 @@ def _attribute(predictions, index: int, picture: dict[str, float],
     label = predictions.predicted[index]
     probability = float(predictions.top_probability[index])
     probability = probability if math.isfinite(probability) else None
-    unknown = bool(predictions.unknown[index])
     low = bool(predictions.low_confidence[index])
-    details["picture_rejected"] = unknown
-    if predictions.group_p[index]:
-        details["open_set_p"] = _finite(predictions.open_set_p[index])
-        details["open_set_group_p"] = predictions.group_p[index]
     # Which evidence the open-set verdict rests on, and whether the picture's
     # test could have rejected this photo at all (too few references: then its
     # acceptance says nothing, and only the header stands for the open set).
-    details["open_set_basis"] = open_set_basis(predictions.group_p[index], bool(header_checks))
+    details["open_set_basis"] = open_set_basis(predictions.group_p[index], bool(header_checks),
+                                               claimed is not None)
     can_reject = predictions.open_set_can_reject
-    details["picture_can_reject"] = bool(can_reject[index]) if can_reject is not None else None
-    if unknown:
-        details["open_set"] = f"picture: {predictions.open_set_reason[index]}"
+    unknown = _record_picture_verdict(
+        details, bool(predictions.unknown[index]), predictions.open_set_p[index],
+        predictions.group_p[index], predictions.open_set_reason[index],
+        bool(can_reject[index]) if can_reject is not None else None)
     probabilities = picture
     if picture:
         header = condition_on_header(picture, header_checks)
@@ -157,10 +155,14 @@ def _attribute(predictions, index: int, picture: dict[str, float],
             probabilities = header.probabilities
             moved = max(probabilities, key=probabilities.get)
             if moved != label and retest is not None:
-                unknown = _retested(retest(moved), details)
+                again = retest(moved)
+                unknown = _record_picture_verdict(
+                    details, bool(again.rejected[0]), again.p_value[0], again.group_p[0],
+                    again.reason[0], bool(again.can_reject[0]))
             label = moved
             probability = probabilities[label]
             low = probability < DEFAULT_LOW_CONFIDENCE_THRESHOLD
+    unenrolled = unenrolled_claim(claimed, enrolled) if enrolled is not None else None
     if picture and unenrolled is not None:
         details["exif_claim"] = unenrolled
         details.setdefault("picture_only", {"camera": label, "probability": probability})
@@ -170,24 +172,32 @@ def _attribute(predictions, index: int, picture: dict[str, float],
     return _Verdict(label, probability, probabilities, unknown, low)
 
 
-def _retested(verdict: OpenSetVerdict, details: dict) -> bool:
-    """Record the picture's open-set verdict against the header's camera."""
-    unknown = bool(verdict.rejected[0])
-    details["picture_rejected"] = unknown
-    details["open_set_p"] = _finite(verdict.p_value[0])
-    details["open_set_group_p"] = verdict.group_p[0]
-    details["picture_can_reject"] = bool(verdict.can_reject[0])
-    details.pop("open_set", None)
-    if unknown:
-        details["open_set"] = f"picture: {verdict.reason[0]}"
-    return unknown
+def _record_picture_verdict(details: dict, rejected: bool, p_value: float,
+                            group_p: dict[str, float], reason: str | None,
+                            can_reject: bool | None) -> bool:
+    """Record the picture's open-set verdict (against the predicted camera, or again
+    against the header's) in ``details``, replacing an earlier one; return
+    ``rejected``."""
+    details["picture_rejected"] = rejected
+    for key in ("open_set_p", "open_set_group_p", "open_set"):
+        details.pop(key, None)
+    if group_p:
+        details["open_set_p"] = _finite(p_value)
+        details["open_set_group_p"] = group_p
+    details["picture_can_reject"] = can_reject
+    if rejected:
+        details["open_set"] = f"picture: {reason}"
+    return rejected
 
 
-def open_set_basis(group_p: dict[str, float], header_checked: bool) -> list[str]:
+def open_set_basis(group_p: dict[str, float], header_checked: bool,
+                   claim_tested: bool = False) -> list[str]:
     """The evidence an open-set verdict rests on: the header signature when
     enrolled cameras' header profiles were checked, then each picture group
-    that was tested (``distortion`` only when k was measured)."""
-    return (["header signature"] if header_checked else []) + sorted(group_p)
+    that was tested (``distortion`` only when k was measured), then the EXIF
+    camera claim when the file names a camera (tested against the enrolled names)."""
+    return ((["header signature"] if header_checked else []) + sorted(group_p)
+            + (["EXIF camera claim"] if claim_tested else []))
 
 
 def _finite(value: float) -> float | None:
@@ -312,9 +322,7 @@ def score_case(factory: sessionmaker[Session], case_name: str) -> ScoreSummary:
             predictions, index, picture, header_checks, details,
             lambda camera, i=index: model.open_set.evaluate(
                 table.values[[i]], [camera], table.rows([i])),
-            unenrolled_claim(claimed, enrolled_names))
-        if claimed is not None:  # tested against the enrolled names (`exif_claim`)
-            details["open_set_basis"] = [*details["open_set_basis"], "EXIF camera claim"]
+            claimed, enrolled_names)
         label, probability = verdict.label, verdict.probability
         probabilities = verdict.probabilities
         camera_id = label_ids.get(label) if label is not None and not verdict.unknown else None
