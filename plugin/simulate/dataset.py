@@ -26,8 +26,14 @@ from lensprint.plugin.simulate.camera_pipeline import (
     develop,
     random_shot_conditions,
 )
+from lensprint.plugin.simulate.edge_wiggle import edge_wiggle
 from lensprint.plugin.simulate.jpeg_exif import ShotMetadata, exif_make, write_jpeg
-from lensprint.plugin.simulate.lens import LensGeometry, apply_distortion, undistorted_lookup
+from lensprint.plugin.simulate.lens import (
+    LensGeometry,
+    UndistortedLookup,
+    apply_distortion,
+    undistorted_lookup,
+)
 from lensprint.plugin.simulate.scenes import SCENE_KINDS, render_scene
 from lensprint.plugin.simulate.sensor_prnu import unit_prnu
 from lensprint.plugin.simulate.shot_degradation import degrade_shot
@@ -79,7 +85,8 @@ DEFAULT_SCENE_MIX: Mapping[str, float] = {
     "no_lines": 0.2 / 3,
 }
 
-#: Scene kinds whose shots are also defocused, shaken and JPEG-degraded.
+#: Scene kinds whose shots are also defocused, shaken and JPEG-degraded, and whose
+#: edges wander as real ones do (``edge_wiggle``).
 DEGRADED_SCENES = frozenset({"street"})
 
 # Largest optical-centre offset of a simulated unit, as a fraction of the width.
@@ -243,6 +250,12 @@ def render_shot(
     """One developed (pre-JPEG) uint8 RGB image of ``scene`` through ``lens`` (and the
     unit's sensor non-uniformity ``prnu``, see ``sensor_prnu``)."""
     lookup = undistorted_lookup(width, height, lens)
+    if scene in DEGRADED_SCENES:
+        # Drawn from a jumped copy of the stream, so every other draw (and every
+        # other scene) stays as it was before the wiggle existed.
+        d_col, d_row, _ = edge_wiggle(np.random.Generator(rng.bit_generator.jumped()),
+                                      width, height)
+        lookup = UndistortedLookup(lookup.col_px + d_col, lookup.row_px + d_row)
     min_col, min_row, max_col, max_row = lookup.bounds_px()
     origin_col, origin_row = math.floor(min_col) - 2, math.floor(min_row) - 2
     canvas_w = math.ceil((max_col - origin_col + 3) * SUPERSAMPLING)

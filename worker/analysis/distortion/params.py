@@ -196,6 +196,12 @@ class DistortionParams:
         Take the point noise's share (sigma from the last round's residuals) out of
         the fit's scatters: least squares on noisy points attenuates k towards 0
         (:meth:`~lensprint.worker.analysis.distortion.radial_fit.RadialProblem.solve`).
+    geometric_residuals : bool
+        Measure each point's residual in the photo's pixels (divided by the
+        undistortion's stretch across its line, a Sampson-type error) instead of in
+        the undistorted geometry, where the correction's own stretching of the
+        periphery magnifies the point noise and favours smaller k
+        (:class:`~lensprint.worker.analysis.distortion.radial_fit._Geometric`).
     sector_jackknife_sectors : int
         Also take the jackknife over this many angular sectors of the frame (each
         segment in the sector of its centroid) when it is larger (0: not).
@@ -255,6 +261,7 @@ class DistortionParams:
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
     noise_bias_correction: bool = False
+    geometric_residuals: bool = False
     ridge_lines: bool = False
     ridge_low: float = 3.75
     ridge_high: float = 9.375

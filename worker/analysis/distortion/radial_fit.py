@@ -155,6 +155,7 @@ class RadialProblem:
         # default): built on first use, they cost as much as all the others.
         self._points = points
         self._noise: np.ndarray | None = None
+        self._unweighted: np.ndarray | None = None
 
     def _set(self, segment_id: np.ndarray, n_segments: int, count: np.ndarray) -> None:
         self.segment_id = segment_id
@@ -177,7 +178,20 @@ class RadialProblem:
         problem._moments = self._moments[rows]
         problem._points = self._points[rows]
         problem._noise = None if self._noise is None else self._noise[rows]
+        problem._unweighted = None
         return problem
+
+    def unweighted_scatter(self) -> np.ndarray:
+        """The centred scatters with every weight one (computed once)."""
+        if self._unweighted is None:
+            self._unweighted = self.scatter(np.ones(len(self.z)))[1]
+        return self._unweighted
+
+    def _columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Contiguous x, y and r^2 of the points (for the geometric factors)."""
+        points = self._points
+        x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+        return x, y, x * x + y * y
 
     def _sums(self, weight: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Per-segment weighted sums of the rows of ``values``.
@@ -215,16 +229,19 @@ class RadialProblem:
     def residual(self, k: np.ndarray, mean: np.ndarray, scatter: np.ndarray) -> np.ndarray:
         """Signed distance (normalised units) of every point to its segment's line."""
         normal, _ = _lines(k, scatter)
-        g = _lift(k, normal)
-        # Segments are contiguous runs of points: np.repeat spreads the per-segment
-        # rows at half the cost of gathering them by segment id.
+        z = self.z
+        lifted_mean = mean[:, 0:2] + k[0] * mean[:, 2:4] + k[1] * mean[:, 4:6]
+        # n . (K z - K mean), column by column: segments are contiguous runs of
+        # points, so np.repeat spreads the per-segment values, and 1-D products cost
+        # a third of an einsum over the six columns.
         counts = self._counts
-        return np.einsum("ij,ij->i", self.z - np.repeat(mean, counts, axis=0),
-                         np.repeat(g, counts, axis=0))
+        return ((z[:, 0] + k[0] * z[:, 2] + k[1] * z[:, 4]) * np.repeat(normal[:, 0], counts)
+                + (z[:, 1] + k[0] * z[:, 3] + k[1] * z[:, 5]) * np.repeat(normal[:, 1], counts)
+                - np.repeat(np.einsum("ij,ij->i", normal, lifted_mean), counts))
 
     def covariances(self, k: np.ndarray, weight: np.ndarray | None,
                     cluster: np.ndarray | None = None, noise_var: float = 0.0,
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    geometric: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Cluster-robust sandwich and one-step jackknife covariances of k.
 
         Parameters
@@ -255,8 +272,14 @@ class RadialProblem:
         near the corner) by how far k moves without it.
         """
         weight = np.ones(len(self.z)) if weight is None else weight
-        _, scatter = self.scatter(weight, noise_var)
-        segment_bread, score = _segment_terms(np.asarray(k, dtype=float), scatter)
+        k = np.asarray(k, dtype=float)
+        if geometric:
+            geometry = _Geometric(self, k, weight)
+            segment_bread, score = _segment_terms(k, geometry.scatter)
+            score = score + geometry.score_correction
+        else:
+            _, scatter = self.scatter(weight, noise_var)
+            segment_bread, score = _segment_terms(k, scatter)
         if cluster is not None:
             n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
             cluster_bread = np.zeros((n_clusters, 2, 2))
@@ -280,7 +303,7 @@ class RadialProblem:
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,
         max_iterations: int = 100, tolerance: float = 1e-7,
         weight_updates: int | None = None, weight: np.ndarray | None = None,
-        noise_var: float = 0.0,
+        noise_var: float = 0.0, geometric: bool = False,
     ) -> RadialFit:
         """Reweighted Gauss-Newton from ``k_start``; see :func:`fit_radial_distortion`.
 
@@ -300,27 +323,48 @@ class RadialProblem:
         """
         k = np.asarray(k_start, dtype=float)
         weight = np.ones(len(self.z)) if weight is None else weight
-        mean, scatter = self.scatter(weight, noise_var)
+        # Geometric residuals: the robust weight times each point's 1 / |J^T n|^2,
+        # from the first reweighting on (its weights then come from geometric
+        # residuals too), or from the start when there is none.
+        geometry = _Geometric(self, k, weight) if geometric and weight_updates == 0 else None
+        mean, scatter = (geometry.mean, geometry.scatter) if geometry else self.scatter(
+            weight, noise_var)
         success = False
         updates = 0
         for _ in range(max_iterations):
-            step, _, _ = _gauss_newton(k, scatter)
+            step, _, _ = _gauss_newton(k, scatter, None if geometry is None
+                                       else geometry.score_correction)
             k = k + step
             if not np.all(np.isfinite(k)):
                 break
-            if weight_updates is None or updates < weight_updates:
+            reweighted = weight_updates is None or updates < weight_updates
+            if reweighted:
                 # soft-L1 IRLS weight rho'(z), z = (r / scale)^2.
                 residual_px = pixels_per_unit * self.residual(k, mean, scatter)
+                stretch = _stretch(self, k, scatter) if geometric else None
+                if stretch is not None:
+                    residual_px = residual_px * np.sqrt(stretch[0])
                 weight = 1.0 / np.sqrt(1.0 + (residual_px / robust_scale_px) ** 2)
-                mean, scatter = self.scatter(weight, noise_var)
                 updates += 1
-                if weight_updates is not None:
-                    continue
+                # The geometric factors follow k with the robust weights (both from
+                # geometric residuals, so that they belong to one cost); between
+                # updates both stay fixed: the correction cancels the noise term to
+                # first order wherever the factors were taken near the optimum.
+                if stretch is not None:
+                    geometry = _Geometric(self, k, weight, stretch)
+                    mean, scatter = geometry.mean, geometry.scatter
+                else:
+                    mean, scatter = self.scatter(weight, noise_var)
+            if reweighted and weight_updates is not None:
+                continue
             if np.max(np.abs(step)) <= tolerance:
                 success = True
                 break
         residual_px = pixels_per_unit * self.residual(k, mean, scatter)
-        _, bread, score = _gauss_newton(k, scatter)
+        if geometry is not None:
+            residual_px = residual_px * np.sqrt(geometry.factor)
+        _, bread, score = _gauss_newton(k, scatter, None if geometry is None
+                                        else geometry.score_correction)
         meat = score.T @ score
         small_sample = self.n_segments / max(self.n_segments - 1, 1)
         try:
@@ -332,6 +376,76 @@ class RadialProblem:
                               / np.maximum(self.count, 1.0))
         return RadialFit(k=k, covariance=covariance, residual_px=residual_px,
                          segment_rms_px=segment_rms, success=success, weight=weight)
+
+
+class _Geometric:
+    """The fit's cost in distorted-image pixels (a Sampson-type geometric error).
+
+    The residual of a point is measured in the undistorted geometry, r = n . p_u - c,
+    but the point noise lives in the photo: r varies by |J^T n| per unit of noise
+    across the line (J = dp_u/dp, the Jacobian of the undistortion).  More barrel
+    correction stretches the periphery and its noise, so the plain cost favours
+    smaller k: its expectation holds sigma^2 sum |J^T n|^2, which grows with k
+    (the same term that makes the regressors p r^2, p r^4 noisy).  Dividing every
+    squared residual by |J^T n|^2 gives the first-order distance in the photo
+    (P. D. Sampson, "Fitting conic sections to 'very scattered' data", Computer
+    Graphics and Image Processing 18, 1982, doi:10.1016/0146-664X(82)90101-0;
+    R. Hartley, A. Zisserman, "Multiple View Geometry", 2nd ed., section 4.2.6), whose
+    noise share is sigma^2 per point whatever k: no estimate of sigma is needed.
+
+    The factors s = 1 / |J^T n|^2 depend on k, so the gradient of
+    sum w s r^2 / 2 holds, beside the scatter-based score sum w s r dr/dk, the term
+    sum w r^2 ds/dk / 2 (``score_correction``, per segment); leaving it out would
+    leave the bias in place.  The Gauss-Newton matrix keeps only the first part.
+
+    Parameters
+    ----------
+    problem : RadialProblem
+    k : ndarray, shape (2,)
+    weight : ndarray, shape (n_points,)
+        Robust weights.
+    stretch : tuple, optional
+        :func:`_stretch` at ``k``, if already computed.
+    """
+
+    def __init__(self, problem: RadialProblem, k: np.ndarray, weight: np.ndarray,
+                 stretch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+        self.factor, dq1, dq2 = _stretch(problem, k) if stretch is None else stretch
+        self.mean, self.scatter = problem.scatter(weight * self.factor)
+        residual = problem.residual(k, self.mean, self.scatter)
+        # ds/dk = -dq / q^2; the correction is sum w r^2 ds/dk / 2 per segment.
+        share = -0.5 * weight * residual**2 * self.factor**2
+        segment, n_segments = problem.segment_id, problem.n_segments
+        self.score_correction = np.stack([np.bincount(segment, share * dq1, n_segments),
+                                          np.bincount(segment, share * dq2, n_segments)],
+                                         axis=1)
+
+
+def _stretch(problem: RadialProblem, k: np.ndarray, scatter: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per point 1 / |J^T n|^2 and the k-derivatives of |J^T n|^2 (n: the normal of
+    the point's segment line under ``scatter``, default the unweighted scatters)."""
+    if scatter is None:
+        # The factors depend on the line directions only weakly; the unweighted
+        # scatters (kept by the problem) give them well enough for a first step.
+        scatter = problem.unweighted_scatter()
+    normal, _ = _lines(k, scatter)
+    x, y, r2 = problem._columns()
+    counts = problem._counts
+    across = x * np.repeat(normal[:, 0], counts) + y * np.repeat(normal[:, 1], counts)
+    # J = a I + b p p^T, so |J^T n|^2 = a^2 + c (p . n)^2 with c = b (2a + b r^2);
+    # a = 1 + k1 r^2 + k2 r^4, b = 2 k1 + 4 k2 r^2.  One-dimensional arrays
+    # throughout: at a few thousand points (n, 2) einsums cost more than this.
+    a = 1.0 + r2 * (k[0] + k[1] * r2)
+    b = 2.0 * k[0] + 4.0 * k[1] * r2
+    t = across * across
+    q = a * a + b * (2.0 * a + b * r2) * t
+    # dq/dk_j = 2 a da_j + t (db_j (2a + b r^2) + b (2 da_j + db_j r^2)), with
+    # (da, db) = (r^2, 2) for k1 and (r^4, 4 r^2) for k2.
+    two_a_b = 2.0 * a + 2.0 * b * r2
+    dq1 = 2.0 * a * r2 + t * (2.0 * two_a_b + 2.0 * b * r2)
+    dq2 = r2 * (2.0 * a * r2 + t * (4.0 * two_a_b + 2.0 * b * r2))
+    return 1.0 / np.maximum(q, 1e-12), dq1, dq2
 
 
 def _noise_moments(points: np.ndarray, r2: np.ndarray) -> np.ndarray:
@@ -396,10 +510,14 @@ def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.n
     return bread, score
 
 
-def _gauss_newton(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                               np.ndarray]:
-    """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters."""
+def _gauss_newton(k: np.ndarray, scatter: np.ndarray,
+                  score_correction: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters
+    (plus ``score_correction`` per segment, the geometric cost's extra gradient)."""
     segment_bread, score = _segment_terms(k, scatter)
+    if score_correction is not None:
+        score = score + score_correction
     bread = segment_bread.sum(axis=0)
     try:
         step = -np.linalg.solve(bread, score.sum(axis=0))

@@ -67,6 +67,7 @@ class SampledFit:
     n_segments: int
     robust_scale_px: float
     noise_var: float = 0.0
+    geometric: bool = False
 
 
 def fit_without_outliers(
@@ -93,9 +94,10 @@ def fit_without_outliers(
     for attempt in range(rounds):
         result = problem.solve(k, pixels_per_unit=half_diagonal_px,
                                robust_scale_px=scale_px, weight=weight,
-                               weight_updates=updates, noise_var=noise_var)
+                               weight_updates=updates, noise_var=noise_var,
+                               geometric=settings.geometric_residuals)
         fit = SampledFit(result, points, segment_id, segments.n_segments, scale_px,
-                         noise_var)
+                         noise_var, settings.geometric_residuals)
         sigma_px = 1.4826 * float(np.median(np.abs(result.residual_px)))
         scale_px = max(settings.robust_scale_sigmas * sigma_px, 0.01)
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)

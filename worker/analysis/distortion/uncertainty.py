@@ -47,14 +47,14 @@ def statistical_covariance(fit: SampledFit, settings: DistortionParams,
                                   max_separation_px=separation_px)
     problem = RadialProblem(fit.points, fit.segment_id, fit.n_segments)
     sandwich, jackknife = problem.covariances(fit.result.k, fit.result.weight, cluster,
-                                              fit.noise_var)
+                                              fit.noise_var, fit.geometric)
     if not settings.jackknife_covariance:
         return sandwich
     covariance = _larger_covariance(sandwich, jackknife)
     if settings.sector_jackknife_sectors:
         sector = _sector_of_segments(fit, settings.sector_jackknife_sectors)
         _, by_sector = problem.covariances(fit.result.k, fit.result.weight, sector,
-                                           fit.noise_var)
+                                           fit.noise_var, fit.geometric)
         covariance = _larger_covariance(covariance, by_sector)
     return covariance
 
@@ -104,7 +104,7 @@ def centre_covariance(
         refit = RadialProblem(moved, fit.segment_id, fit.n_segments).solve(
             fit.result.k, pixels_per_unit=half_diagonal_px,
             robust_scale_px=fit.robust_scale_px, weight=fit.result.weight,
-            weight_updates=0, noise_var=fit.noise_var)
+            weight_updates=0, noise_var=fit.noise_var, geometric=fit.geometric)
         change = refit.k - fit.result.k
         covariance += np.outer(change, change)
     return covariance

@@ -9,6 +9,7 @@ import math
 
 import cv2
 import numpy as np
+import pytest
 from scipy.optimize import least_squares
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -253,6 +254,25 @@ def test_twins_counted_as_one_cluster_do_not_halve_the_uncertainty():
     assert np.trace(unclustered) < 0.6 * np.trace(one)
 
 
+def _short_lines_problem(seed: int, k_true: np.ndarray, noise: float) -> RadialProblem:
+    """36 short straight lines seen through ``k_true``, with isotropic point noise
+    (normalised units; 1000 px per unit)."""
+    rng = np.random.default_rng(seed)
+    points, ids = [], []
+    for line in range(36):
+        centre = rng.uniform(-0.55, 0.55, 2)
+        angle = rng.uniform(0, math.pi)
+        t = np.linspace(-0.3, 0.3, 80)
+        undistorted = centre + t[:, None] * np.array([math.cos(angle), math.sin(angle)])
+        distorted = undistorted.copy()
+        for _ in range(60):
+            r2 = np.sum(distorted**2, axis=1)
+            distorted = undistorted / (1 + k_true[0] * r2 + k_true[1] * r2**2)[:, None]
+        points.append(distorted + rng.normal(0, noise, distorted.shape))
+        ids.append(np.full(len(t), line))
+    return RadialProblem(np.concatenate(points), np.concatenate(ids), 36)
+
+
 def test_point_noise_no_longer_attenuates_k():
     """Least squares on noisy points shrinks k towards 0 by a term in sigma^2 (the
     regressors p r^2, p r^4 are noisy): over 30 seeded scenes of 36 short lines with
@@ -263,20 +283,7 @@ def test_point_noise_no_longer_attenuates_k():
     k_true = np.array([0.05, -0.01])
     plain, corrected = [], []
     for seed in range(30):
-        rng = np.random.default_rng(seed)
-        points, ids = [], []
-        for line in range(36):
-            centre = rng.uniform(-0.55, 0.55, 2)
-            angle = rng.uniform(0, math.pi)
-            t = np.linspace(-0.3, 0.3, 80)
-            undistorted = centre + t[:, None] * np.array([math.cos(angle), math.sin(angle)])
-            distorted = undistorted.copy()
-            for _ in range(60):
-                r2 = np.sum(distorted**2, axis=1)
-                distorted = undistorted / (1 + k_true[0] * r2 + k_true[1] * r2**2)[:, None]
-            points.append(distorted + rng.normal(0, 4e-4, distorted.shape))
-            ids.append(np.full(len(t), line))
-        problem = RadialProblem(np.concatenate(points), np.concatenate(ids), 36)
+        problem = _short_lines_problem(seed, k_true, 4e-4)
         kwargs = {"pixels_per_unit": 1000.0, "robust_scale_px": 0.5}
         first = problem.solve(np.zeros(2), **kwargs)
         sigma = 1.4826 * float(np.median(np.abs(first.residual_px))) / 1000.0
@@ -287,3 +294,38 @@ def test_point_noise_no_longer_attenuates_k():
     assert np.mean(plain) < -3 * standard_error
     assert abs(np.mean(corrected)) < 3 * np.std(corrected) / math.sqrt(len(corrected))
 
+
+@pytest.mark.parametrize(("k_true", "noise"), [((0.05, -0.01), 4e-4), ((0.15, -0.03), 8e-4)])
+def test_geometric_residuals_remove_the_bias_towards_less_barrel(k_true, noise):
+    """Residuals in the undistorted geometry magnify the point noise where the
+    correction stretches the frame, so the plain fit lands on less barrel (at
+    k = (0.15, -0.03) and 0.8 px: -3.7 px at r = 0.75, 15 standard errors).  The
+    geometric (Sampson-type) cost needs no estimate of sigma: its mean error is
+    within 3 standard errors, with the estimator's schedule of three robust
+    reweightings, while the noise-corrected score with sigma from the residuals
+    overshoots at the larger k (+2.8 px).  Its error bars are as honest as the
+    plain fit's (the sandwich alone states 0.55-0.7 of the scatter over seeds on
+    these lines, for both; the estimator adds the jackknives)."""
+    basis = np.array([0.75**3, 0.75**5])
+    k_true = np.array(k_true)
+    kwargs = {"pixels_per_unit": 1000.0, "robust_scale_px": 0.5}
+    plain, geometric, plain_stated, stated = [], [], [], []
+    for seed in range(30):
+        problem = _short_lines_problem(seed, k_true, noise)
+        first = problem.solve(np.zeros(2), weight_updates=3, **kwargs)
+        plain.append(basis @ (first.k - k_true))
+        plain_stated.append(math.sqrt(basis @ first.covariance @ basis))
+        fit = problem.solve(np.zeros(2), geometric=True, weight_updates=3, **kwargs)
+        assert fit.success
+        geometric.append(basis @ (fit.k - k_true))
+        stated.append(math.sqrt(basis @ fit.covariance @ basis))
+        # The covariances recomputed for the jackknife agree with the fit's own
+        # (whose factors were taken at the last reweighting, near the final k).
+        sandwich, _ = problem.covariances(fit.k, fit.weight, geometric=True)
+        np.testing.assert_allclose(sandwich, fit.covariance, rtol=1e-2)
+    plain_se = np.std(plain) / math.sqrt(len(plain))
+    geometric_se = np.std(geometric) / math.sqrt(len(geometric))
+    assert np.mean(plain) < -3 * plain_se
+    assert abs(np.mean(geometric)) < 3 * geometric_se
+    plain_honesty = np.median(plain_stated) / np.std(plain)
+    assert np.median(stated) / np.std(geometric) > 0.9 * plain_honesty

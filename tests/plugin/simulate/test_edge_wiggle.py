@@ -1,0 +1,56 @@
+"""The simulator's edge wander: its size, smoothness, and that it touches only the
+hard scenes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lensprint.plugin.simulate import dataset
+from lensprint.plugin.simulate.dataset import render_shot, resolve_camera
+from lensprint.plugin.simulate.edge_wiggle import AMPLITUDE_RANGE, LENGTH_RANGE, edge_wiggle
+from lensprint.plugin.simulate.lens import LensGeometry
+
+
+def test_wiggle_has_the_drawn_size_and_is_smooth_along_an_edge():
+    width, height = 480, 360
+    half_diagonal = math.hypot(width, height) / 2
+    for seed in range(3):
+        d_col, d_row, applied = edge_wiggle(np.random.default_rng(seed), width, height)
+        assert d_col.shape == d_row.shape == (height, width)
+        low, high = (bound * half_diagonal for bound in AMPLITUDE_RANGE)
+        assert low <= applied["wiggle_px"] <= high
+        assert LENGTH_RANGE[0] * half_diagonal <= applied["wiggle_length_px"]
+        for field in (d_col, d_row):
+            np.testing.assert_allclose(field.std(), applied["wiggle_px"], rtol=1e-3)
+            # Neighbouring pixels move together: the wander is smooth, not pixel noise.
+            step = field[:, 1:] - field[:, :-1]
+            assert step.std() < 0.2 * field.std()
+
+
+def test_wiggle_bends_street_shots_without_changing_any_other_draw(monkeypatch):
+    camera = resolve_camera("Canon PowerShot A80")
+    lens = LensGeometry(0.05, -0.01)
+
+    def shot(scene: str, seed: int) -> np.ndarray:
+        return render_shot(camera, lens, scene, 320, 240, np.random.default_rng(seed))
+
+    with_wiggle = shot("street", 3)
+    np.testing.assert_array_equal(with_wiggle, shot("street", 3))
+
+    def flat(draws: int):
+        def wiggle(rng, width, height):
+            rng.standard_normal(draws)
+            zero = np.zeros((height, width), np.float32)
+            return zero, zero, {}
+        return wiggle
+
+    monkeypatch.setattr(dataset, "edge_wiggle", flat(0))
+    without = shot("street", 3)
+    # The wiggle is drawn from a jumped copy of the shot's stream: however much it
+    # draws, the scene, the camera pipeline and the degradation draw what they drew
+    # before it existed.
+    monkeypatch.setattr(dataset, "edge_wiggle", flat(10_000))
+    np.testing.assert_array_equal(shot("street", 3), without)
+    assert np.abs(with_wiggle.astype(int) - without).mean() > 0.1
