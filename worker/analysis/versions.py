@@ -19,7 +19,10 @@ EXIF_VERSION = "exif-1"
 # distortion-3: photos longer than 2400 px are reduced more before edge detection
 # (4 times at 4032x3024), with the loop's shortest piece counted in pixels; photos
 # up to 2400 px give the same values as distortion-2.
-DISTORTION_VERSION = "distortion-3"
+# distortion-4: every point's residual is measured in the photo's pixels (a
+# Sampson-type geometric error, ``geometric_residuals``), not in the undistorted
+# geometry, whose stretching by the correction pulled k towards less barrel.
+DISTORTION_VERSION = "distortion-4"
 """Radial distortion estimate (``distortion``)."""
 
 # kharrazi-2: channel correlations of constant planes as documented (1.0 for

@@ -11,7 +11,9 @@ camera identification by K. S. Choi, E. Y. Lam, K. K. Y. Wong, Optics Express
    grouped at any distance along it under the current estimate
    (:mod:`lensprint.worker.analysis.distortion.grouping`), short lines dropped.
 3. k1, k2 minimising the squared distances of undistorted points to their segment's
-   line (:mod:`lensprint.worker.analysis.distortion.radial_fit`), iterated as Devernay does:
+   line, each divided by the undistortion's stretch across the line so that it is a
+   distance in the photo's pixels, where the point noise is
+   (:mod:`lensprint.worker.analysis.distortion.radial_fit`), iterated as Devernay does:
    the chains are re-cut and re-selected in the undistorted geometry of the last
    estimate, segments that stay curved are dropped, until the error settles.
 

@@ -108,6 +108,27 @@ class DistortionParams:
       uncertainty gate instead).  None moved the clean facade's bias (E4200
       data7: -1.6 to -1.9 px at r = 0.75 under all of them).
 
+    distortion-4 (session 7, same protocol: decided on the tuning cameras, then
+    checked once on the held-out ones and on the simulator;
+    ``bench/results/distortion_sfm.json`` against ``..._distortion-3.json``):
+
+    * ``geometric_residuals`` (residuals in the photo's pixels, a Sampson-type
+      error, :class:`~lensprint.worker.analysis.distortion.radial_fit._Geometric`):
+      tuning 20 -> 22/44 measured, median 4.37 -> 4.19 px, paired better on 13 of
+      20 (4.37 -> 4.14 px), within 3 sigma 90 -> 95 %; mean signed error at
+      r = 0.75 per sequence D60 data2 -2.2 -> -0.4 px, A10 kermit -1.6 -> -0.3,
+      D60 data4 -0.8 -> -0.8.  Held out: 32 -> 31/33 (one E4200 photo whose lines
+      fill two angular sectors only: the sector jackknife becomes unstable),
+      paired better on 24 of 31 (2.91 -> 2.71 px), within 3 sigma 97 -> 94 %;
+      S20 -2.5 -> -2.1, E4200 data7 -1.6 -> -1.6.  Line-rich subset 40 -> 39/41,
+      3.08 -> 2.97 px.  Repeatability (spread at r = 0.75 over one camera's
+      photos) A10 6.4 -> 5.3, D60 3.4 -> 2.7, LC80 3.3 -> 2.4, S20 2.3 -> 2.0,
+      E4200 4.8 -> 5.2 px.  The shift is always towards more barrel, as the
+      magnification bias predicts, but only 0.05-0.2 px on clean photos
+      (E4200 data7: 0.07 px): it is not the clean facade's bias.  Simulated
+      (``bench/results/distortion.json``, street scenes with real edge wander):
+      see that file; the first simulator's scenes are unchanged within 0.02 px.
+
     Attributes
     ----------
     detection_downsample : int
@@ -195,13 +216,15 @@ class DistortionParams:
     noise_bias_correction : bool
         Take the point noise's share (sigma from the last round's residuals) out of
         the fit's scatters: least squares on noisy points attenuates k towards 0
-        (:meth:`~lensprint.worker.analysis.distortion.radial_fit.RadialProblem.solve`).
+        (:meth:`~lensprint.worker.analysis.distortion.radial_fit.RadialProblem.solve`);
+        only with ``geometric_residuals`` off, which removes the same share.
     geometric_residuals : bool
         Measure each point's residual in the photo's pixels (divided by the
         undistortion's stretch across its line, a Sampson-type error) instead of in
         the undistorted geometry, where the correction's own stretching of the
         periphery magnifies the point noise and favours smaller k
         (:class:`~lensprint.worker.analysis.distortion.radial_fit._Geometric`).
+        Off, the estimator gives distortion-3's values (within 1e-9).
     sector_jackknife_sectors : int
         Also take the jackknife over this many angular sectors of the frame (each
         segment in the sector of its centroid) when it is larger (0: not).
@@ -261,7 +284,7 @@ class DistortionParams:
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
     noise_bias_correction: bool = False
-    geometric_residuals: bool = False
+    geometric_residuals: bool = True
     ridge_lines: bool = False
     ridge_low: float = 3.75
     ridge_high: float = 9.375
@@ -298,6 +321,11 @@ class DistortionParams:
                                 code="bad_parameter")
         if not (isinstance(self.corner_trim_points, int) and self.corner_trim_points >= 0):
             raise AnalysisError("corner_trim_points must be an integer >= 0",
+                                code="bad_parameter")
+        if self.noise_bias_correction and self.geometric_residuals:
+            # Both take the point noise's share out of the cost; together they
+            # would take it twice.
+            raise AnalysisError("noise_bias_correction needs geometric_residuals=False",
                                 code="bad_parameter")
         if self.ridge_low > self.ridge_high:
             raise AnalysisError("ridge_low must be <= ridge_high", code="bad_parameter")

@@ -6,10 +6,13 @@ in units of half the image diagonal, i.e. p_u = p_d (1 + k1 r_d^2 + k2 r_d^4).
 Cost (Devernay & Faugeras, "Straight lines have to be straight", Machine Vision and
 Applications 13, 2001, doi:10.1007/PL00013269, section 4): the sum over segments of
 the (robustly weighted) squared distances of the undistorted points to the segment's
-total-least-squares line.  The lines are eliminated by variable projection and the
-Jacobian uses Kaufman's approximation, dropping the derivative of the line direction,
-which vanishes to first order at the optimum (G. H. Golub, V. Pereyra, "Separable
-nonlinear least squares", Inverse Problems 19, 2003, doi:10.1088/0266-5611/19/2/201).
+total-least-squares line; with ``geometric=True`` (the estimator's default) each
+squared distance is divided by the undistortion's stretch across the line, making it
+a distance in the photo (:class:`_Geometric`).  The lines are eliminated by variable
+projection and the Jacobian uses Kaufman's approximation, dropping the derivative of
+the line direction, which vanishes to first order at the optimum (G. H. Golub,
+V. Pereyra, "Separable nonlinear least squares", Inverse Problems 19, 2003,
+doi:10.1088/0266-5611/19/2/201).
 
 Speed: p_u is linear in k, p_u = p + k1 p r^2 + k2 p r^4, so with the stacked point
 z = (p, p r^2, p r^4) in R^6 every quantity a Gauss-Newton step needs (each

@@ -278,6 +278,8 @@ def test_float_input_matches_uint8():
         (np.zeros((300, 400), np.uint8), {"min_lines": 0}, "min_lines"),
         (np.zeros((300, 400), np.uint8), {"canny_low": -1.0}, "canny_low"),
         (np.zeros((300, 400), np.uint8), {"min_lenght_fraction": 0.1}, "min_lenght_fraction"),
+        (np.zeros((300, 400), np.uint8), {"noise_bias_correction": True},
+         "noise_bias_correction"),
     ],
 )
 def test_bad_input_raises_naming_the_parameter(gray, params, named):
