@@ -1,0 +1,141 @@
+"""How the estimator's lines bend under the multi-view truth: lens or scene?
+
+Run ``nice -n 5 python bench/distortion_sfm_bow.py [--realdev PATH]`` (default
+``../shared/realdev``; skips with a message when ``realdev/sfm`` is absent).  Writes
+``bench/results/distortion_sfm_bow.json``.
+
+For every registered photo of ``realdev/sfm``, the segments of the estimator's final
+fit (as ``bench/distortion_noise.py`` reads it) are undistorted with the sequence's
+*true* k, and a parabola across each segment gives its bow: the offset of its middle
+from the chord, in pixels, positive towards the image centre.  Under the true k a
+straight scene line has no bow, so:
+
+* a bow towards the centre shared by lines on opposite sides of the frame is what
+  a radial fit reads as less barrel (the lens, or the truth, would be off);
+* horizontal lines bowing the same way up or down in both halves of the frame
+  (towards the centre in one half, away in the other) are not radial at all: a
+  scene whose lines are not straight (sagging or arched cornices), or an optical
+  centre off the image centre along the rows.
+
+Per sequence: the median bow of horizontal-ish and vertical-ish segments in each half
+of the frame (upper / lower, left / right), its common part (half the difference of
+the two halves, positive: the middle of horizontal lines moved up, of vertical lines
+moved left) and its radial part (half their sum, positive: towards the centre).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from lensprint.worker.analysis.distortion import DISTORTION_VERSION
+from lensprint.worker.analysis.distortion import estimator as distortion_estimator
+from lensprint.worker.analysis.distortion.radial_fit import undistort
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results" / "distortion_sfm_bow.json"
+DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
+
+
+def final_fit(gray: np.ndarray):
+    """The estimator's final fit of one photo (None if it made none)."""
+    captured = {}
+    original = distortion_estimator.statistical_covariance
+
+    def spy(fit, settings, half_diagonal_px):
+        captured.update(fit=fit, half_diagonal_px=half_diagonal_px)
+        return original(fit, settings, half_diagonal_px)
+
+    distortion_estimator.statistical_covariance = spy
+    try:
+        distortion_estimator.estimate_distortion(gray)
+    finally:
+        distortion_estimator.statistical_covariance = original
+    return (captured["fit"], captured["half_diagonal_px"]) if captured else None
+
+
+def segment_bows(fit, half_diagonal_px: float, k_true: np.ndarray) -> list[dict]:
+    """Bow (pixels, + towards the centre) of every segment under ``k_true``."""
+    undistorted = undistort(fit.points, k_true) * half_diagonal_px
+    out = []
+    for segment in range(fit.n_segments):
+        points = undistorted[fit.segment_id == segment]
+        if len(points) < 10:
+            continue
+        centroid = points.mean(axis=0)
+        _, _, axes = np.linalg.svd(points - centroid)
+        direction, normal = axes[0], axes[1]
+        along, across = (points - centroid) @ direction, (points - centroid) @ normal
+        curvature = np.polyfit(along, across, 2)[0]
+        half = 0.5 * float(np.ptp(along))
+        # The middle sits -curvature * half^2 from the chord through the ends, along n.
+        towards_centre = -np.sign(normal @ -centroid) if np.any(centroid) else 0.0
+        out.append({"bow_px": float(curvature * half * half * towards_centre),
+                    "length_px": 2.0 * half, "row": float(centroid[0]),
+                    "col": float(centroid[1]),
+                    "horizontal": bool(abs(direction[0]) < abs(direction[1]))})
+    return out
+
+
+def summarise(bows: list[dict]) -> dict:
+    out: dict = {"n_segments": len(bows),
+                 "median_bow_px": statistics.median(b["bow_px"] for b in bows)}
+    for kind, first, second, key in (("horizontal", "upper", "lower", "row"),
+                                     ("vertical", "left", "right", "col")):
+        lines = [b for b in bows if b["horizontal"] == (kind == "horizontal")]
+        halves = {first: [b["bow_px"] for b in lines if b[key] < 0],
+                  second: [b["bow_px"] for b in lines if b[key] >= 0]}
+        entry = {f"{name}_n": len(v) for name, v in halves.items()}
+        entry.update({f"{name}_median_bow_px": statistics.median(v) if v else None
+                      for name, v in halves.items()})
+        if halves[first] and halves[second]:
+            a, b = statistics.median(halves[first]), statistics.median(halves[second])
+            # Towards the centre is down in the upper half and up in the lower one.
+            entry["common_px"] = 0.5 * (b - a)
+            entry["radial_px"] = 0.5 * (a + b)
+        out[kind] = entry
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--realdev", type=Path, default=ROOT / ".." / "shared" / "realdev")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    if not (args.realdev / "sfm").is_dir():
+        print(f"skipped: no multi-view calibrations at {args.realdev / 'sfm'}")
+        sys.exit(0)
+    cv2.setNumThreads(1)
+    sequences = {}
+    for path in sorted((args.realdev / "sfm").glob("*.json")):
+        truth = json.loads(path.read_text())
+        k_true = np.array([truth["k1"], truth["k2"]])
+        bows = []
+        for name in truth["registered_images"]:
+            data = np.fromfile(str(args.realdev / truth["image_dir"] / name), np.uint8)
+            fitted = final_fit(cv2.imdecode(data, DECODE_FLAGS))
+            if fitted is not None:
+                bows += [dict(b, file=name) for b in segment_bows(*fitted, k_true)]
+        if bows:
+            sequences[path.stem] = summarise(bows)
+            s = sequences[path.stem]
+            print(f"{path.stem:32s} {s['n_segments']:4d} segments, median bow "
+                  f"{s['median_bow_px']:+.2f} px; horizontal common "
+                  f"{s['horizontal'].get('common_px', math.nan):+.2f} radial "
+                  f"{s['horizontal'].get('radial_px', math.nan):+.2f}; vertical common "
+                  f"{s['vertical'].get('common_px', math.nan):+.2f} radial "
+                  f"{s['vertical'].get('radial_px', math.nan):+.2f}", flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"version": DISTORTION_VERSION, "sequences": sequences},
+                                   indent=1))
+
+
+if __name__ == "__main__":
+    main()
