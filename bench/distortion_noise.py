@@ -48,8 +48,9 @@ RESULTS = ROOT / "bench" / "results" / "distortion_noise.json"
 DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
 
 
-def residual_noise(gray: np.ndarray) -> dict | None:
-    """Noise figures of the final fit of one photo (None if no fit was made)."""
+def final_fit(gray: np.ndarray):
+    """The estimate of one photo and its final fit with the half-diagonal:
+    (estimate, fit, half_diagonal_px), fit None if the estimator made none."""
     captured = {}
     original = distortion_estimator.statistical_covariance
 
@@ -62,9 +63,14 @@ def residual_noise(gray: np.ndarray) -> dict | None:
         estimate = distortion_estimator.estimate_distortion(gray)
     finally:
         distortion_estimator.statistical_covariance = original
-    if "fit" not in captured:
+    return estimate, captured.get("fit"), captured.get("half_diagonal_px")
+
+
+def residual_noise(gray: np.ndarray) -> dict | None:
+    """Noise figures of the final fit of one photo (None if no fit was made)."""
+    estimate, fit, half = final_fit(gray)
+    if fit is None:
         return None
-    fit, half = captured["fit"], captured["half_diagonal_px"]
     residual, segment = fit.result.residual_px, fit.segment_id
     same = (segment[:-2] == segment[1:-1]) & (segment[1:-1] == segment[2:])
     second = (residual[:-2] - 2.0 * residual[1:-1] + residual[2:])[same]

@@ -36,29 +36,14 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.distortion import DISTORTION_VERSION
-from lensprint.worker.analysis.distortion import estimator as distortion_estimator
 from lensprint.worker.analysis.distortion.radial_fit import undistort
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from distortion_noise import final_fit
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results" / "distortion_sfm_bow.json"
 DECODE_FLAGS = cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION
-
-
-def final_fit(gray: np.ndarray):
-    """The estimator's final fit of one photo (None if it made none)."""
-    captured = {}
-    original = distortion_estimator.statistical_covariance
-
-    def spy(fit, settings, half_diagonal_px):
-        captured.update(fit=fit, half_diagonal_px=half_diagonal_px)
-        return original(fit, settings, half_diagonal_px)
-
-    distortion_estimator.statistical_covariance = spy
-    try:
-        distortion_estimator.estimate_distortion(gray)
-    finally:
-        distortion_estimator.statistical_covariance = original
-    return (captured["fit"], captured["half_diagonal_px"]) if captured else None
 
 
 def segment_bows(fit, half_diagonal_px: float, k_true: np.ndarray) -> list[dict]:
@@ -120,9 +105,10 @@ def main() -> None:
         bows = []
         for name in truth["registered_images"]:
             data = np.fromfile(str(args.realdev / truth["image_dir"] / name), np.uint8)
-            fitted = final_fit(cv2.imdecode(data, DECODE_FLAGS))
-            if fitted is not None:
-                bows += [dict(b, file=name) for b in segment_bows(*fitted, k_true)]
+            _, fit, half_diagonal_px = final_fit(cv2.imdecode(data, DECODE_FLAGS))
+            if fit is not None:
+                bows += [dict(b, file=name)
+                         for b in segment_bows(fit, half_diagonal_px, k_true)]
         if bows:
             sequences[path.stem] = summarise(bows)
             s = sequences[path.stem]
