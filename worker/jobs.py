@@ -173,7 +173,7 @@ def run_job(factory: sessionmaker[Session], job_id: int, worker: str,
         with _alarm(limits.time_limit_s if alarm else None):
             # read_evidence has just checked these bytes against ``sha256``.
             result = analyze_bytes(data, max_pixels=limits.max_pixels, sha256=sha256)
-            signature = header_signature(data)
+            signature = header_signature(data, result.jpeg_header)
             pces = _unit_pces(factory, job_id, data, result, limits)
     except Exception as exc:  # a bug or a limit hit on one file must not stop the batch
         code = _failure_code(exc)

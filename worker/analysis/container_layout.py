@@ -82,6 +82,33 @@ class ContainerLayout:
     extraneous_bytes: int = 0
 
 
+@dataclass(frozen=True)
+class JpegHeader:
+    """One walk of a JPEG's header segments, shared by everything that reads them.
+
+    The container walk (:func:`walk_container`), the quantisation tables
+    (:func:`quantization_tables_of`) and the header signature
+    (:mod:`~lensprint.worker.analysis.header_signature`) all start from the
+    segments before the first scan; :func:`walk_jpeg_header` reads them once per
+    file and this record carries them to each.
+
+    Attributes
+    ----------
+    segments : tuple of (int, bytes)
+        As :func:`jpeg_header_segments` returns them.
+    complete : bool
+        As :func:`jpeg_header_segments` returns it.
+    scan_marker_at : int or None
+        Offset of the first SOS marker when the walk reached it over segments
+        alone (no junk, no stray FF00, no SOI or EOI before it), so the
+        container walk may resume there; None otherwise (it then walks from SOI).
+    """
+
+    segments: tuple[tuple[int, bytes], ...]
+    complete: bool
+    scan_marker_at: int | None
+
+
 def sniff_format(head: bytes) -> str | None:
     """Recognise an image container from its first bytes.
 
@@ -167,7 +194,8 @@ def read_dimensions(data: bytes) -> tuple[int, int] | None:
     return header.width, header.height
 
 
-def walk_container(data: bytes, fmt: str) -> ContainerLayout:
+def walk_container(data: bytes, fmt: str, jpeg_header: JpegHeader | None = None
+                   ) -> ContainerLayout:
     """Walk a JPEG, PNG or TIFF file's structure: its header and whether the file
     is complete (see :mod:`~lensprint.worker.analysis.imagefile` for the policy).
 
@@ -177,13 +205,17 @@ def walk_container(data: bytes, fmt: str) -> ContainerLayout:
         The whole file.
     fmt : str
         One of `WALKABLE_FORMATS`, as :func:`sniff_format` gave it.
+    jpeg_header : JpegHeader, optional
+        :func:`walk_jpeg_header` of these same bytes, when the caller has it: the
+        walk then resumes at the first scan instead of reading the header
+        segments again (same result).
 
     Returns
     -------
     ContainerLayout
     """
     if fmt == "jpeg":
-        return _walk_jpeg(data)
+        return _walk_jpeg(data, jpeg_header)
     if fmt == "png":
         return _walk_png(data)
     return _walk_tiff(data)
@@ -192,17 +224,27 @@ def walk_container(data: bytes, fmt: str) -> ContainerLayout:
 # --- JPEG -----------------------------------------------------------------------
 
 
-def _walk_jpeg(data: bytes) -> ContainerLayout:
+def _walk_jpeg(data: bytes, jpeg_header: JpegHeader | None = None) -> ContainerLayout:
     """Walk JPEG markers from SOI to EOI (T.81 B.1), through entropy-coded scans.
 
     Only the first frame header is used: an MPO/Ultra HDR file's further images
-    follow the first EOI and count as trailing bytes.
+    follow the first EOI and count as trailing bytes.  With ``jpeg_header`` the
+    walk starts at the first SOS in the state the walk from SOI would have
+    there: over plain segments it has skipped nothing (no extraneous bytes),
+    seen no scan, and holds the first frame header; when that frame header is
+    malformed, or the header walk did not reach a scan, it walks from SOI, so
+    every finding and message is the same either way.
     """
     n = len(data)
     header: RasterHeader | None = None
     seen_scan = False
     extraneous_bytes = 0
     pos = 2
+    if jpeg_header is not None and jpeg_header.scan_marker_at is not None:
+        frames = [p for m, p in jpeg_header.segments if m in JPEG_FRAME_MARKERS]
+        header = _jpeg_frame_header(frames[0]) if frames else None
+        if header is not None or not frames:
+            pos = jpeg_header.scan_marker_at
     while True:
         if pos + 1 >= n:
             return ContainerLayout(header, "no End Of Image marker", None, 0, extraneous_bytes)
@@ -289,6 +331,50 @@ def _skip_entropy_coded(data: bytes, pos: int) -> int:
             return j
 
 
+def walk_jpeg_header(data: bytes) -> JpegHeader:
+    """The JPEG header segments of :func:`jpeg_header_segments`, and where the
+    first scan starts, from one walk (see :class:`JpegHeader`).
+
+    Parameters
+    ----------
+    data : bytes
+        The whole file, starting at SOI.
+
+    Returns
+    -------
+    JpegHeader
+    """
+    segments: list[tuple[int, bytes]] = []
+    n, pos = len(data), 2
+    while pos + 2 <= n:
+        if data[pos] != 0xFF:
+            return JpegHeader(tuple(segments), False, None)
+        marker = data[pos + 1]
+        if marker == 0xFF:
+            pos += 1
+            continue
+        if marker in _STANDALONE_MARKERS:
+            pos += 2
+            continue
+        if marker in (_EOI, _SOI):
+            break
+        if marker == _SOS:
+            segments.append((marker, b""))
+            # A stray FF00 was read as a segment here; the container walk
+            # counts it as extraneous, so it must walk from SOI itself.
+            plain = all(m != 0x00 for m, _ in segments)
+            return JpegHeader(tuple(segments), True, pos if plain else None)
+        if pos + 4 > n:
+            break
+        (length,) = struct.unpack_from(">H", data, pos + 2)
+        end = pos + 2 + length
+        if length < 2 or end > n:
+            return JpegHeader(tuple(segments), False, None)
+        segments.append((marker, data[pos + 4 : end]))
+        pos = end
+    return JpegHeader(tuple(segments), True, None)
+
+
 def jpeg_header_segments(data: bytes) -> tuple[list[tuple[int, bytes]], bool]:
     """The JPEG segments before the first scan, marker and payload (T.81 B.1.1).
 
@@ -308,32 +394,8 @@ def jpeg_header_segments(data: bytes) -> tuple[list[tuple[int, bytes]], bool]:
         segment whose length is impossible: the segments before it are still
         returned, but the header is damaged there.
     """
-    segments: list[tuple[int, bytes]] = []
-    n, pos = len(data), 2
-    while pos + 2 <= n:
-        if data[pos] != 0xFF:
-            return segments, False
-        marker = data[pos + 1]
-        if marker == 0xFF:
-            pos += 1
-            continue
-        if marker in _STANDALONE_MARKERS:
-            pos += 2
-            continue
-        if marker in (_EOI, _SOI):
-            break
-        if marker == _SOS:
-            segments.append((marker, b""))
-            break
-        if pos + 4 > n:
-            break
-        (length,) = struct.unpack_from(">H", data, pos + 2)
-        end = pos + 2 + length
-        if length < 2 or end > n:
-            return segments, False
-        segments.append((marker, data[pos + 4 : end]))
-        pos = end
-    return segments, True
+    walked = walk_jpeg_header(data)
+    return list(walked.segments), walked.complete
 
 
 def jpeg_quantization_tables(data: bytes) -> tuple[tuple[int, ...], ...] | None:

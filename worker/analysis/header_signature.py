@@ -35,11 +35,11 @@ import struct
 
 from lensprint.worker.analysis.container_layout import (
     JPEG_FRAME_MARKERS,
-    jpeg_header_segments,
-    jpeg_quantization_tables,
+    JpegHeader,
     quantization_tables_of,
-    read_dimensions,
     sniff_format,
+    walk_container,
+    walk_jpeg_header,
 )
 
 _SOS, _EOI, _SOI, _DHT, _DQT, _APP1 = 0xDA, 0xD9, 0xD8, 0xC4, 0xDB, 0xE1
@@ -196,20 +196,28 @@ def _thumbnail(block: bytes, ifd1: dict[int, int]) -> str:
     blob = block[offset:offset + length]
     if sniff_format(blob[:32]) != "jpeg":
         return "unreadable"
-    size = read_dimensions(blob)
-    tables = jpeg_quantization_tables(blob)
-    size_text = f"{size[0]}x{size[1]}" if size else "?"
+    # One walk of the thumbnail's header serves its size and its tables.
+    walked = walk_jpeg_header(blob)
+    size = walk_container(blob, "jpeg", walked).header
+    tables = quantization_tables_of(walked.segments, walked.complete)
+    size_text = f"{size.width}x{size.height}" if size else "?"
     table_text = _digest(repr(tables).encode()) if tables else "?"
     return f"{size_text} q:{table_text}"
 
 
-def header_signature(data: bytes) -> dict[str, str] | None:
+def header_signature(data: bytes, jpeg_header: JpegHeader | None = None
+                     ) -> dict[str, str] | None:
     """The header signature components of a file's bytes.
 
     Parameters
     ----------
     data : bytes
         The whole file (read-only evidence bytes).
+    jpeg_header : JpegHeader, optional
+        :func:`~lensprint.worker.analysis.container_layout.walk_jpeg_header` of
+        these same bytes when the caller has walked them already (the analysis
+        has: :attr:`~lensprint.worker.analysis.image_analysis.ImageAnalysis.jpeg_header`);
+        otherwise they are walked here.
 
     Returns
     -------
@@ -219,7 +227,8 @@ def header_signature(data: bytes) -> dict[str, str] | None:
     """
     if sniff_format(data[:32]) != "jpeg":
         return None
-    segments, complete = jpeg_header_segments(data)
+    walked = jpeg_header if jpeg_header is not None else walk_jpeg_header(data)
+    segments, complete = walked.segments, walked.complete
     signature: dict[str, str] = {
         "markers": ",".join(_MARKER_NAMES.get(m, f"0x{m:02X}") for m, _ in segments)}
     for marker, payload in segments:

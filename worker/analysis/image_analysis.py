@@ -54,6 +54,11 @@ class ImageAnalysis:
     notes: tuple[Note, ...] = field(default=())
     error_code: str | None = None
     error: str | None = None
+    #: The one walk of a JPEG's header segments that the quantisation tables and
+    #: the container walk read, kept for the header signature (the job computes
+    #: it from the same bytes); None for other formats. Not a measurement.
+    jpeg_header: container_layout.JpegHeader | None = field(default=None, repr=False,
+                                                             compare=False)
 
     @property
     def flags(self) -> list[str]:
@@ -152,16 +157,18 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000,
         sha256 = hashlib.sha256(data).hexdigest()
     fmt = container_layout.sniff_format(data[:64])
     record = _exif_part(data, notes) if fmt is not None else None
-    tables = container_layout.jpeg_quantization_tables(data) if fmt == "jpeg" else None
+    jpeg_header = container_layout.walk_jpeg_header(data) if fmt == "jpeg" else None
+    tables = (container_layout.quantization_tables_of(jpeg_header.segments, jpeg_header.complete)
+              if jpeg_header is not None else None)
     try:
-        decoded = imagefile.decode_image(data, max_pixels=max_pixels)
+        decoded = imagefile.decode_image(data, max_pixels=max_pixels, jpeg_header=jpeg_header)
     except AnalysisError as exc:
         missing = exif_checks.check_exif_missing(record) if record is not None else None
         if record is None or missing is not None:
             notes.append(_note_from("flag", missing, "exif_missing") if missing else
                          Note("flag", "exif_missing", "no readable EXIF"))
         return ImageAnalysis(sha256, len(data), fmt, None, None, None, record, None, None,
-                             tables, tuple(notes), exc.code, str(exc))
+                             tables, tuple(notes), exc.code, str(exc), jpeg_header)
     notes.extend(_note_from("warning", w, "decode_warning") for w in decoded.warnings)
     if decoded.greyscale:
         notes.append(Note("warning", "greyscale", "greyscale image: colour features degenerate"))
@@ -187,4 +194,5 @@ def analyze_bytes(data: bytes, *, max_pixels: int = 100_000_000,
         features = None
         notes.append(Note("warning", exc.code, f"Kharrazi features not computed: {exc}"))
     return ImageAnalysis(sha256, len(data), decoded.format, decoded.width, decoded.height,
-                         decoded.greyscale, record, estimate, features, tables, tuple(notes))
+                         decoded.greyscale, record, estimate, features, tables, tuple(notes),
+                         jpeg_header=jpeg_header)

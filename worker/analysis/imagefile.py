@@ -36,6 +36,7 @@ import numpy as np
 
 from lensprint.worker.analysis.container_layout import (
     WALKABLE_FORMATS,
+    JpegHeader,
     sniff_format,
     walk_container,
 )
@@ -103,7 +104,8 @@ class DecodedImage:
         return luma
 
 
-def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> DecodedImage:
+def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS,
+                 jpeg_header: JpegHeader | None = None) -> DecodedImage:
     """Decode an image file's bytes to an RGB raster, refusing damaged or huge files.
 
     Parameters
@@ -113,6 +115,10 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
     max_pixels : int, optional
         Largest ``width * height`` accepted; checked against the header before
         any pixel memory is allocated.
+    jpeg_header : JpegHeader, optional
+        :func:`~lensprint.worker.analysis.container_layout.walk_jpeg_header` of
+        these bytes when the caller has it (the structure walk then does not
+        read the header segments again; same result).
 
     Returns
     -------
@@ -143,7 +149,7 @@ def decode_image(data: bytes, *, max_pixels: int = DEFAULT_MAX_PIXELS) -> Decode
     if fmt == "heic":
         return _heif_decode().decode_heif(data, max_pixels=max_pixels)
 
-    layout = walk_container(data, fmt)
+    layout = walk_container(data, fmt, jpeg_header if fmt == "jpeg" else None)
     if layout.truncated_reason is not None:
         raise AnalysisError(f"truncated {fmt}: {layout.truncated_reason}", code="truncated")
     if layout.corrupt_reason is not None:

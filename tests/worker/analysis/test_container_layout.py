@@ -14,6 +14,8 @@ from lensprint.worker.analysis.container_layout import (
     jpeg_quantization_tables,
     read_dimensions,
     sniff_format,
+    walk_container,
+    walk_jpeg_header,
 )
 
 DATA = Path(__file__).resolve().parents[2] / "data"
@@ -132,3 +134,62 @@ def test_quantization_tables_16_bit_precision():
 )
 def test_quantization_tables_none_on_garbage(data):
     assert jpeg_quantization_tables(data) is None
+
+
+# --- one header walk, shared --------------------------------------------------------
+
+
+def _segment_offsets(data: bytes) -> dict[int, int]:
+    """Offset of each header marker's first segment in a plain file (no fill bytes),
+    from the segments' lengths: an EXIF thumbnail holds its own SOF and SOS, so
+    searching the bytes for them could find the thumbnail's."""
+    offsets, pos = {}, 2
+    for marker, payload in jpeg_header_segments(data)[0]:
+        offsets.setdefault(marker, pos)
+        pos += 4 + len(payload)
+    return offsets
+
+
+def _damaged_variants(data: bytes) -> dict[str, bytes]:
+    """The file and the header damage where the shared walk must fall back."""
+    offsets = _segment_offsets(data)
+    sos, sof = offsets[0xDA], offsets[0xC0]
+    return {
+        "whole": data,
+        "cut_in_header": data[:sos // 2],
+        "cut_in_scan": data[:len(data) // 2],
+        "cut_in_sos": data[:sos + 3],
+        "junk_after_soi": data[:2] + b"\x00\x12junk" + data[2:],
+        "stray_ff00": data[:2] + b"\xff\x00" + data[2:],
+        # Read by the header walk as a segment of length 2, by libjpeg and the
+        # container walk as 4 extraneous bytes.
+        "stray_ff00_as_segment": data[:2] + b"\xff\x00\x00\x02" + data[2:],
+        "fill_and_rst": data[:2] + b"\xff\xff\xff\xd3" + data[2:],
+        "eoi_before_scan": data[:2] + b"\xff\xd9" + data[2:],
+        "soi_before_scan": data[:2] + b"\xff\xd8" + data[2:],
+        "short_segment": data[:2] + b"\xff\xe5\x00\x01" + data[2:],
+        "junk_before_sos": data[:sos] + b"abc" + data[sos:],
+        "bad_frame_header": data[:sof + 5] + b"\x00\x00\x00\x00" + data[sof + 9:],
+    }
+
+
+@pytest.mark.parametrize("name", ["exif-py_jpg_Canon_40D.jpg", "digicam_corpus_Sony_FD7_MVC-004F.JPG",
+                                  "exiftool_FujiFilm.jpg"])
+def test_container_walk_from_the_shared_header_walk_equals_the_walk_from_soi(name):
+    for variant, data in _damaged_variants((DATA / name).read_bytes()).items():
+        walked = walk_jpeg_header(data)
+        assert walk_container(data, "jpeg", walked) == walk_container(data, "jpeg"), variant
+        assert (list(walked.segments), walked.complete) == jpeg_header_segments(data), variant
+
+
+def test_shared_header_walk_resumes_at_the_first_scan_only_over_plain_segments():
+    data = (DATA / "exif-py_jpg_Canon_40D.jpg").read_bytes()
+    variants = _damaged_variants(data)
+    sos = _segment_offsets(data)[0xDA]
+    assert data[sos:sos + 2] == b"\xff\xda"
+    assert walk_jpeg_header(data).scan_marker_at == sos
+    for variant in ("junk_after_soi", "stray_ff00", "stray_ff00_as_segment", "eoi_before_scan", "soi_before_scan",
+                    "short_segment", "cut_in_header", "junk_before_sos"):
+        assert walk_jpeg_header(variants[variant]).scan_marker_at is None, variant
+    # Fill bytes and standalone markers are skipped by both walks alike.
+    assert walk_jpeg_header(variants["fill_and_rst"]).scan_marker_at is not None

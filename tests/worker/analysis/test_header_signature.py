@@ -74,3 +74,17 @@ def test_real_cameras_have_distinct_exif_structures():
         assert len({(s["exif_layout"], s["exif_order"]) for s in signatures}) == 1, folder.name
         layouts[folder.name] = (signatures[0]["exif_layout"], signatures[0]["exif_order"])
     assert len(set(layouts.values())) == len(layouts)
+
+
+
+@pytest.mark.parametrize("name", ["exiftool_NikonD70.jpg", "exif-py_jpg_Sony_alpha_a58.JPG",
+                                  "pillow_hopper.jpg"])
+def test_signature_from_the_analysis_header_walk_equals_its_own_walk(name):
+    """The job hands the analysis's one header walk to the signature (worker.jobs)."""
+    from lensprint.worker.analysis.container_layout import walk_jpeg_header
+    from lensprint.worker.analysis.image_analysis import analyze_bytes
+
+    data = (DATA / name).read_bytes()
+    result = analyze_bytes(data)
+    assert result.jpeg_header == walk_jpeg_header(data)
+    assert header_signature(data, result.jpeg_header) == header_signature(data)
