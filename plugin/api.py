@@ -50,6 +50,7 @@ from lensprint.worker.evidence_io import read_evidence
 if TYPE_CHECKING:
     from lensprint.plugin.fingerprints.building import FingerprintOutcome
     from lensprint.plugin.fingerprints.unit_scoring import UnitScoreSummary
+    from lensprint.plugin.progress import ComparisonProgress
     from lensprint.plugin.scoring import ScoreSummary
     from lensprint.plugin.training import TrainingOutcome
 
@@ -276,7 +277,8 @@ def score(case: str, *, database_url: str | None = None) -> ScoreSummary:
 
 
 def _score_units(url: str, factory: sessionmaker[Session], case: str, broker_url: str | None,
-                 processes: int | None) -> UnitScoreSummary:
+                 processes: int | None, progress: ComparisonProgress | None = None
+                 ) -> UnitScoreSummary:
     from lensprint.plugin.cases import find_case
     from lensprint.plugin.fingerprints.unit_scoring import score_case_units
     from lensprint.schema.evidence import CaseItem
@@ -285,21 +287,25 @@ def _score_units(url: str, factory: sessionmaker[Session], case: str, broker_url
         files = select(CaseItem.file_id).where(CaseItem.case_id == find_case(session, case).id)
     # Comparisons with units enrolled or extended after the analysis: taken by the
     # workers, as the analysis was, not here.
-    take_missing_comparisons(url, factory, files, broker_url, processes=processes)
+    take_missing_comparisons(url, factory, files, broker_url, processes=processes,
+                             progress=progress)
     return score_case_units(factory, case)
 
 
 def score_units(case: str, *, database_url: str | None = None, broker_url: str | None = None,
-                processes: int | None = None) -> UnitScoreSummary:
+                processes: int | None = None,
+                progress: ComparisonProgress | None = None) -> UnitScoreSummary:
     """(Re)score every analysed file of ``case`` against the enrolled units' fingerprints.
 
     Comparisons the analysis could not take (a unit enrolled or extended since) are
     computed first by the workers: Celery when ``broker_url`` (default
-    ``LENSPRINT_BROKER_URL``) is set, else ``processes`` local worker processes.
+    ``LENSPRINT_BROKER_URL``) is set, else ``processes`` local worker processes;
+    ``progress`` (:class:`~lensprint.plugin.progress.ComparisonProgress`, optional)
+    shows that wait.
     """
     broker_url = broker_url if broker_url is not None else broker_url_from_env()
     with _opened(database_url) as (url, factory):
-        return _score_units(url, factory, case, broker_url, processes)
+        return _score_units(url, factory, case, broker_url, processes, progress)
 
 
 def profiles(*, database_url: str | None = None) -> list[dict[str, Any]]:

@@ -162,8 +162,11 @@ def profiles(as_json: bool) -> None:
 @click.option("--case", "case", required=True)
 def score(case: str) -> None:
     """(Re)score a case against the current registry."""
+    from lensprint.plugin.progress import ComparisonProgress
+
     result = api.score(case)
-    units = api.score_units(case)
+    with ComparisonProgress() as waiting:
+        units = api.score_units(case, progress=waiting)
     if result.model_version is None and not units.units:
         raise LensprintError(result.reason or "no trained model")
     if result.model_version is not None:

@@ -1,4 +1,5 @@
-"""Progress of ingest: files found/registered, then analysed/failed.
+"""Progress of ingest (files found/registered, then analysed/failed) and of the wait
+for follow-up sensor-fingerprint comparisons.
 
 In a terminal, rich progress bars laid out to stay on one line from 80 columns
 up (the counts that do not fit are cut at the end of the line, the bar and the
@@ -126,3 +127,68 @@ class IngestProgressBars:
         finished = done + failed >= self._total
         self._log(f"analysing: {done + failed}/{self._total}, "
                   f"{_analysed_detail(done, failed, rate)}", final=finished)
+
+
+class ComparisonProgress:
+    """Shows the wait for follow-up sensor-fingerprint comparisons on stderr
+    (:func:`lensprint.plugin.queueing.take_missing_comparisons`).
+
+    One line says what is awaited and what happens if nothing moves; then, in a
+    terminal, a rich bar of the files compared; elsewhere plain lines, at most
+    one every ``log_interval_s`` plus one per event (tasks sent again, giving up,
+    done).
+
+    Parameters
+    ----------
+    console : rich.console.Console, optional
+        Where to draw (default: stderr).
+    log_interval_s : float
+        Without a terminal, the least time between two progress lines.
+    """
+
+    def __init__(self, console: Console | None = None, log_interval_s: float = 10.0) -> None:
+        self._console = console or Console(stderr=True)
+        self._interactive = self._console.is_terminal
+        self._interval = log_interval_s
+        self._progress = Progress(
+            TextColumn("{task.description}", table_column=Column(width=11, no_wrap=True)),
+            BarColumn(bar_width=20), MofNCompleteColumn(), TimeElapsedColumn(),
+            TextColumn("{task.fields[detail]}",
+                       table_column=Column(no_wrap=True, overflow="ellipsis", ratio=1)),
+            console=self._console, transient=False, expand=True)
+        self._task = None
+        self._total = 0
+        self._last_line = -math.inf
+
+    def __enter__(self) -> ComparisonProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._task is not None and self._interactive:
+            self._progress.stop()
+
+    def _print(self, text: str) -> None:
+        self._console.print(text, markup=False, highlight=False, soft_wrap=True)
+
+    def started(self, total: int, awaiting: str) -> None:
+        """``awaiting``: the one line saying what the command waits for."""
+        self._total = total
+        self._print(awaiting)
+        if self._interactive:
+            self._progress.start()
+            self._task = self._progress.add_task("comparing", total=total, detail="")
+        else:
+            self._task = 0
+            self._last_line = time.monotonic()
+
+    def compared(self, done: int, detail: str = "", *, event: bool = False) -> None:
+        """``done`` of the files compared so far; ``event`` forces a plain line."""
+        if self._interactive:
+            self._progress.update(self._task, completed=done, detail=detail)
+            if event and detail:
+                self._progress.console.print(detail, markup=False, highlight=False)
+            return
+        now = time.monotonic()
+        if event or now - self._last_line >= self._interval:
+            self._print(f"comparing: {done}/{self._total}" + (f", {detail}" if detail else ""))
+            self._last_line = now

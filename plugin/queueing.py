@@ -8,6 +8,8 @@ import os
 import socket
 import time
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
+from urllib.parse import urlsplit
 
 from sqlalchemy import Select, select
 from sqlalchemy.exc import OperationalError
@@ -18,6 +20,9 @@ from lensprint.schema.database import retry_transient, transaction
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.config import RedeliverySettings
 from lensprint.worker.local_pool import LocalWorkerPool, PoolSummary
+
+if TYPE_CHECKING:
+    from lensprint.plugin.progress import ComparisonProgress
 
 log = logging.getLogger(__name__)
 
@@ -188,10 +193,18 @@ def _missing(factory: sessionmaker[Session], file_ids: Select) -> list[int]:
         return files_missing_comparisons(session, file_ids)
 
 
+def _broker_location(broker_url: str) -> str:
+    """The broker's scheme, host and port, without any user or password in the URL."""
+    parts = urlsplit(broker_url)
+    host = parts.hostname or ""
+    return f"{parts.scheme}://{host}" + (f":{parts.port}" if parts.port else "")
+
+
 def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
                              file_ids: Select, broker_url: str | None, *,
                              processes: int | None = None, poll_interval_s: float = 0.5,
-                             settings: RedeliverySettings | None = None) -> list[int]:
+                             settings: RedeliverySettings | None = None,
+                             progress: ComparisonProgress | None = None) -> list[int]:
     """Have the workers compute the PCEs that files among ``file_ids`` lack against the
     current fingerprint builds (units enrolled or extended after their analysis).
 
@@ -199,7 +212,10 @@ def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
     ``lensprint.compare_units`` task per file, then this polls the database until
     nothing is missing, sending the tasks of files still missing once more when
     nothing has moved for ``stale_after_s`` (a lost message), and gives up after a
-    second such wait (a file the workers could not read again).
+    second such wait (a file the workers could not read again, or no worker
+    running: up to twice ``LENSPRINT_STALE_AFTER``).  ``progress``
+    (:class:`~lensprint.plugin.progress.ComparisonProgress`) is told what is
+    awaited, in one line, and each file compared.
 
     Returns
     -------
@@ -210,26 +226,52 @@ def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
     missing = _missing(factory, file_ids)
     if not missing:
         return []
+    total = len(missing)
     if not broker_url:
+        if progress is not None:
+            progress.started(total, f"computing the sensor-fingerprint comparisons of {total} "
+                                    "files with units enrolled or extended since their "
+                                    "analysis, in local worker processes")
         LocalWorkerPool(database_url, processes=processes).compare(missing)
-        return _missing(factory, file_ids)
+        left = _missing(factory, file_ids)
+        if progress is not None:
+            progress.compared(total - len(left), "done", event=True)
+        return left
     from lensprint.worker.tasks import COMPARE_UNITS
 
     settings = settings or RedeliverySettings.from_env()
     _send_tasks(COMPARE_UNITS, missing, broker_url)
+    if progress is not None:
+        progress.started(total, (
+            f"waiting for Celery workers at {_broker_location(broker_url)} to compute the "
+            f"sensor-fingerprint comparisons of {total} files (task {COMPARE_UNITS}); with "
+            f"no progress for {settings.stale_after_s} s the tasks are sent once more, and "
+            "after a second such wait this command computes them itself"))
     resent = False
     last_change = time.monotonic()
     while True:
         time.sleep(poll_interval_s)
         now_missing = _missing(factory, file_ids)
         if not now_missing:
+            if progress is not None:
+                progress.compared(total, "done", event=True)
             return []
         if len(now_missing) < len(missing):
             missing, last_change = now_missing, time.monotonic()
+            if progress is not None:
+                progress.compared(total - len(missing))
         elif time.monotonic() - last_change > settings.stale_after_s:
             if resent:
                 log.warning("%d files still lack sensor fingerprint comparisons after the "
                             "workers' second try", len(now_missing))
+                if progress is not None:
+                    progress.compared(total - len(now_missing), (
+                        f"no worker took the {len(now_missing)} files left: computing "
+                        "them here"), event=True)
                 return now_missing
             _send_tasks(COMPARE_UNITS, now_missing, broker_url)
             resent, last_change = True, time.monotonic()
+            if progress is not None:
+                progress.compared(total - len(now_missing), (
+                    f"no progress for {settings.stale_after_s} s: the tasks of "
+                    f"{len(now_missing)} files sent once more"), event=True)

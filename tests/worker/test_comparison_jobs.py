@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
+from cli_runner import run_cli
 from sensor_units import textured_jpeg
 from sqlalchemy import func, select
 from worker_process import WorkerProcess
@@ -172,3 +175,30 @@ def test_follow_up_comparisons_through_redis_and_postgres(tmp_path, postgres_url
         assert session.scalar(select(func.count()).select_from(FingerprintPce)) == 4
         blob = session.scalar(select(PrnuFingerprint.fingerprint_blob))
     assert stored[(files["a2.jpg"], build)] == _expected_pce(folder, "a2.jpg", blob)
+
+
+def test_score_with_a_broker_and_no_worker_says_what_it_waits_for(tmp_path, sqlite_url,
+                                                                  redis_server, engines):
+    """The real command, a real Redis and no worker: ``score`` says in one line what it
+    waits for and what it will do, shows each event, then computes the comparisons."""
+    folder, patterns = _analysed_case(tmp_path, sqlite_url)
+    _enroll(engines(sqlite_url), "A", patterns[0])
+    # A database of its own on the server: no later test's worker takes these tasks.
+    broker = f"redis://127.0.0.1:{redis_server.port}/5"
+    env = {"LENSPRINT_DATABASE_URL": sqlite_url, "LENSPRINT_BROKER_URL": broker,
+           "LENSPRINT_STALE_AFTER": "2"}
+    try:
+        result = run_cli("score", "--case", CASE, env=env, timeout=120)
+    finally:
+        subprocess.run(["redis-cli", "-p", str(redis_server.port), "-n", "5", "flushdb"],
+                       stdout=subprocess.DEVNULL, check=False)
+    assert result.returncode == 0, result.stderr
+    lines = result.stderr.splitlines()
+    assert lines[0] == (
+        f"waiting for Celery workers at redis://127.0.0.1:{redis_server.port} to compute the "
+        "sensor-fingerprint comparisons of 4 files (task lensprint.compare_units); with no "
+        "progress for 2 s the tasks are sent once more, and after a second such wait this "
+        "command computes them itself")
+    assert "comparing: 0/4, no progress for 2 s: the tasks of 4 files sent once more" in lines
+    assert "comparing: 0/4, no worker took the 4 files left: computing them here" in lines
+    assert "4 read again here" in result.stdout
