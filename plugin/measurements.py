@@ -10,7 +10,7 @@ from sqlalchemy.orm import Session
 
 from lensprint.plugin.registry.features import ImageMeasurement
 from lensprint.schema.evidence import EvidenceFile
-from lensprint.schema.jobs import AnalysisJob, JobStatus
+from lensprint.schema.jobs import done_file_ids
 from lensprint.schema.measurements import (
     DistortionEstimateRow,
     ExifRecordRow,
@@ -53,9 +53,7 @@ def _detail(estimate: DistortionEstimateRow | None, key: str) -> float | None:
 
 def load_analysed(session: Session, file_ids: Select) -> dict[int, StoredImage]:
     """The analysed (done) files among ``file_ids`` (a select of file ids), by file id."""
-    done = select(AnalysisJob.file_id).where(
-        AnalysisJob.file_id.in_(file_ids), AnalysisJob.status == JobStatus.DONE,
-        AnalysisJob.algorithm_version == ANALYSIS_VERSION)
+    done = done_file_ids(file_ids, ANALYSIS_VERSION)
     digests = dict(session.execute(select(EvidenceFile.id, EvidenceFile.sha256)
                                    .where(EvidenceFile.id.in_(done))).all())
     estimates = _rows_by_file(session, DistortionEstimateRow, done, DISTORTION_VERSION)

@@ -3,8 +3,19 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterable
 
-from sqlalchemy import Enum, Float, ForeignKey, Integer, String, Text, UniqueConstraint
+from sqlalchemy import (
+    Enum,
+    Float,
+    ForeignKey,
+    Integer,
+    Select,
+    String,
+    Text,
+    UniqueConstraint,
+    select,
+)
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from lensprint.schema.base import AlgorithmVersion, Base, CreatedAt, IdPk, Timestamp
@@ -68,3 +79,18 @@ class AnalysisWarning(Base):
     message: Mapped[str] = mapped_column(Text)
     created_at: Mapped[CreatedAt]
 
+
+
+def done_file_ids(file_ids: Select | Iterable[int], analysis_version: str) -> Select:
+    """The files among ``file_ids`` whose analysis at ``analysis_version`` is done.
+
+    A select of file ids, to nest in the caller's own (a select rather than ids:
+    SQLite takes at most 32,766 parameters, fewer than the files of a large
+    case).  Scoring (``plugin.measurements.load_analysed``) and the follow-up
+    comparisons (``worker.comparison_jobs``) read the same files through it; the
+    version is the caller's (``worker.analysis.versions.ANALYSIS_VERSION``), so the
+    schema does not depend on the worker.
+    """
+    return select(AnalysisJob.file_id).where(
+        AnalysisJob.file_id.in_(file_ids), AnalysisJob.status == JobStatus.DONE,
+        AnalysisJob.algorithm_version == analysis_version)

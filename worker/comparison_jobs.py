@@ -25,7 +25,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from lensprint.schema.database import transaction
 from lensprint.schema.evidence import EvidenceFile
 from lensprint.schema.fingerprints import FingerprintPce
-from lensprint.schema.jobs import AnalysisJob, JobStatus
+from lensprint.schema.jobs import AnalysisJob, JobStatus, done_file_ids
 from lensprint.schema.measurements import ImageRecord
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION, PRNU_VERSION
 from lensprint.worker.config import WorkerLimits
@@ -44,9 +44,7 @@ log = logging.getLogger(__name__)
 def _analysed_sizes(session: Session, file_ids: Select | Iterable[int]) -> dict[int, tuple]:
     """file id -> (width, height) of the files among ``file_ids`` analysed at the
     current analysis version (the size scoring compares by)."""
-    done = select(AnalysisJob.file_id).where(
-        AnalysisJob.file_id.in_(file_ids), AnalysisJob.status == JobStatus.DONE,
-        AnalysisJob.algorithm_version == ANALYSIS_VERSION)
+    done = done_file_ids(file_ids, ANALYSIS_VERSION)
     rows = session.execute(
         select(ImageRecord.file_id, ImageRecord.width, ImageRecord.height)
         .where(ImageRecord.file_id.in_(done), ImageRecord.algorithm_version == ANALYSIS_VERSION))

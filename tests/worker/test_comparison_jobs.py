@@ -181,7 +181,7 @@ def test_score_with_a_broker_and_no_worker_says_what_it_waits_for(tmp_path, sqli
                                                                   redis_server, engines):
     """The real command, a real Redis and no worker: ``score`` says in one line what it
     waits for and what it will do, shows each event, then computes the comparisons."""
-    folder, patterns = _analysed_case(tmp_path, sqlite_url)
+    _, patterns = _analysed_case(tmp_path, sqlite_url)
     _enroll(engines(sqlite_url), "A", patterns[0])
     # A database of its own on the server: no later test's worker takes these tasks.
     broker = f"redis://127.0.0.1:{redis_server.port}/5"

@@ -173,8 +173,8 @@ def _damaged_variants(data: bytes) -> dict[str, bytes]:
     }
 
 
-@pytest.mark.parametrize("name", ["exif-py_jpg_Canon_40D.jpg", "digicam_corpus_Sony_FD7_MVC-004F.JPG",
-                                  "exiftool_FujiFilm.jpg"])
+@pytest.mark.parametrize("name", ["exif-py_jpg_Canon_40D.jpg",
+                                  "digicam_corpus_Sony_FD7_MVC-004F.JPG", "exiftool_FujiFilm.jpg"])
 def test_container_walk_from_the_shared_header_walk_equals_the_walk_from_soi(name):
     for variant, data in _damaged_variants((DATA / name).read_bytes()).items():
         walked = walk_jpeg_header(data)
@@ -188,8 +188,8 @@ def test_shared_header_walk_resumes_at_the_first_scan_only_over_plain_segments()
     sos = _segment_offsets(data)[0xDA]
     assert data[sos:sos + 2] == b"\xff\xda"
     assert walk_jpeg_header(data).scan_marker_at == sos
-    for variant in ("junk_after_soi", "stray_ff00", "stray_ff00_as_segment", "eoi_before_scan", "soi_before_scan",
-                    "short_segment", "cut_in_header", "junk_before_sos"):
+    for variant in ("junk_after_soi", "stray_ff00", "stray_ff00_as_segment", "eoi_before_scan",
+                    "soi_before_scan", "short_segment", "cut_in_header", "junk_before_sos"):
         assert walk_jpeg_header(variants[variant]).scan_marker_at is None, variant
     # Fill bytes and standalone markers are skipped by both walks alike.
     assert walk_jpeg_header(variants["fill_and_rst"]).scan_marker_at is not None
