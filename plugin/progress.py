@@ -37,6 +37,17 @@ def _analysed_detail(done: int, failed: int, rate: float | None) -> str:
     return f"{done} done, {failed} failed{speed}"
 
 
+def _one_line_bars(console: Console, *percent: TaskProgressColumn) -> Progress:
+    """Bars of one line each from 80 columns: stage, bar, counts, (percentage,) time,
+    then a detail cut at the end of the line."""
+    return Progress(
+        TextColumn("{task.description}", table_column=Column(width=11, no_wrap=True)),
+        BarColumn(bar_width=20), MofNCompleteColumn(), *percent, TimeElapsedColumn(),
+        TextColumn("{task.fields[detail]}",
+                   table_column=Column(no_wrap=True, overflow="ellipsis", ratio=1)),
+        console=console, transient=False, expand=True)
+
+
 class IngestProgressBars:
     """Shows :class:`lensprint.plugin.api.IngestProgress` events on stderr.
 
@@ -52,13 +63,7 @@ class IngestProgressBars:
         self._console = console or Console(stderr=True)
         self._interactive = self._console.is_terminal
         self._interval = log_interval_s
-        self._progress = Progress(
-            TextColumn("{task.description}", table_column=Column(width=11, no_wrap=True)),
-            BarColumn(bar_width=20), MofNCompleteColumn(), TaskProgressColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.fields[detail]}",
-                       table_column=Column(no_wrap=True, overflow="ellipsis", ratio=1)),
-            console=self._console, transient=False, expand=True)
+        self._progress = _one_line_bars(self._console, TaskProgressColumn())
         self._register = None
         self._analyse = None
         self._verify = None
@@ -150,12 +155,7 @@ class ComparisonProgress:
         self._console = console or Console(stderr=True)
         self._interactive = self._console.is_terminal
         self._interval = log_interval_s
-        self._progress = Progress(
-            TextColumn("{task.description}", table_column=Column(width=11, no_wrap=True)),
-            BarColumn(bar_width=20), MofNCompleteColumn(), TimeElapsedColumn(),
-            TextColumn("{task.fields[detail]}",
-                       table_column=Column(no_wrap=True, overflow="ellipsis", ratio=1)),
-            console=self._console, transient=False, expand=True)
+        self._progress = _one_line_bars(self._console)
         self._task = None
         self._total = 0
         self._last_line = -math.inf
