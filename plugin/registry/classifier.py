@@ -236,6 +236,20 @@ def _out_of_fold_probabilities(
     return parts, [priors] * len(components)
 
 
+def _calibration_rows(y: np.ndarray) -> np.ndarray:
+    """Rows whose camera has more than `MIN_IMAGES_PER_CLASS` of them: the
+    out-of-fold posteriors refit the Platt calibration on every training fold,
+    which needs `MIN_IMAGES_PER_CLASS` images of each camera there, and a camera
+    with only that many rows (k measured on 2 of its 5 references) leaves one
+    in a training fold of two.  Before, one such camera left the whole fused
+    sub-model uncalibrated (T = 1, the plain product rule): on realdev (5
+    references, 3 splits) 2 of 3 fused sub-models, and the picture's `all`
+    ECE rose from 0.124 to 0.200 when the regression fix of session 6 kept
+    those sub-models (bench/results/identify_real.json, ``picture``)."""
+    names, counts = np.unique(y, return_counts=True)
+    return np.isin(y, names[counts > MIN_IMAGES_PER_CLASS])
+
+
 def _within_camera_std(x: np.ndarray, y: np.ndarray) -> float:
     """Pooled within-camera standard deviation of one column."""
     residuals = np.concatenate([x[y == c] - x[y == c].mean() for c in np.unique(y)])
@@ -281,11 +295,20 @@ def _train_submodel(
         cv_predicted = cross_val_predict(_svm_pipeline(only.C, only.gamma), x, y, cv=folds)
         matrix = confusion_matrix(y, cv_predicted, labels=list(classes))
         cv_confusion = tuple(tuple(int(v) for v in r) for r in matrix)
-    # Out-of-fold posteriors choose the fusion weights and the temperature; without
-    # them (a class with too few images) the plain product rule and T = 1 are used.
+    counts = np.array([np.sum(y == c) for c in classes], dtype=float)
+    # Out-of-fold posteriors choose the fusion weights and the temperature, on
+    # the cameras with enough rows to cross-validate them (`_calibration_rows`);
+    # without two such cameras the plain product rule and T = 1 are used.
     weights: tuple[float, ...] = (1.0,) * len(components)
     temperature, reliability = 1.0, None
-    oof = _out_of_fold_probabilities(values, y, trained, components, folds, seed)  # type: ignore[arg-type]
+    fit = _calibration_rows(y)
+    rows = rows.copy()
+    rows[rows] = fit
+    values, y = values[fit], y[fit]
+    trained = tuple(sorted(set(y.tolist())))
+    oof = (_out_of_fold_probabilities(values, y, trained, components,  # type: ignore[arg-type]
+                                      _cv_folds(y, seed), seed)
+           if len(trained) >= 2 else None)
     reference_std, spread = None, 0.0
     if (oof is not None and not single and per_photo_weighting
             and table.covered_displacement_std is not None):
@@ -328,7 +351,6 @@ def _train_submodel(
         calibrated = apply_temperature(fused, temperature)
         reliability = reliability_diagram(calibrated.max(axis=1),
                                           calibrated.argmax(axis=1) == truth)
-    counts = np.array([np.sum(y == c) for c in classes], dtype=float)
     # The fused prior: each camera's enrolled images (the most any group saw),
     # not only those with every group measured, which would count against a
     # camera the very measurements it lacks.

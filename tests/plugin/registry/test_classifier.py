@@ -122,3 +122,25 @@ def test_camera_with_k_too_rarely_measured_stays_in_the_fused_model(clusters, kh
     assert {predictions.groups_used[i] for i in np.flatnonzero(own)} == {
         ("distortion", "kharrazi")}
     assert np.mean(np.asarray(predictions.predicted)[own] == "camera_2") >= 0.8
+
+
+def test_camera_with_two_fused_rows_leaves_the_temperature_fitted(clusters, kharrazi_names):
+    # camera_2's k was measured on 2 of its 10 references: the distortion
+    # classifier knows it, but a training fold of the out-of-fold posteriors
+    # would hold one of its rows.  The fusion weights and temperature are then
+    # chosen on the other cameras' rows instead of falling back to T = 1 and no
+    # reliability diagram for the whole sub-model (the real-photo ECE regression).
+    measurements, labels = clusters(4, 10, seed=5)
+    labels = np.asarray(labels)
+    rare = np.flatnonzero(labels == "camera_2")[2:]
+    refs = [replace(m, k1=None, k2=None) if i in rare else m
+            for i, m in enumerate(measurements)]
+    table = build_feature_table(refs, "all", kharrazi_names)
+    model = train_camera_model(table, labels, seed=0)
+    fused = model.submodels[0]
+    assert fused.summary.fusion == "product"
+    assert fused.summary.n_per_class["camera_2"] == 2
+    assert "camera_2" in fused.components[0].summary.classes
+    assert fused.summary.reliability is not None
+    assert fused.summary.reliability["n"] == 30
+    assert fused.summary.temperature != 1.0
