@@ -37,6 +37,12 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
    open set with each camera left out, and whether ``all`` reaches the best single
    group.  ``--picture-only`` runs this part alone and keeps the others of the
    results file.
+
+Known-camera rejections are also given per camera (``genuine_unknown_by_camera``,
+``picture.splits.*.known_rejected_by_camera``): alpha bounds the rate over the
+enrolled cameras, not each camera's (`registry.openset`).  When the model version
+changed since the results file was written, its picture reliability diagrams are
+kept as ``picture_before`` beside the new ones.
 """
 
 from __future__ import annotations
@@ -66,6 +72,7 @@ from picture_evidence import load_pool, picture_figures
 
 from lensprint.plugin import api
 from lensprint.plugin.enrollment import parse_camera
+from lensprint.plugin.registry.camera_model import MODEL_VERSION
 from lensprint.plugin.simulate import generate_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -151,6 +158,9 @@ def _split_figures(rows: list[Row], truth: dict[str, str], claims: dict[str, tup
         "picture_only_correct": float(sum(r.picture_only == truth[r.path] for r in genuine)
                                       / len(genuine)),
         "genuine_unknown": rate(genuine, ("unknown_camera",)),
+        "genuine_unknown_by_camera": {
+            c: rate([r for r in genuine if truth[r.path] == c], ("unknown_camera",))
+            for c in sorted(set(truth.values()))},
         # unknown_camera on a genuine photo whose closed-set camera was right (what
         # alpha bounds) and on one it was wrong (a wrong attribution spared).
         "genuine_unknown_when_closed_set_right": rate(
@@ -187,6 +197,19 @@ def _pool(figures: list[dict]) -> dict:
             known = [v for v in values if v is not None]
             pooled[key] = float(sum(known) / len(known)) if known else None
     return pooled
+
+
+def _calibration_before(previous: dict) -> dict | None:
+    """The picture's reliability diagrams of the previous results file when it
+    was written by another model version (kept beside the new ones, so the file
+    shows calibration before and after a model change), else the earlier record."""
+    if previous.get("run", {}).get("model_version") == MODEL_VERSION:
+        return previous.get("picture_before")
+    splits = previous.get("picture", {}).get("splits")
+    if not splits:
+        return None
+    return {"model_version": previous.get("run", {}).get("model_version", "before /8"),
+            "reliability": {fs: v["reliability"] for fs, v in splits.items()}}
 
 
 def main() -> None:
@@ -295,7 +318,11 @@ def main() -> None:
                 ("strangers_rejected", "n_strangers", n_s), ("known_rejected", "n_known", n_k),
                 ("strangers_rejected_by_picture", "n_strangers", n_s),
                 ("known_rejected_by_picture", "n_known", n_k))}
-    results["run"] = {"dataset": str(dataset), "refs": args.refs, "repeats": args.repeats,
+    before = _calibration_before(previous)
+    if before is not None:
+        results["picture_before"] = before
+    results["run"] = {"dataset": str(dataset), "model_version": MODEL_VERSION,
+                      "refs": args.refs, "repeats": args.repeats,
                       "seed": args.seed,
                       "cameras": {_label(c): len(v) for c, v in photos.items()},
                       "seconds": round(time.time() - started, 1)}

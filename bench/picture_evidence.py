@@ -69,7 +69,7 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
     table = build_feature_table(measurements, feature_set, default_kharrazi_names())
     classes = sorted(set(labels.tolist()))
     rng = np.random.default_rng(seed)
-    stated, correct, rejected, per_camera = [], [], [], []
+    stated, correct, rejected, per_camera, truths = [], [], [], [], []
     for repeat in range(repeats):
         train, test = split_per_camera(labels, classes, refs, rng)
         model = train_camera_model(table.rows(train), labels[train], seed=seed + repeat,
@@ -82,8 +82,9 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
         stated.append(predictions.top_probability[scorable])
         correct.append(hits[scorable])
         rejected.append(predictions.unknown[scorable])
+        truths.append(truth[scorable])
     stated_all, correct_all = np.concatenate(stated), np.concatenate(correct)
-    rejected_all = np.concatenate(rejected)
+    rejected_all, truth_all = np.concatenate(rejected), np.concatenate(truths)
     return {"accuracy": float(np.mean(per_camera)),
             "known_rejected": float(rejected_all.mean()),
             # A known photo the closed set attributes to the wrong camera and the
@@ -91,6 +92,10 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
             # correctly attributed ones, which alpha bounds.
             "known_rejected_when_correct": _mean_or_none(rejected_all[correct_all]),
             "known_rejected_when_wrong": _mean_or_none(rejected_all[~correct_all]),
+            # alpha bounds the rate over the enrolled cameras (the conformal
+            # references are pooled), not each camera's: `openset`.
+            "known_rejected_by_camera": {c: _mean_or_none(rejected_all[truth_all == c])
+                                         for c in classes},
             "reliability": reliability_diagram(stated_all, correct_all)}
 
 

@@ -32,6 +32,8 @@ from lensprint.plugin.registry.openset import (
     low_confidence,
 )
 
+# /9: full conformal open-set p-values (openset.GroupNovelty.augmented_p: the
+# tested camera's references rescored with the photo among them).
 # /8: fusion weights and temperature fitted on the cameras with enough rows to
 # cross-validate them (classifier._calibration_rows), not left at T = 1.
 # /7: the distortion group's open-set test reads the photo's own stated k
@@ -43,7 +45,7 @@ from lensprint.plugin.registry.openset import (
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/8"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/9"
 
 
 class ModelFormatError(ValueError):

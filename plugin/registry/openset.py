@@ -33,19 +33,33 @@ p-value below 1/(n+1) >= 0.05, so the scores of all enrolled cameras are pooled
 (the distances are in units of each camera's own spread, which is what makes them
 comparable): a photo's p-value of group g is
 ``p_g = (1 + #{references with score >= its score}) / (N_g + 1)`` (Vovk et al.,
-eq. 2.20 without randomisation, conservative under ties).
+eq. 2.20 without randomisation, conservative under ties).  The references of
+the camera the photo is tested against are scored again with the photo among
+them (`GroupNovelty.augmented_p`, full conformal prediction), so that each of
+them, like the photo, is scored against n others of its camera rather than
+n - 1 (which made the references' scores the larger and the test conservative).
 
 Combining groups. The photo's statistic is the smallest p_g over its measured
 groups, and that minimum is calibrated once more on the references' own minima
-over the same groups (each reference's p_g taken against the other references):
+over the same groups (each reference's p_g ranked among the other references
+and the photo, with the rescored references above):
 ``p = (1 + #{references with min p_g <= the photo's}) / (N + 1)``.  Under
 exchangeability of a new photo of an enrolled camera with the references this is
 a valid p-value, so ``p <= alpha`` rejects a known camera's photo with
 probability at most alpha *whatever the number of groups* (Bonferroni's alpha/G
 per group would be as valid but could never reject with 25 pooled references at
 alpha = 0.05, since 1/26 > 0.025).  Pooling across cameras makes exchangeability
-an assumption about the standardised distances, not a theorem: the known false
-rejection rate is therefore measured (bench/identify_real.py, open set).  With
+an assumption about the standardised distances, not a theorem: the bound holds
+for a photo of a camera drawn as the references are (marginally over the
+enrolled cameras), not for each camera.  On realdev (5 references, all
+features, tested against the photo's own camera, 12 splits) the D60, whose
+photos come from four scene sequences, is rejected at 7.2 % (13 of 180), the
+other cameras at 0-2.4 %, 1.6 % overall: a camera whose references miss one of
+its scenes (the D60's gilded ornament sequence) has larger distances than the
+pooled references.  A per-camera
+(Mondrian) p-value would bound each camera but cannot fall below 1/(n + 1) =
+1/6 with 5 references.  The rate is therefore measured (bench/identify_real.py,
+``picture.known_rejected_by_camera``).  With
 fewer than ``1/alpha - 1`` pooled references no photo can be rejected; the model
 says so (`OpenSetTest.can_reject`).
 """
@@ -151,6 +165,17 @@ class GroupNovelty:
         Pooled leave-one-out scores of all references.
     reference_rows : numpy.ndarray of int
         Training row of each calibration score (to combine groups per reference).
+    reference_z : numpy.ndarray
+        (N, q) those references in the group's space, order of `reference_rows`:
+        a new photo's p-value recomputes their scores with the photo among them
+        (`augmented_p`).
+    reference_labels : numpy.ndarray of str
+        (N,) their cameras.
+    reference_pooled : numpy.ndarray
+        (N, q, q) the pooled within-camera covariance each calibration score
+        was taken with (fitted without that reference).
+    prior_images : float
+        `PRIOR_IMAGES` at fitting.
     """
 
     name: str
@@ -163,6 +188,10 @@ class GroupNovelty:
     precisions: dict[str, np.ndarray]
     calibration: np.ndarray
     reference_rows: np.ndarray
+    reference_z: np.ndarray
+    reference_labels: np.ndarray
+    reference_pooled: np.ndarray
+    prior_images: float
     parametric: ClassVar[bool] = False
 
     def project(self, values: np.ndarray) -> np.ndarray:
@@ -180,14 +209,66 @@ class GroupNovelty:
                 out[i] = _mahalanobis(z[i], self.means[label], self.precisions[label])[0]
         return out
 
+    def augmented_p(self, row: np.ndarray, label: str) -> tuple[np.ndarray, float] | None:
+        """Full conformal p-values of one photo under camera `label` (Vovk et
+        al. 2005, ch. 2: the photo joins the references as one of `label`'s, and
+        every one of the N + 1 is scored by the same rule against the N others).
+
+        A reference's calibration score at fitting was taken against n - 1 of
+        its camera's references, a new photo's against n: the two were not
+        exchangeable (the references' scores were the larger, by the mean's
+        and covariance's uncertainty; the p-value was conservative).  Here the
+        references of `label` are scored again with the photo among their
+        camera's, so each of them, like the photo, has n others.  Their pooled
+        covariance is still the one fitted without them and without the photo,
+        and the other cameras' scores are kept: the photo would change those
+        by one row in N, and refitting N Ledoit-Wolf estimates per photo made
+        scoring ~100x slower (1 ms each).  Pooling across cameras stays an
+        assumption (module docstring).
+
+        Parameters
+        ----------
+        row : numpy.ndarray
+            One full feature-table row.
+        label : str
+            The camera it is tested against.
+
+        Returns
+        -------
+        (numpy.ndarray, float) or None
+            Each reference's p-value among the N + 1 (order of
+            `reference_rows`) and the photo's; None when the group is not
+            measured on the row or not tested on `label`.
+        """
+        scores = self.augmented_scores(row, label)
+        if scores is None:
+            return None
+        p = _rank_p(scores)
+        return p[:-1], float(p[-1])
+
+    def augmented_scores(self, row: np.ndarray, label: str) -> np.ndarray | None:
+        """The N + 1 scores of `augmented_p` (the photo's last); None when untested."""
+        z = self.project(row)[0]
+        if label not in self.means or not np.isfinite(z).all():
+            return None
+        scores = np.append(self.calibration,
+                           _mahalanobis(z, self.means[label], self.precisions[label])[0])
+        own = np.flatnonzero(self.reference_labels == label)
+        for i in own:
+            rest = np.vstack([self.reference_z[own[own != i]], z])
+            mean, precision = _shrunk(rest, self.reference_pooled[i], self.prior_images)
+            scores[i] = _mahalanobis(self.reference_z[i], mean, precision)[0]
+        return scores
+
     def p_values(self, values: np.ndarray, predicted: Sequence[str],
                  table: FeatureTable | None = None) -> np.ndarray:
-        """Conformal p-value of each row under its predicted camera (NaN:
-        untested); `table` (the rows' full table) is not needed here."""
-        s = self.scores(values, predicted)
-        out = np.full(len(s), np.nan)
-        ok = np.isfinite(s)
-        out[ok] = tail_p_values(s[ok], self.calibration)
+        """Full conformal p-value (`augmented_p`) of each row under its predicted
+        camera (NaN: untested); `table` (the rows' full table) is not needed here."""
+        out = np.full(len(values), np.nan)
+        for i, label in enumerate(predicted):
+            found = self.augmented_p(np.atleast_2d(values)[[i]], label)
+            if found is not None:
+                out[i] = found[1]
         return out
 
 
@@ -244,25 +325,43 @@ def fit_group_novelty(
     components = _space((x - centre) / scale, n_dimensions)
     z = ((x - centre) / scale) @ components.T
     pooled = _pooled_within(z, y, tested)
-    means, precisions, calibration, reference_rows = {}, {}, [], []
+    means, precisions = {}, {}
     for c in tested:
-        own = np.flatnonzero(y == c)
-        means[c], precisions[c] = _shrunk(z[own], pooled, prior_images)
-        for i in own:
-            # Leave-one-out all the way: the held-out reference is in neither its
-            # camera's mean and covariance nor the pooled covariance; in 34
-            # dimensions an in-sample pooled covariance makes the references look
-            # closer than any new photo (measured: median 3.5 against 4.0 for the
-            # enrolled cameras' new photos on realdev).
-            keep = np.arange(len(y)) != i
-            rest = own[own != i]
-            mean, precision = _shrunk(z[rest], _pooled_within(z[keep], y[keep], tested),
-                                      prior_images)
-            calibration.append(_mahalanobis(z[i], mean, precision)[0])
-            reference_rows.append(rows[i])
+        means[c], precisions[c] = _shrunk(z[y == c], pooled, prior_images)
+    calibration, pooled_without = _leave_one_out_scores(z, y, tested, prior_images)
     return GroupNovelty(name, tuple(column_index), centre, scale, components,
-                        tuple(tested), means, precisions, np.asarray(calibration),
-                        np.asarray(reference_rows, dtype=int))
+                        tuple(tested), means, precisions, calibration,
+                        rows.astype(int), z, y, pooled_without, float(prior_images))
+
+
+def _leave_one_out_scores(z: np.ndarray, y: np.ndarray, classes: Sequence[str],
+                          prior_images: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's distance to its own camera's other rows (their mean and shrunk
+    covariance), the pooled covariance also fitted without it; and that pooled
+    covariance of each row.
+
+    Leave-one-out all the way: in 34 dimensions an in-sample pooled covariance
+    makes the scored row look closer than a row left out (measured: median 3.5
+    against 4.0 for the enrolled cameras' new photos on realdev).
+    """
+    scores = np.full(len(y), np.nan)
+    pooled = np.zeros((len(y), z.shape[1], z.shape[1]))
+    everyone = np.arange(len(y))
+    for c in classes:
+        own = np.flatnonzero(y == c)
+        for i in own:
+            keep = everyone != i
+            pooled[i] = _pooled_within(z[keep], y[keep], classes)
+            mean, precision = _shrunk(z[own[own != i]], pooled[i], prior_images)
+            scores[i] = _mahalanobis(z[i], mean, precision)[0]
+    return scores, pooled
+
+
+def _rank_p(scores: np.ndarray) -> np.ndarray:
+    """Each score's conformal p-value among all of them, itself included:
+    ``#{j: s_j >= s_i} / n`` (Vovk et al. 2005, eq. 2.20 without randomisation)."""
+    ordered = np.sort(scores)
+    return (len(ordered) - np.searchsorted(ordered, scores, "left")) / len(ordered)
 
 
 def _pooled_within(z: np.ndarray, y: np.ndarray, classes: Sequence[str]) -> np.ndarray:
@@ -354,13 +453,22 @@ class OpenSetTest:
             The rows' table, for tests that read the photo's stated k
             (`distortion_novelty`); without it those are not tested.
         """
+        values = np.atleast_2d(values)
         n = len(values)
         labels = [p if p is not None else "" for p in predicted]
-        per_group = (np.column_stack([g.p_values(values, labels, table) for g in self.groups])
-                     if self.groups else np.full((n, 0), np.nan))
         parametric = np.array([bool(getattr(g, "parametric", False)) for g in self.groups],
                               dtype=bool)
-        conformal = np.flatnonzero(~parametric)
+        per_group = np.full((n, len(self.groups)), np.nan)
+        for g in np.flatnonzero(parametric):
+            per_group[:, g] = self.groups[g].p_values(values, labels, table)
+        # Per row, conformal group -> its references' p-values with the row
+        # among them (`GroupNovelty.augmented_p`).
+        references: list[dict[int, np.ndarray]] = [{} for _ in range(n)]
+        for g in np.flatnonzero(~parametric):
+            for i, label in enumerate(labels):
+                found = self.groups[g].augmented_p(values[[i]], label)  # type: ignore[attr-defined]
+                if found is not None:
+                    references[i][g], per_group[i, g] = found
         p_value = np.full(n, np.nan)
         rejected = np.zeros(n, dtype=bool)
         can_reject = np.zeros(n, dtype=bool)
@@ -376,9 +484,8 @@ class OpenSetTest:
             # (p adjusted to the level alpha, group index) for each part.
             parts: list[tuple[float, int]] = []
             if tested_conformal:
-                columns = np.searchsorted(conformal, tested_conformal)
-                smallest = per_group[i, tested_conformal].min()
-                combined, floor = self._combined(smallest, columns)
+                combined, floor = self._combined(per_group[i, tested_conformal].min(),
+                                                 references[i], tested_conformal)
                 if np.isfinite(combined):
                     worst = tested_conformal[int(np.argmin(per_group[i, tested_conformal]))]
                     parts.append((combined / (1.0 - share), worst))
@@ -398,11 +505,17 @@ class OpenSetTest:
             reasons.append(reason)
         return OpenSetVerdict(rejected, p_value, tuple(group_p), tuple(reasons), can_reject)
 
-    def _combined(self, smallest: float, tested: np.ndarray) -> tuple[float, float]:
-        """Conformal p-value of a photo's smallest conformal group p-value,
-        against the references on which all of `tested` (columns of
-        `reference_p`) were tested, and the smallest value it can take."""
-        block = self.reference_p[:, tested]
+    def _combined(self, smallest: float, references: dict[int, np.ndarray],
+                  tested: Sequence[int]) -> tuple[float, float]:
+        """Full conformal p-value of a photo's smallest group p-value: ranked
+        among the same minimum of every reference on which all of `tested`
+        (indices into `groups`) were tested, each reference's group p-values
+        taken with the photo among the references (`references`: group ->
+        p-values in the order of its ``reference_rows``), and the smallest
+        value it can take."""
+        block = np.full((len(self.reference_p), len(tested)), np.nan)
+        for k, g in enumerate(tested):
+            block[self.groups[g].reference_rows, k] = references[g]
         usable = np.isfinite(block).all(axis=1)
         if not usable.any():
             return float("nan"), float("nan")

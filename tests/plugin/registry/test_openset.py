@@ -183,3 +183,24 @@ def test_leave_one_camera_out_overlapping_cameras_not_rejected(clusters, kharraz
     table = build_feature_table(measurements, "kharrazi", kharrazi_names)
     result = leave_one_camera_out(table, labels, train_per_camera=15, seed=0)
     assert result.rejection_rate < 0.3
+
+
+
+def test_tested_cameras_references_are_rescored_with_the_photo_among_them():
+    # Full conformal: cam0's references are scored again with the photo among
+    # cam0's (n others each, like the photo); the other cameras' scores are
+    # the fitted ones.  Every p-value is a rank among all N + 1 scores.
+    rng = np.random.default_rng(4)
+    _, values, labels = _gaussian_cameras(rng, 3, 6, 2)
+    group = fit_open_set(values, labels, [("lens", (0, 1), None)]).groups[0]
+    photo = values[labels == "cam0"].mean(axis=0, keepdims=True) + 3.0
+    scores = group.augmented_scores(photo, "cam0")
+    own = group.reference_labels == "cam0"
+    assert np.array_equal(scores[:-1][~own], group.calibration[~own])
+    assert np.all(np.abs(scores[:-1][own] - group.calibration[own]) > 1e-9)
+    assert scores[-1] == pytest.approx(group.scores(photo, ["cam0"])[0])
+    reference_p, p = group.augmented_p(photo, "cam0")
+    assert p == pytest.approx(np.mean(scores >= scores[-1]))
+    assert np.allclose(reference_p, [np.mean(scores >= s) for s in scores[:-1]])
+    assert p == pytest.approx(group.p_values(photo, ["cam0"])[0])
+    assert group.augmented_p(photo, "cam9") is None
