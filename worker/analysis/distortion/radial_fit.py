@@ -159,6 +159,7 @@ class RadialProblem:
         self._points = points
         self._noise: np.ndarray | None = None
         self._unweighted: np.ndarray | None = None
+        self._xy_r2: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _set(self, segment_id: np.ndarray, n_segments: int, count: np.ndarray) -> None:
         self.segment_id = segment_id
@@ -182,6 +183,7 @@ class RadialProblem:
         problem._points = self._points[rows]
         problem._noise = None if self._noise is None else self._noise[rows]
         problem._unweighted = None
+        problem._xy_r2 = None
         return problem
 
     def unweighted_scatter(self) -> np.ndarray:
@@ -191,10 +193,13 @@ class RadialProblem:
         return self._unweighted
 
     def _columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Contiguous x, y and r^2 of the points (for the geometric factors)."""
-        points = self._points
-        x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
-        return x, y, x * x + y * y
+        """Contiguous x, y and r^2 of the points (for the geometric factors; computed
+        once, every reweighting reads them)."""
+        if self._xy_r2 is None:
+            points = self._points
+            x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+            self._xy_r2 = (x, y, x * x + y * y)
+        return self._xy_r2
 
     def _sums(self, weight: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Per-segment weighted sums of the rows of ``values``.
@@ -229,9 +234,11 @@ class RadialProblem:
         second[:, _PAIR_COL, _PAIR_ROW] = upper
         return mean, second - total[:, None, None] * mean[:, :, None] * mean[:, None, :]
 
-    def residual(self, k: np.ndarray, mean: np.ndarray, scatter: np.ndarray) -> np.ndarray:
-        """Signed distance (normalised units) of every point to its segment's line."""
-        normal, _ = _lines(k, scatter)
+    def residual(self, k: np.ndarray, mean: np.ndarray, scatter: np.ndarray,
+                 lines: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Signed distance (normalised units) of every point to its segment's line
+        (``lines``: :func:`_lines` of ``k`` and ``scatter``, if already computed)."""
+        normal, _ = _lines(k, scatter) if lines is None else lines
         z = self.z
         lifted_mean = mean[:, 0:2] + k[0] * mean[:, 2:4] + k[1] * mean[:, 4:6]
         # n . (K z - K mean), column by column: segments are contiguous runs of
@@ -332,19 +339,24 @@ class RadialProblem:
         geometry = _Geometric(self, k, weight) if geometric and weight_updates == 0 else None
         mean, scatter = (geometry.mean, geometry.scatter) if geometry else self.scatter(
             weight, noise_var)
+        # The segment lines of (k, scatter) once computed, for every use until
+        # either changes (a Gauss-Newton step and a reweighting both need them).
+        lines = None if geometry is None else geometry.lines
         success = False
         updates = 0
         for _ in range(max_iterations):
             step, _, _ = _gauss_newton(k, scatter, None if geometry is None
-                                       else geometry.score_correction)
+                                       else geometry.score_correction, lines)
             k = k + step
+            lines = None
             if not np.all(np.isfinite(k)):
                 break
             reweighted = weight_updates is None or updates < weight_updates
             if reweighted:
+                lines = _lines(k, scatter)
                 # soft-L1 IRLS weight rho'(z), z = (r / scale)^2.
-                residual_px = pixels_per_unit * self.residual(k, mean, scatter)
-                stretch = _stretch(self, k, scatter) if geometric else None
+                residual_px = pixels_per_unit * self.residual(k, mean, scatter, lines)
+                stretch = _stretch(self, k, scatter, lines) if geometric else None
                 if stretch is not None:
                     residual_px = residual_px * np.sqrt(stretch[0])
                 weight = 1.0 / np.sqrt(1.0 + (residual_px / robust_scale_px) ** 2)
@@ -355,19 +367,21 @@ class RadialProblem:
                 # first order wherever the factors were taken near the optimum.
                 if stretch is not None:
                     geometry = _Geometric(self, k, weight, stretch)
-                    mean, scatter = geometry.mean, geometry.scatter
+                    mean, scatter, lines = geometry.mean, geometry.scatter, geometry.lines
                 else:
                     mean, scatter = self.scatter(weight, noise_var)
+                    lines = None
             if reweighted and weight_updates is not None:
                 continue
             if np.max(np.abs(step)) <= tolerance:
                 success = True
                 break
-        residual_px = pixels_per_unit * self.residual(k, mean, scatter)
+        lines = _lines(k, scatter) if lines is None else lines
+        residual_px = pixels_per_unit * self.residual(k, mean, scatter, lines)
         if geometry is not None:
             residual_px = residual_px * np.sqrt(geometry.factor)
         _, bread, score = _gauss_newton(k, scatter, None if geometry is None
-                                        else geometry.score_correction)
+                                        else geometry.score_correction, lines)
         meat = score.T @ score
         small_sample = self.n_segments / max(self.n_segments - 1, 1)
         try:
@@ -415,7 +429,8 @@ class _Geometric:
                  stretch: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
         self.factor, dq1, dq2 = _stretch(problem, k) if stretch is None else stretch
         self.mean, self.scatter = problem.scatter(weight * self.factor)
-        residual = problem.residual(k, self.mean, self.scatter)
+        self.lines = _lines(k, self.scatter)
+        residual = problem.residual(k, self.mean, self.scatter, self.lines)
         # ds/dk = -dq / q^2; the correction is sum w r^2 ds/dk / 2 per segment.
         share = -0.5 * weight * residual**2 * self.factor**2
         segment, n_segments = problem.segment_id, problem.n_segments
@@ -424,15 +439,17 @@ class _Geometric:
                                          axis=1)
 
 
-def _stretch(problem: RadialProblem, k: np.ndarray, scatter: np.ndarray | None = None
+def _stretch(problem: RadialProblem, k: np.ndarray, scatter: np.ndarray | None = None,
+             lines: tuple[np.ndarray, np.ndarray] | None = None
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per point 1 / |J^T n|^2 and the k-derivatives of |J^T n|^2 (n: the normal of
-    the point's segment line under ``scatter``, default the unweighted scatters)."""
+    the point's segment line under ``scatter``, default the unweighted scatters;
+    ``lines``: :func:`_lines` of ``k`` and ``scatter``, if already computed)."""
     if scatter is None:
         # The factors depend on the line directions only weakly; the unweighted
         # scatters (kept by the problem) give them well enough for a first step.
         scatter = problem.unweighted_scatter()
-    normal, _ = _lines(k, scatter)
+    normal, _ = _lines(k, scatter) if lines is None else lines
     x, y, r2 = problem._columns()
     counts = problem._counts
     across = x * np.repeat(normal[:, 0], counts) + y * np.repeat(normal[:, 1], counts)
@@ -486,7 +503,9 @@ def _lines(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return normal, direction
 
 
-def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _segment_terms(k: np.ndarray, scatter: np.ndarray,
+                   lines: tuple[np.ndarray, np.ndarray] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Per-segment J^T W J (n_segments, 2, 2) and score J^T W r (n_segments, 2)."""
     """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters.
 
@@ -496,7 +515,7 @@ def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.n
     because n and d are eigenvectors of the line scatter K C K^T.  All the forms
     are entries of one Gram matrix V^T C V, V = [g, f, e_1, e_2].
     """
-    normal, direction = _lines(k, scatter)
+    normal, direction = _lines(k, scatter) if lines is None else lines
     # V (s, 6, 4), its columns g = K^T n, f = K^T d, e_1, e_2 written block by block.
     vectors = np.zeros((len(normal), 6, 4))
     for block, factor in enumerate((1.0, k[0], k[1])):
@@ -514,11 +533,13 @@ def _segment_terms(k: np.ndarray, scatter: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def _gauss_newton(k: np.ndarray, scatter: np.ndarray,
-                  score_correction: np.ndarray | None = None
+                  score_correction: np.ndarray | None = None,
+                  lines: tuple[np.ndarray, np.ndarray] | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Kaufman Gauss-Newton step, J^T W J, and per-segment scores from the scatters
-    (plus ``score_correction`` per segment, the geometric cost's extra gradient)."""
-    segment_bread, score = _segment_terms(k, scatter)
+    (plus ``score_correction`` per segment, the geometric cost's extra gradient;
+    ``lines``: :func:`_lines` of ``k`` and ``scatter``, if already computed)."""
+    segment_bread, score = _segment_terms(k, scatter, lines)
     if score_correction is not None:
         score = score + score_correction
     bread = segment_bread.sum(axis=0)

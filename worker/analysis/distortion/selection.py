@@ -68,6 +68,8 @@ class SampledFit:
     robust_scale_px: float
     noise_var: float = 0.0
     geometric: bool = False
+    # The reduced point data of the fit, for the covariances to reuse (optional).
+    problem: RadialProblem | None = None
 
 
 def fit_without_outliers(
@@ -97,7 +99,7 @@ def fit_without_outliers(
                                weight_updates=updates, noise_var=noise_var,
                                geometric=settings.geometric_residuals)
         fit = SampledFit(result, points, segment_id, segments.n_segments, scale_px,
-                         noise_var, settings.geometric_residuals)
+                         noise_var, settings.geometric_residuals, problem)
         sigma_px = 1.4826 * float(np.median(np.abs(result.residual_px)))
         scale_px = max(settings.robust_scale_sigmas * sigma_px, 0.01)
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)

@@ -45,7 +45,8 @@ def statistical_covariance(fit: SampledFit, settings: DistortionParams,
     cluster = pair_parallel_twins(undistorted_px, fitted,
                                   max_angle_rad=math.radians(settings.join_angle_deg),
                                   max_separation_px=separation_px)
-    problem = RadialProblem(fit.points, fit.segment_id, fit.n_segments)
+    problem = fit.problem if fit.problem is not None else RadialProblem(
+        fit.points, fit.segment_id, fit.n_segments)
     sandwich, jackknife = problem.covariances(fit.result.k, fit.result.weight, cluster,
                                               fit.noise_var, fit.geometric)
     if not settings.jackknife_covariance:
