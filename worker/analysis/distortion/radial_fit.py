@@ -27,6 +27,7 @@ Wiley 1981, section 7.8).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -543,8 +544,20 @@ def _gauss_newton(k: np.ndarray, scatter: np.ndarray,
     if score_correction is not None:
         score = score + score_correction
     bread = segment_bread.sum(axis=0)
-    try:
-        step = -np.linalg.solve(bread, score.sum(axis=0))
-    except np.linalg.LinAlgError:
-        step = np.full(2, np.nan)
-    return step, bread, score
+    return _solve_2x2(bread, score.sum(axis=0), negate=True), bread, score
+
+
+def _solve_2x2(matrix: np.ndarray, rhs: np.ndarray, negate: bool = False) -> np.ndarray:
+    """``matrix^-1 rhs`` (negated on request) for one 2x2 system, NaN if singular.
+
+    Written out because a Gauss-Newton step solves dozens of these per photo, where
+    ``np.linalg.solve``'s set-up costs far more than the arithmetic; its error, like
+    LU's, is the condition number times the rounding error."""
+    (a, b), (c, d) = matrix.tolist()
+    g0, g1 = rhs.tolist()
+    det = a * d - b * c
+    if det == 0.0 or not math.isfinite(det):
+        return np.full(2, np.nan)
+    if negate:
+        g0, g1 = -g0, -g1
+    return np.array([(d * g0 - b * g1) / det, (a * g1 - c * g0) / det])

@@ -20,7 +20,11 @@ from lensprint.worker.analysis.distortion import (
     worst_radius_displacement,
 )
 from lensprint.worker.analysis.distortion.edges import detect_subpixel_edges, refine_along_gradient
-from lensprint.worker.analysis.distortion.radial_fit import RadialProblem, fit_radial_distortion
+from lensprint.worker.analysis.distortion.radial_fit import (
+    RadialProblem,
+    _solve_2x2,
+    fit_radial_distortion,
+)
 from lensprint.worker.analysis.distortion.segments import (
     component_labels,
     cut_at_corners,
@@ -85,6 +89,22 @@ def test_gauss_newton_matches_scipy_least_squares():
     # Sanity: the truth is recovered within a few stated sigma.
     std = np.sqrt(np.diag(fit.covariance))
     assert np.all(np.abs(fit.k - [0.05, -0.01]) < 4 * std)
+
+
+def test_two_by_two_solve_matches_numpy_and_refuses_a_singular_matrix():
+    rng = np.random.default_rng(13)
+    for _ in range(200):
+        # Gauss-Newton matrices of k1, k2 are symmetric and strongly correlated.
+        a = rng.normal(size=(5, 2)) @ np.diag([1.0, 10.0 ** rng.uniform(-3, 3)])
+        matrix = a.T @ a
+        rhs = rng.normal(size=2)
+        expected = np.linalg.solve(matrix, rhs)
+        np.testing.assert_allclose(_solve_2x2(matrix, rhs), expected, rtol=1e-9,
+                                   atol=1e-12 * np.abs(expected).max())
+        np.testing.assert_allclose(_solve_2x2(matrix, rhs, negate=True), -expected,
+                                   rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    assert np.isnan(_solve_2x2(np.ones((2, 2)), np.ones(2))).all()
+    assert np.isnan(_solve_2x2(np.full((2, 2), np.inf), np.ones(2))).all()
 
 
 def test_problem_select_equals_fresh_problem():
