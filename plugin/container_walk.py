@@ -21,7 +21,12 @@ from lensprint.worker.evidence.members import Container, ContainerError, Member,
 from lensprint.worker.evidence.opening import open_container, open_media
 from lensprint.worker.evidence.paths import inside
 from lensprint.worker.evidence.reader import open_nested
-from lensprint.worker.evidence.sources import EwfMedia, corrupt_chunks_under
+from lensprint.worker.evidence.sources import (
+    ByteSource,
+    EwfMedia,
+    corrupt_chunks_under,
+    prefetch,
+)
 
 _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 
@@ -99,11 +104,10 @@ class _Budget:
     over_corrupt_chunks: list[str] = field(default_factory=list)
 
 
-def _hash_member(member: Member) -> tuple[str, bytes, list[int]]:
-    """(sha256 of the bytes as read, their head, media offsets of corrupt EWF chunks
-    under them)."""
+def _hash_member(member: Member, source: ByteSource) -> tuple[str, bytes, list[int]]:
+    """(sha256 of the bytes as read from ``member.open()``'s ``source``, their head,
+    media offsets of corrupt EWF chunks under them)."""
     digest = hashlib.sha256()
-    source = member.open()
     head, offset = b"", 0
     while offset < member.size:
         chunk = source.read_at(offset, min(_CHUNK_BYTES, member.size - offset))
@@ -137,7 +141,7 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
     """
     limits = limits or ContainerLimits.from_env()
     try:
-        media, files = open_media(path, kind)
+        media, files = open_media(path, kind, read_ahead=True)
     except ContainerError as exc:
         yield FoundPath(path, exc.code, str(exc))
         return
@@ -187,9 +191,30 @@ def _corrupt_chunks_text(offsets: list[int], files: list[str]) -> str:
     return text
 
 
+def _opened_ahead(items: Iterator[Member | Problem]) -> Iterator[tuple[Member | Problem,
+                                                                      ByteSource | None]]:
+    """Each item with its member's source opened, the next member's bytes announced
+    (:func:`prefetch`) before this one is handed on: an EWF image inflates them on
+    its read-ahead thread while this one is hashed and registered."""
+    current: tuple[Member | Problem, ByteSource | None] | None = None
+    for item in items:
+        source = None
+        if isinstance(item, Member):
+            try:
+                source = item.open()
+                prefetch(source)
+            except (OSError, ContainerError):
+                source = None  # opened again by its reader, which records why it fails
+        if current is not None:
+            yield current
+        current = (item, source)
+    if current is not None:
+        yield current
+
+
 def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Iterator[Event]:
     archive = container.kind in sniff.ARCHIVES
-    for item in container.walk():
+    for item, source in _opened_ahead(container.walk()):
         if isinstance(item, Problem):
             yield FoundPath(inside(prefix, item.inner_path) if item.inner_path else prefix,
                             item.code, item.message)
@@ -204,16 +229,16 @@ def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Ite
         if budget.exceeded:
             yield FoundPath(prefix, "archive_bomb", f"walk stopped: {budget.exceeded}")
             return
-        yield from _member_events(item, prefix, depth, budget)
+        yield from _member_events(item, source, prefix, depth, budget)
         if budget.exceeded:
             return
 
 
-def _member_events(member: Member, prefix: str, depth: int,
+def _member_events(member: Member, source: ByteSource | None, prefix: str, depth: int,
                    budget: _Budget) -> Iterator[Event]:
     path = inside(prefix, member.inner_path)
     try:
-        sha256, head, corrupt = _hash_member(member)
+        sha256, head, corrupt = _hash_member(member, source or member.open())
     except (OSError, ContainerError) as exc:
         code = "deleted_unreadable" if member.deleted else "read_failed"
         yield FoundPath(path, code, f"cannot read inside its container: {exc}")

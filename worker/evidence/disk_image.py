@@ -18,7 +18,12 @@ import pytsk3
 
 from lensprint.worker.evidence.carving import CARVED_FOLDER, carve_jpegs, jpeg_length
 from lensprint.worker.evidence.members import ContainerError, Member, Problem
-from lensprint.worker.evidence.sources import ByteSource, Slice, corrupt_chunks_under
+from lensprint.worker.evidence.sources import (
+    ByteSource,
+    Slice,
+    corrupt_chunks_under,
+    prefetch,
+)
 
 # TSK's virtual entries: files it makes up ($MBR, $FAT1) and the orphan folder,
 # whose listing scans every inode of the file system (deleted files with a name
@@ -99,6 +104,15 @@ class _FileSource:
                 at = addr + (low - first)
                 found.update(corrupt_chunks_under(self._volume, at, at + high - low))
         return sorted(found)
+
+    def prefetch_between(self, start: int, end: int) -> None:
+        """Announce the blocks holding bytes [start, end) (see :func:`prefetch`)."""
+        runs = self._plain if self._plain is not None else self._data_runs()
+        for first, addr, count in runs:
+            low, high = max(start, first), min(end, first + count)
+            if low < high:
+                at = addr + (low - first)
+                prefetch(self._volume, at, at + high - low)
 
     def _data_attributes(self) -> list[tuple[int, int, list[tuple[int, int, int, int]]]]:
         """(flags, size, runs) of each unnamed data attribute; a run is (byte offset

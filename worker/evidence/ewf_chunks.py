@@ -30,6 +30,7 @@ from __future__ import annotations
 import os
 import struct
 import sys
+import threading
 from array import array
 from bisect import bisect_right
 from collections import OrderedDict
@@ -89,6 +90,8 @@ class EwfChunks:
     def __init__(self, paths: Sequence[str], media_size: int) -> None:
         self._fds: list[int] = []
         self._entries: OrderedDict[int, array | None] = OrderedDict()
+        # The table cache is shared with the read-ahead thread (read_ahead.py).
+        self._entries_lock = threading.Lock()
         try:
             for path in paths:
                 self._fds.append(open_read_only(Path(path)))
@@ -159,6 +162,10 @@ class EwfChunks:
                                    data_end))
 
     def _table_entries(self, index: int) -> array | None:
+        with self._entries_lock:
+            return self._cached_table_entries(index)
+
+    def _cached_table_entries(self, index: int) -> array | None:
         if index in self._entries:
             self._entries.move_to_end(index)
             return self._entries[index]
@@ -200,10 +207,19 @@ class EwfChunks:
         return table.segment, start, end, bool(entry & _COMPRESSED)
 
     def chunk(self, index: int) -> bytes | None:
-        """Chunk ``index``'s media bytes, or None when its stored form fails a check."""
+        """Chunk ``index``'s media bytes, or None when its stored form fails a check
+        (a failed checksum is kept in ``failed_checksums``)."""
+        data, failed = self.read_chunk(index)
+        if failed:
+            self.failed_checksums.add(index)
+        return data
+
+    def read_chunk(self, index: int) -> tuple[bytes | None, bool]:
+        """(chunk ``index``'s media bytes or None, whether its stored bytes failed
+        their checksum). Records nothing, so any thread may call it."""
         span = self.stored_span(index)
         if span is None:
-            return None
+            return None, False
         segment, start, end, compressed = span
         stored = os.pread(self._fds[segment], end - start, start)
         want = self.expected_size(index)
@@ -211,16 +227,14 @@ class EwfChunks:
             try:  # checks the stream's Adler-32; trailing bytes are ignored
                 data = deflate.zlib_decompress(stored, want)
             except deflate.DeflateError:
-                self.failed_checksums.add(index)
-                return None
-            return data if len(data) == want else None
+                return None, True
+            return (data if len(data) == want else None), False
         if len(stored) < want + 4:
-            return None
+            return None, False
         data = stored[:want]
         if _adler(data) != struct.unpack_from("<I", stored, want)[0]:
-            self.failed_checksums.add(index)
-            return None
-        return data
+            return None, True
+        return data, False
 
     def close(self) -> None:
         for fd in self._fds:

@@ -28,8 +28,12 @@ def ewf_segments(path: str) -> list[str]:
                              "ewf_segments_unreadable") from None
 
 
-def open_media(path: str, kind: str) -> tuple[ByteSource, list[str]]:
+def open_media(path: str, kind: str, *,
+               read_ahead: bool = False) -> tuple[ByteSource, list[str]]:
     """The byte stream a host container file holds, and the files it spans.
+
+    ``read_ahead``: an EWF set's chunks are inflated ahead of each read on a worker
+    thread (for a walk of the whole image, see :class:`EwfMedia`).
 
     Raises
     ------
@@ -40,7 +44,7 @@ def open_media(path: str, kind: str) -> tuple[ByteSource, list[str]]:
     if kind == sniff.EWF:
         segments = ewf_segments(path)
         try:
-            return EwfMedia(segments), segments
+            return EwfMedia(segments, read_ahead=read_ahead), segments
         except EwfIncompleteError as exc:
             raise ContainerError(f"{', '.join(map(os.path.basename, segments))}: {exc}",
                                  "ewf_incomplete") from None

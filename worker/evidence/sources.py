@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Protocol
 
 from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayoutError
+from lensprint.worker.evidence.read_ahead import ChunkReadAhead
 from lensprint.worker.evidence_io import open_read_only
 
 
@@ -39,6 +40,19 @@ def corrupt_chunks_under(source: ByteSource, start: int = 0, end: int | None = N
     end = source.size if end is None else min(end, source.size)
     probe = getattr(source, "corrupt_between", None)
     return probe(start, end) if probe is not None and end > start else []
+
+
+def prefetch(source: ByteSource, start: int = 0, end: int | None = None) -> None:
+    """Announce that bytes [start, end) of ``source`` will be read next.
+
+    An EWF set read with read-ahead starts inflating the chunks under them on its
+    worker thread; a layer that knows where its bytes lie passes the announcement
+    down (``prefetch_between``); anything else ignores it.
+    """
+    end = source.size if end is None else min(end, source.size)
+    probe = getattr(source, "prefetch_between", None)
+    if probe is not None and end > start:
+        probe(start, end)
 
 
 class HostFiles:
@@ -125,9 +139,14 @@ class EwfIncompleteError(OSError):
 
 
 class EwfMedia:
-    """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only."""
+    """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only.
 
-    def __init__(self, segments: Sequence[str]) -> None:
+    ``read_ahead`` inflates the chunks that follow each read on a worker thread
+    (:class:`ChunkReadAhead`): for a reader that walks the whole image, as the
+    ingest walk and the verification do, not for one that reads a single file.
+    """
+
+    def __init__(self, segments: Sequence[str], *, read_ahead: bool = False) -> None:
         import pyewf
 
         self.paths = list(segments)
@@ -141,6 +160,8 @@ class EwfMedia:
         self._chunks = _chunk_reader(self.paths, self.size)
         # Which reader inflates the media (the bench reports it).
         self.inflater = "libdeflate" if self._chunks is not None else "libewf"
+        self.read_ahead = ChunkReadAhead(self._chunks) \
+            if read_ahead and self._chunks is not None else None
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -180,14 +201,15 @@ class EwfMedia:
             return self._libewf_read(offset, length)
         size = self._chunks.chunk_size
         first, last = offset // size, (offset + length - 1) // size
-        parts = []
-        for index in range(first, last + 1):
-            try:
-                data = self._chunks.chunk(index)
-            except OSError:
-                data = None  # a segment read failed: libewf gives the reason
-            parts.append(data if data is not None else
-                         self._libewf_read(index * size, self._chunks.expected_size(index)))
+        if self.read_ahead is not None:
+            parts = self.read_ahead.read(first, last, self._chunks.failed_checksums.add)
+        else:
+            parts = [self._inline_chunk(index) for index in range(first, last + 1)]
+        for position, data in enumerate(parts):
+            if data is None:  # not vouched for by the chunk reader: libewf reads it
+                index = first + position
+                parts[position] = self._libewf_read(index * size,
+                                                    self._chunks.expected_size(index))
         # Trim the end chunks before joining: one copy of the span, not two.
         end = offset + length - last * size
         if end < len(parts[-1]):
@@ -195,6 +217,12 @@ class EwfMedia:
         if offset > first * size:
             parts[0] = parts[0][offset - first * size:]
         return b"".join(parts)
+
+    def _inline_chunk(self, index: int) -> bytes | None:
+        try:
+            return self._chunks.chunk(index)
+        except OSError:
+            return None  # a segment read failed: libewf gives the reason
 
     def corrupt_chunk_offsets(self) -> list[int]:
         """Media offsets of the chunks read so far whose checksum failed (libewf
@@ -214,6 +242,12 @@ class EwfMedia:
             return sorted(i * size for i in failed if first <= i <= last)
         return [i * size for i in range(first, last + 1) if i in failed]
 
+    def prefetch_between(self, start: int, end: int) -> None:
+        """:func:`prefetch` for media bytes [start, end)."""
+        if self.read_ahead is not None:
+            size = self._chunks.chunk_size
+            self.read_ahead.prefetch(start // size, (end - 1) // size)
+
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
             return self.handle.read_buffer_at_offset(length, offset)
@@ -221,6 +255,8 @@ class EwfMedia:
             raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
 
     def close(self) -> None:
+        if self.read_ahead is not None:
+            self.read_ahead.close()  # before the segments it reads are closed
         if self._chunks is not None:
             self._chunks.close()
         self.handle.close()
@@ -252,6 +288,9 @@ class Slice:
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         return corrupt_chunks_under(self.parent, self.start + start, self.start + end)
+
+    def prefetch_between(self, start: int, end: int) -> None:
+        prefetch(self.parent, self.start + start, self.start + end)
 
 
 class SourceReader(io.RawIOBase):
@@ -295,6 +334,10 @@ class StreamSource:
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         return corrupt_chunks_under(self._stored) if self._stored is not None else []
+
+    def prefetch_between(self, start: int, end: int) -> None:
+        if self._stored is not None:  # the stream is decoded from all of it
+            prefetch(self._stored)
 
     def read_at(self, offset: int, length: int) -> bytes:
         if self._stream is None or offset < self._position:

@@ -1,0 +1,154 @@
+"""EWF chunks inflated ahead of the reader, on one worker thread.
+
+An ingest walk reads a disk image almost sequentially (a card's photos lie one
+after the other), and between two reads the reading thread hashes what it read
+and registers it. libdeflate (the ``deflate`` package, 0.9) releases the GIL while
+it inflates, as ``hashlib`` does while it hashes, so a second thread can inflate
+the chunks that follow the last read while the reader hashes: on a machine with
+a free core the inflate leaves the reader's critical path. This is the classic
+sequential read-ahead of file systems (a window of blocks fetched past the last
+read, dropped when reads move elsewhere).
+
+Memory stays flat: at most ``window`` bytes of inflated chunks are kept ahead of
+the reader, plus the read in progress. Nothing changes in what is read: a batch
+inflated ahead holds exactly what :meth:`EwfChunks.read_chunk` gives, and a
+failed checksum is recorded only when the reader takes that chunk, as if it had
+inflated it itself.
+"""
+
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+from collections.abc import Callable
+from concurrent.futures import CancelledError, Future, ThreadPoolExecutor
+
+from lensprint.worker.evidence.ewf_chunks import EwfChunks
+
+_BATCH_CHUNKS = 8  # one task: 256 KiB of 32 KiB chunks (a thread hand-off costs ~20 us)
+_WINDOW_BYTES = 4 << 20  # inflated ahead of the last read (one long read of a walk)
+_STREAM_READS = 3
+
+Chunk = tuple[bytes | None, bool]  # (bytes or None, the stored bytes failed a checksum)
+
+
+class ChunkReadAhead:
+    """Chunks of ``chunks`` in batches, inflated by one worker thread ahead of reads.
+
+    Three kinds of batches are given to the worker: the batches of a read past its
+    first (the reader inflates the first, then takes what the worker finished,
+    so a long read is shared); after three reads in a row that each continue the
+    previous one, the ``window`` bytes that follow (sequential read-ahead, as
+    verification and a card of photos written in order read); and what a caller
+    announces with :meth:`prefetch` (the walk announces the next file's bytes).
+    Other reads schedule no window, so a walk in an order unlike the disk's does
+    not inflate chunks it never reads.
+
+    Parameters
+    ----------
+    chunks : EwfChunks
+        Its ``read_chunk`` is called from the worker thread and the reader alike.
+    window : int
+        Bytes of chunks scheduled past a sequential read, and the most one
+        :meth:`prefetch` schedules; four times that may be pending at once.
+
+    Notes
+    -----
+    The reader takes a batch the worker has not started yet itself (it cancels
+    the task) rather than wait behind the worker's queue. The worker is created in
+    the process that uses it: after a fork the child starts its own (a thread
+    does not survive ``fork``).
+    """
+
+    def __init__(self, chunks: EwfChunks, window: int = _WINDOW_BYTES) -> None:
+        self._chunks = chunks
+        self._ahead = max(1, window // (chunks.chunk_size * _BATCH_CHUNKS))
+        self._capacity = 4 * self._ahead
+        self._last_batch = (chunks.chunk_count - 1) // _BATCH_CHUNKS
+        self._pending: OrderedDict[int, Future[list[Chunk]]] = OrderedDict()
+        self._pool: ThreadPoolExecutor | None = None
+        self._pid = 0
+        self._previous_last = -2  # last chunk of the previous read
+        self._streak = 0  # reads in a row that continued the one before
+        # What the bench reports: batches inflated ahead and used, and dropped unused.
+        self.used_batches = 0
+        self.wasted_batches = 0
+
+    def prefetch(self, first: int, last: int) -> None:
+        """Schedule chunks ``first`` … ``last`` (at most ``window`` bytes of them)."""
+        first_batch = first // _BATCH_CHUNKS
+        self._schedule(first_batch, min(last // _BATCH_CHUNKS, first_batch + self._ahead - 1))
+
+    def read(self, first: int, last: int, record: Callable[[int], None]) -> list[bytes | None]:
+        """Chunks ``first`` … ``last``; ``record(index)`` for each that failed its checksum."""
+        first_batch, last_batch = first // _BATCH_CHUNKS, last // _BATCH_CHUNKS
+        self._schedule(first_batch + 1, last_batch)
+        # A file's first chunk may be the previous file's last (clusters < chunks).
+        # Three reads in a row make a stream (verification, files written in order);
+        # one alone is often a file system's own reads before a jump elsewhere.
+        following = self._previous_last <= first <= self._previous_last + 1
+        self._streak = self._streak + 1 if following else 0
+        if self._streak >= _STREAM_READS - 1:
+            self._schedule(last_batch + 1, last_batch + self._ahead)
+        self._previous_last = last
+        parts: list[bytes | None] = []
+        for batch in range(first_batch, last_batch + 1):
+            results = self._take(batch)
+            start = batch * _BATCH_CHUNKS
+            for index in range(max(first, start), min(last, start + _BATCH_CHUNKS - 1) + 1):
+                data, failed = results[index - start]
+                if failed:
+                    record(index)
+                parts.append(data)
+        return parts
+
+    def _inflate(self, batch: int) -> list[Chunk]:
+        start = batch * _BATCH_CHUNKS
+        return [self._read_chunk(index)
+                for index in range(start, min(start + _BATCH_CHUNKS, self._chunks.chunk_count))]
+
+    def _read_chunk(self, index: int) -> Chunk:
+        try:
+            return self._chunks.read_chunk(index)
+        except OSError:
+            return None, False  # a segment read failed: libewf reads it and says why
+
+    def _take(self, batch: int) -> list[Chunk]:
+        future = self._pending.pop(batch, None)
+        if future is not None and not future.cancel():  # started or done: wait for it
+            try:
+                results = future.result()
+            except CancelledError:  # cancelled by close() from another thread
+                results = None
+            if results is not None:
+                self.used_batches += 1
+                return results
+        return self._inflate(batch)
+
+    def _schedule(self, low: int, high: int) -> None:
+        if low > min(high, self._last_batch):
+            return
+        pool = self._worker()
+        for batch in range(max(low, 0), min(high, self._last_batch) + 1):
+            if batch not in self._pending:
+                self._pending[batch] = pool.submit(self._inflate, batch)
+        while len(self._pending) > self._capacity:  # the oldest were never read
+            _, future = self._pending.popitem(last=False)
+            if not future.cancel():
+                self.wasted_batches += 1
+
+    def _worker(self) -> ThreadPoolExecutor:
+        if self._pool is None or self._pid != os.getpid():
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="ewf-read-ahead")
+            self._pid = os.getpid()
+            self._pending.clear()  # a parent's futures never complete in a child
+        return self._pool
+
+    def close(self) -> None:
+        """Cancel what is scheduled and wait for the batch in progress."""
+        for future in self._pending.values():
+            future.cancel()
+        self._pending.clear()
+        if self._pool is not None and self._pid == os.getpid():
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
