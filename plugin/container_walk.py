@@ -173,6 +173,12 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
             yield FoundPath(path, "corrupt_chunks",
                             _corrupt_chunks_text(corrupt, budget.over_corrupt_chunks))
+        if isinstance(media, EwfMedia) and media.unchecked_reads:
+            yield FoundPath(path, "unchecked_chunks",
+                            f"{media.unchecked_reads} read(s) of chunks libewf inflated alone, "
+                            "and libewf's checksum errors are not readable from this pyewf "
+                            "build: a corrupt chunk among them would read as zeros unnoticed "
+                            "(only the stored-hash verification would show it)")
     finally:
         media.close()
 

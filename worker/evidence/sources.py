@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Protocol
 
 from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayoutError
+from lensprint.worker.evidence.libewf_errors import ChecksumErrors
 from lensprint.worker.evidence.read_ahead import ChunkReadAhead
 from lensprint.worker.evidence_io import open_read_only
 
@@ -162,6 +163,18 @@ class EwfMedia:
         self.inflater = "libdeflate" if self._chunks is not None else "libewf"
         self.read_ahead = ChunkReadAhead(self._chunks) \
             if read_ahead and self._chunks is not None else None
+        # libewf's own checksum-error list: the chunks it read alone (EWF2, tables
+        # failing their checksum, layouts the chunk reader does not place) and read
+        # as zeros are known from it. None where this pyewf build does not give it.
+        self._chunk_size = self.handle.get_chunk_size()
+        self._libewf_failed: set[int] = set()
+        try:
+            self._libewf_errors: ChecksumErrors | None = ChecksumErrors(self.handle,
+                                                                        pyewf.__file__)
+        except OSError:
+            self._libewf_errors = None
+        # Reads libewf served alone while its checksum errors were not readable.
+        self.unchecked_reads = 0
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -224,19 +237,23 @@ class EwfMedia:
         except OSError:
             return None  # a segment read failed: libewf gives the reason
 
+    def _failed_chunks(self) -> set[int]:
+        if self._chunks is None:
+            return self._libewf_failed
+        return self._chunks.failed_checksums | self._libewf_failed \
+            if self._libewf_failed else self._chunks.failed_checksums
+
     def corrupt_chunk_offsets(self) -> list[int]:
         """Media offsets of the chunks read so far whose checksum failed (libewf
         gave zeros for them)."""
-        if self._chunks is None:
-            return []
-        return sorted(i * self._chunks.chunk_size for i in self._chunks.failed_checksums)
+        return sorted(i * self._chunk_size for i in self._failed_chunks())
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         """:func:`corrupt_chunks_under` for media bytes [start, end)."""
-        if self._chunks is None or not self._chunks.failed_checksums:
+        failed = self._failed_chunks()
+        if not failed:
             return []
-        size = self._chunks.chunk_size
-        failed = self._chunks.failed_checksums
+        size = self._chunk_size
         first, last = start // size, (end - 1) // size
         if last - first > len(failed):
             return sorted(i * size for i in failed if first <= i <= last)
@@ -250,9 +267,27 @@ class EwfMedia:
 
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
-            return self.handle.read_buffer_at_offset(length, offset)
+            data = self.handle.read_buffer_at_offset(length, offset)
         except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError
             raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
+        self._note_libewf_errors()
+        return data
+
+    def _note_libewf_errors(self) -> None:
+        """Add the chunks libewf's checksum-error list holds to the failed ones."""
+        if self._libewf_errors is None:
+            self.unchecked_reads += 1
+            return
+        try:
+            ranges = self._libewf_errors.byte_ranges()
+        except OSError:
+            self._libewf_errors = None
+            self.unchecked_reads += 1
+            return
+        size = self._chunk_size
+        for start, length in ranges:
+            if length > 0:
+                self._libewf_failed.update(range(start // size, (start + length - 1) // size + 1))
 
     def close(self) -> None:
         if self.read_ahead is not None:

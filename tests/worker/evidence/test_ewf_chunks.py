@@ -86,6 +86,11 @@ def test_a_chunk_failing_its_checksum_is_read_by_libewf(tmp_path, compression):
         # What libewf gives there is what is read (today: zeros, without an error;
         # the stored-hash verification then reports a mismatch).
         assert handle.read_at(*span) == handle._libewf_read(*span)
+        # libewf's own checksum-error list names it too (read through ctypes from
+        # the shipped wheel): what catches chunks libewf reads alone.
+        assert handle._libewf_errors is not None and handle.unchecked_reads == 0
+        assert handle._libewf_errors.byte_ranges() == [span]
+        assert handle.corrupt_chunk_offsets() == [span[0]]
         # The chunks around it still come from libdeflate, and are the disk's.
         before = ((index - 1) * chunks.chunk_size, chunks.chunk_size)
         assert handle._chunks.chunk(index - 1) == disk[before[0]:before[0] + before[1]]
