@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from sqlalchemy import select
@@ -44,12 +45,17 @@ def is_container(path: str, kind: str, head: bytes) -> bool:
         source.close()
 
 
-def needs_verification(session: Session, case_id: int, path: str, sha256: str) -> bool:
-    """False when this case already verified (or failed) these same container bytes."""
+def needs_verification(session: Session, case_id: int, path: str,
+                       sha256: Callable[[], str]) -> bool:
+    """False when this case already verified (or failed) these same container bytes.
+
+    ``sha256`` gives the container's digest; it is asked for (and waited for, when
+    it is being computed) only when the case recorded this path before.
+    """
     row = session.scalar(select(ContainerEvidence).where(
         ContainerEvidence.case_id == case_id, ContainerEvidence.path == path))
-    return row is None or row.sha256 != sha256 or row.verification in (
-        integrity.SKIPPED, integrity.READ_FAILED)
+    return row is None or row.verification in (integrity.SKIPPED, integrity.READ_FAILED) \
+        or row.sha256 != sha256()
 
 
 def store_container(session: Session, case_id: int, record: ContainerRecord) -> int:
@@ -59,6 +65,7 @@ def store_container(session: Session, case_id: int, record: ContainerRecord) -> 
     first seen) and record a ``container_changed`` problem; a skipped verification
     never overwrites an earlier outcome.
     """
+    record.settle()
     row = session.scalar(select(ContainerEvidence).where(
         ContainerEvidence.case_id == case_id, ContainerEvidence.path == record.path))
     if row is None:

@@ -37,6 +37,16 @@ DISK_IMAGE_SUFFIXES = frozenset({".dd", ".raw", ".img", ".bin", ".iso", ".dmg", 
                                  ".001", ".e01", ".ex01", ".vhd"})
 
 
+def read_ahead_enabled() -> bool:
+    """Whether an EWF image's chunks are inflated ahead on a worker thread.
+
+    ``LENSPRINT_EWF_READ_AHEAD=0`` turns it off: on a machine with no core to spare
+    (analysis workers busy on every core) the thread adds CPU (about 15 % of the
+    walk, bench/ingest.py --containers) without shortening the walk.
+    """
+    return os.environ.get("LENSPRINT_EWF_READ_AHEAD", "1").strip() != "0"
+
+
 def _env_int(name: str, default: int) -> int:
     value = os.environ.get(name, "").strip()
     return int(value) if value else default
@@ -74,6 +84,22 @@ class ContainerRecord:
     stored_sha1: str | None = None
     verification: str = integrity.NO_STORED_HASH
     verification_detail: str | None = None
+    # A host file's sha256 still being computed while it is walked: ``sha256`` is
+    # empty until :meth:`settle` (store_container settles first).
+    sha256_pending: Callable[[], str] | None = None
+
+    def settle(self) -> None:
+        """Wait for a pending sha256 and put it in place.
+
+        Raises
+        ------
+        OSError
+            If the host file could not be read to its end.
+        """
+        if self.sha256_pending is not None:
+            self.sha256 = self.sha256_pending()
+            self.segments[0]["sha256"] = self.sha256
+            self.sha256_pending = None
 
 
 @dataclass(frozen=True)
@@ -120,7 +146,8 @@ def _hash_member(member: Member, source: ByteSource) -> tuple[str, bytes, list[i
     return digest.hexdigest(), head, corrupt_chunks_under(source, 0, member.size)
 
 
-def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
+def walk_container(path: str, kind: str, sha256: str | Callable[[], str], size: int, *,
+                   verify: bool = True,
                    limits: ContainerLimits | None = None,
                    on_verify: Callable[[int, int], None] | None = None,
                    carve: bool = False) -> Iterator[Event]:
@@ -132,8 +159,10 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         The container file (an EWF set's first segment, a split raw's first part).
     kind : str
         ``sniff.container_kind`` of its first bytes.
-    sha256, size : str, int
-        Of the file at ``path``, already hashed by the caller.
+    sha256, size : str or callable, int
+        Of the file at ``path``, hashed by the caller; a callable gives the sha256
+        once computed (the record is yielded with it pending, see
+        :meth:`ContainerRecord.settle`).
     verify : bool
         Recompute an EWF image's stored MD5/SHA-1 (streamed); False records ``skipped``.
     carve : bool
@@ -141,13 +170,15 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
     """
     limits = limits or ContainerLimits.from_env()
     try:
-        media, files = open_media(path, kind, read_ahead=True)
+        media, files = open_media(path, kind, read_ahead=read_ahead_enabled())
     except ContainerError as exc:
         yield FoundPath(path, exc.code, str(exc))
         return
-    record = ContainerRecord(path, kind, sha256, size,
-                             [{"name": os.path.basename(path), "size": size, "sha256": sha256}],
-                             media_size_bytes=media.size)
+    pending = None if isinstance(sha256, str) else sha256
+    known = "" if pending else sha256
+    record = ContainerRecord(path, kind, known, size,
+                             [{"name": os.path.basename(path), "size": size, "sha256": known}],
+                             media_size_bytes=media.size, sha256_pending=pending)
     try:
         if len(files) > 1:
             record.segments += integrity.segment_digests(files[1:])

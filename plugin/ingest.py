@@ -34,7 +34,7 @@ from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.analysis.container_layout import sniff_format
 from lensprint.worker.analysis.versions import ANALYSIS_VERSION
 from lensprint.worker.evidence import sniff
-from lensprint.worker.evidence_io import hash_file
+from lensprint.worker.evidence_io import hash_file_handing_off
 
 # Names that promise an image: such a file is registered even if its content is
 # no image, so that it fails with a reason instead of vanishing from the count.
@@ -81,14 +81,30 @@ class _Hashed:
     deleted: bool = False
     inode: int | None = None
     carved: bool = False
+    # A host container, walked while its own sha256 is computed: ``sha256`` is
+    # empty until ``pending_sha256()`` gives it.
+    walked: bool = False
+    pending_sha256: Callable[[], str] | None = None
 
 
 def hash_and_sniff(path: str) -> _Hashed:
-    """Stream a file's SHA-256 (read-only) and detect its format from its first bytes."""
-    sha256, size, head = hash_file(path, head_bytes=sniff.HEAD_BYTES)
-    image_format = sniff_format(head[:64])
-    kind = None if image_format else sniff.container_kind(head)
-    return _Hashed(path, sha256, size, image_format, kind, head)
+    """Stream a file's SHA-256 (read-only) and detect its format from its first bytes.
+
+    A file walked as a container (a disk image, an archive) is hashed on a thread
+    while it is walked: ``pending_sha256`` then gives its digest.
+    """
+    decided: dict[str, object] = {}
+
+    def walk_it(head: bytes) -> bool:
+        decided["format"] = image_format = sniff_format(head[:64])
+        decided["kind"] = kind = None if image_format else sniff.container_kind(head)
+        return bool(kind) and is_container(path, kind, head)
+
+    sha256, size, head = hash_file_handing_off(path, sniff.HEAD_BYTES, walk_it)
+    if isinstance(sha256, str):
+        return _Hashed(path, sha256, size, decided["format"], decided["kind"], head)
+    return _Hashed(path, "", size, None, decided["kind"], head, walked=True,
+                   pending_sha256=sha256.result)
 
 
 def _from_member(member: MemberHashed) -> _Hashed:
@@ -201,8 +217,7 @@ def register_paths(factory: sessionmaker[Session], paths: Iterable[str | os.Path
                 code = "permission_denied" if isinstance(exc, PermissionError) else "read_failed"
                 problems.append(FoundPath(found.path, code, f"cannot read: {exc.strerror}"))
             else:
-                if hashed.container_kind and is_container(hashed.path, hashed.container_kind,
-                                                          hashed.head):
+                if hashed.walked:
                     flush()  # the container's row is committed before its files
                     _ingest_container(factory, case_id, hashed, summary, batch, problems,
                                       container_ids, flush, verify_containers, on_verify,
@@ -225,38 +240,71 @@ def _register_or_skip(hashed: _Hashed, batch: list[_Hashed], summary: IngestSumm
         summary.skipped += 1
 
 
+class _HostUnreadable(Exception):
+    """A host container's bytes failed to read while its sha256 was computed."""
+
+
 def _ingest_container(factory: sessionmaker[Session], case_id: int, host: _Hashed,
                       summary: IngestSummary, batch: list[_Hashed], problems: list[FoundPath],
                       container_ids: dict[str, int], flush: Callable[[], None],
                       verify: bool, on_verify: Callable[[str, int, int], None] | None,
                       limits: ContainerLimits | None, carve: bool) -> None:
-    """Walk one host container: its records, its files (in batches), its problems."""
+    """Walk one host container: its records, its files (in batches), its problems.
+
+    The host's row waits for its sha256 (hashed meanwhile on a thread, see
+    :func:`hash_and_sniff`) until its first files are stored: committed before them.
+    """
     with factory() as session:
-        verify = verify and needs_verification(session, case_id, host.path, host.sha256)
+        verify = verify and needs_verification(session, case_id, host.path,
+                                               host.pending_sha256 or (lambda: host.sha256))
     found: dict[str, list[int]] = {}  # container path -> [files, deleted files]
+    waiting: list[ContainerRecord] = []  # the host's record, until its sha256 is known
+
+    def store(record: ContainerRecord) -> None:
+        with transaction(factory) as session:
+            container_ids[record.path] = store_container(session, case_id, record)
+
+    def store_then_flush() -> None:
+        while waiting:
+            try:
+                waiting[-1].settle()
+            except OSError as exc:
+                raise _HostUnreadable(str(exc)) from None
+            store(waiting.pop())
+        flush()
+
     events = walk_container(
-        host.path, host.container_kind, host.sha256, host.size_bytes, verify=verify,
-        limits=limits, carve=carve,
+        host.path, host.container_kind, host.pending_sha256 or host.sha256, host.size_bytes,
+        verify=verify, limits=limits, carve=carve,
         on_verify=(lambda done, total: on_verify(host.path, done, total)) if on_verify else None)
-    for event in events:
-        if isinstance(event, ContainerRecord):
-            with transaction(factory) as session:
-                container_ids[event.path] = store_container(session, case_id, event)
-            summary.containers += 1
-            found[event.path] = [0, 0]
-            continue
-        if isinstance(event, FoundPath):
-            summary.found += event.path != host.path  # the host was counted by the walk
-            problems.append(event)
-        else:
-            summary.found += 1
-            counts = found[event.container]
-            counts[0] += 1
-            counts[1] += int(event.deleted)
-            _register_or_skip(_from_member(event), batch, summary)
-        if len(batch) + len(problems) >= _BATCH_FILES:
-            flush()
-    flush()
+    try:
+        for event in events:
+            if isinstance(event, ContainerRecord):
+                if event.sha256_pending is not None:
+                    waiting.append(event)
+                else:
+                    store(event)
+                summary.containers += 1
+                found[event.path] = [0, 0]
+                continue
+            if isinstance(event, FoundPath):
+                summary.found += event.path != host.path  # the host was counted by the walk
+                problems.append(event)
+            else:
+                summary.found += 1
+                counts = found[event.container]
+                counts[0] += 1
+                counts[1] += int(event.deleted)
+                _register_or_skip(_from_member(event), batch, summary)
+            if len(batch) + len(problems) >= _BATCH_FILES:
+                store_then_flush()
+        store_then_flush()
+    except _HostUnreadable as exc:  # its sha256 could not be read to the end
+        events.close()
+        batch[:] = [h for h in batch if h.container not in found]
+        problems.append(FoundPath(host.path, "read_failed", f"cannot read: {exc}"))
+        flush()
+        return
     with transaction(factory) as session:
         count_container_files(session, {container_ids[p]: c for p, c in found.items()})
 

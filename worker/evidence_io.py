@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from lensprint.worker.analysis.errors import AnalysisError
@@ -32,17 +34,58 @@ def hash_file(path: str | os.PathLike[str], head_bytes: int = 64) -> tuple[str, 
     tuple
         (hex digest, size in bytes, the first ``head_bytes`` bytes for format sniffing).
     """
+    digest, size, head = hash_file_handing_off(path, head_bytes, lambda head: False)
+    return digest if isinstance(digest, str) else digest.result(), size, head
+
+
+def hash_file_handing_off(path: str | os.PathLike[str], head_bytes: int,
+                          hand_off: Callable[[bytes], bool]
+                          ) -> tuple[str | Future[str], int, bytes]:
+    """Stream a file's SHA-256 (read-only); ``hand_off(head)`` may send the rest away.
+
+    When ``hand_off`` returns True for the file's first bytes, the rest of the file
+    is hashed on a thread and the digest returned is a ``Future``: the caller can
+    start on the file (a disk image's walk) while its sha256 is computed. hashlib
+    and the reads release the GIL, so on a free core that costs the caller nothing.
+
+    Returns
+    -------
+    tuple
+        (hex digest or its future, size in bytes, the first ``head_bytes`` bytes).
+        The future raises OSError if a later read fails.
+    """
     digest = hashlib.sha256()
+    handle = os.fdopen(open_read_only(Path(path)), "rb", buffering=0)
+    try:
+        first = handle.read(_CHUNK_BYTES)
+        head = first[:head_bytes]
+        digest.update(first)
+        if hand_off(head):
+            size = os.fstat(handle.fileno()).st_size
+            pool = ThreadPoolExecutor(1, thread_name_prefix="sha256")
+            future = pool.submit(_hash_rest, handle, digest)
+            pool.shutdown(wait=False)  # the thread ends with its one task
+            handle = None  # the thread closes it
+            return future, size, head
+        size = len(first) + _stream_into(handle, digest)
+        return digest.hexdigest(), size, head
+    finally:
+        if handle is not None:
+            handle.close()
+
+
+def _stream_into(handle, digest) -> int:
     size = 0
-    head = b""
-    fd = open_read_only(Path(path))
-    with os.fdopen(fd, "rb", buffering=0) as handle:
-        while chunk := handle.read(_CHUNK_BYTES):
-            if size == 0:
-                head = chunk[:head_bytes]
-            digest.update(chunk)
-            size += len(chunk)
-    return digest.hexdigest(), size, head
+    while chunk := handle.read(_CHUNK_BYTES):
+        digest.update(chunk)
+        size += len(chunk)
+    return size
+
+
+def _hash_rest(handle, digest) -> str:
+    with handle:
+        _stream_into(handle, digest)
+    return digest.hexdigest()
 
 
 def _read_at_most(handle, expected: int, limit: int) -> bytes:
