@@ -490,6 +490,16 @@ def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, 
 
 
 _REPEATS = 3
+_CONTAINER_REPEATS = 5  # interleaved folder / container runs: best of N and the spread
+
+
+def _load_now() -> list[float]:
+    """1-minute load average and the runnable tasks now (/proc/loadavg), if known."""
+    try:
+        fields = Path("/proc/loadavg").read_text().split()
+        return [float(fields[0]), float(fields[3].split("/")[0])]
+    except (OSError, IndexError, ValueError):
+        return [os.getloadavg()[0]]
 
 
 def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
@@ -513,24 +523,37 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     for path in paths:
         cv2.imdecode(np.frombuffer(path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
     decode_s = time.perf_counter() - t0
-    # Interleaved and repeated (best of REPEATS, fresh database each): the machine is
+    # Interleaved and repeated (best of N, fresh database each): the machine is
     # shared, and a burst of load on one side would otherwise decide the ratio.
-    # "_verified" rows also recompute the image's stored MD5 (ingest's default).
+    # "_verified" rows also recompute the image's stored MD5 (ingest's default);
+    # "_no_read_ahead" inflates on the walking thread alone (LENSPRINT_EWF_READ_AHEAD=0).
     runs = (("folder", folder, False), ("e01", e01, False),
+            ("e01_no_read_ahead", e01, False),
             ("e01_uncompressed", e01_none, False), ("raw", image, False),
             ("e01_verified", e01, True), ("e01_uncompressed_verified", e01_none, True))
     timings: dict[str, float] = {}
     every: dict[str, list[float]] = {name: [] for name, _, _ in runs}
+    cpu: dict[str, list[float]] = {name: [] for name, _, _ in runs}
+    main_cpu: dict[str, list[float]] = {name: [] for name, _, _ in runs}
+    loads: list[list[float]] = []
     registered: dict[str, int] = {}
-    for repeat in range(_REPEATS):
+    for repeat in range(_CONTAINER_REPEATS):
+        loads.append(_load_now())
         for name, source, verify in runs:
             url = f"sqlite:///{work / f'{label}-{name}-{repeat}.db'}"
             api.init_database(url)
             engine = make_engine(url)
-            t0 = time.perf_counter()
-            summary = register_paths(session_factory(engine), [source], "bench",
-                                     verify_containers=verify)
+            if name.endswith("_no_read_ahead"):
+                os.environ["LENSPRINT_EWF_READ_AHEAD"] = "0"
+            t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+            try:
+                summary = register_paths(session_factory(engine), [source], "bench",
+                                         verify_containers=verify)
+            finally:
+                os.environ.pop("LENSPRINT_EWF_READ_AHEAD", None)
             every[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+            main_cpu[name].append(time.thread_time() - m0)
             timings[name] = min(every[name])
             engine.dispose()
             registered[name] = summary.registered
@@ -545,7 +568,7 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             hash_file(source)
             container_hash[name] = min(container_hash.get(name, float("inf")),
                                        time.perf_counter() - t0)
-    media = EwfMedia([str(e01)])
+    media = EwfMedia([str(e01)], read_ahead=True)
     t0 = time.perf_counter()
     _, stored = integrity.ewf_acquisition(media)
     outcome = integrity.verify_ewf(media, stored)
@@ -568,12 +591,18 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     }
     for name, _, _ in runs:
         row[f"{name}_registration_files_per_s"] = rate(n, timings[name])
+    for name, _, _ in runs:
+        # CPU seconds of the whole process and of the walking thread alone (best of
+        # N): with a free core the wall time tends to the larger of the thread's
+        # and half the process's.
+        row[f"{name}_cpu_s"] = min(cpu[name])
+        row[f"{name}_main_thread_cpu_s"] = min(main_cpu[name])
     for name, _, _ in runs[1:]:
         row[f"{name}_vs_folder"] = timings["folder"] / timings[name]
         # Run-to-run spread: the ratio within each repeat (folder and container
-        # timed one after the other), lowest and highest.
+        # timed one after the other), lowest, median and highest.
         paired = sorted(f / c for f, c in zip(every["folder"], every[name]))
-        row[f"{name}_vs_folder_spread"] = [paired[0], paired[-1]]
+        row[f"{name}_vs_folder_spread"] = [paired[0], paired[len(paired) // 2], paired[-1]]
     for name, seconds in container_hash.items():
         row[f"{name}_container_sha256_s"] = seconds
         row[f"{name}_vs_folder_without_container_sha256"] = \
@@ -584,6 +613,8 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         "e01_libewf_inflate_mb_per_s": media.size / 1e6 / libewf_s,
         "e01_verification": outcome.status,
         "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
+        "repeats": _CONTAINER_REPEATS,
+        "load_1min_and_runnable_at_each_repeat": loads,
     })
     return row
 
@@ -648,9 +679,11 @@ def container_bench(argv: list[str]) -> None:
     ``../shared/realdev``, and every file of ``../shared/corpus`` (each skipped with a
     message when absent). Each throughput row times registration in a folder, a
     compressed and an uncompressed E01 and a raw image, without and with the stored
-    hash verification (``_verified``), the time of the container's own sha256 alone
-    (and the ratio without it), and the E01's inflate rate by this reader and by
-    libewf alone.
+    hash verification (``_verified``), the compressed E01 also without the read-ahead
+    thread (``_no_read_ahead``), the time of the container's own sha256 alone (and the
+    ratio without it), and the E01's inflate rate by this reader and by libewf alone.
+    Each is best of 5 interleaved repeats with the spread of the paired ratios, the
+    process and walking-thread CPU seconds, and the machine's load at each repeat.
     """
     import os
     import sys

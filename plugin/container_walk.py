@@ -40,9 +40,9 @@ DISK_IMAGE_SUFFIXES = frozenset({".dd", ".raw", ".img", ".bin", ".iso", ".dmg", 
 def read_ahead_enabled() -> bool:
     """Whether an EWF image's chunks are inflated ahead on a worker thread.
 
-    ``LENSPRINT_EWF_READ_AHEAD=0`` turns it off: on a machine with no core to spare
-    (analysis workers busy on every core) the thread adds CPU (about 15 % of the
-    walk, bench/ingest.py --containers) without shortening the walk.
+    The thread works only while the machine has a core to spare
+    (:class:`~lensprint.worker.evidence.read_ahead.SpareCoreGate`);
+    ``LENSPRINT_EWF_READ_AHEAD=0`` turns it off altogether.
     """
     return os.environ.get("LENSPRINT_EWF_READ_AHEAD", "1").strip() != "0"
 

@@ -234,15 +234,39 @@ def _e01_with_a_corrupt_chunk_in(data: bytes, disk_image, tmp_path, compression)
     return e01, chunk_at, disk[at:chunk_at] + bytes(32768) + disk[chunk_at + 32768:at + len(data)]
 
 
+def _break_the_chunk_table_checksum(e01, media_size: int, chunk_at: int) -> None:
+    """Flip the Adler-32 of the E01's (one) chunk table: the chunk reader then places
+    none of its chunks, and libewf reads them alone through the table2 copy."""
+    chunks = EwfChunks([str(e01)], media_size)
+    try:
+        table = chunks._tables[0]
+        checksum_at = table.entries_at + 4 * table.count
+    finally:
+        chunks.close()
+    image = bytearray(e01.read_bytes())
+    image[checksum_at] ^= 0xFF
+    e01.write_bytes(bytes(image))
+    chunks = EwfChunks([str(e01)], media_size)
+    try:
+        assert chunks.stored_span(chunk_at // 32768) is None  # libewf's to read
+    finally:
+        chunks.close()
+
+
 @pytest.mark.parametrize("compression", ["none", "deflate:fast"])
+@pytest.mark.parametrize("libewf_alone", [False, True])
 def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_the_reason(
-        tmp_path, sqlite_url, compression):
+        tmp_path, sqlite_url, compression, libewf_alone):
+    """Whether the chunk reader places the chunk or libewf reads it alone (its table
+    fails its checksum too; libewf's checksum-error list then names the chunk)."""
     files = media.photos(83, ["IMG_0000.JPG"], size=(1600, 1200))
     files.update(media.photos(84, ["IMG_0001.JPG"]))
     volume = media.fat16(tmp_path / "card.fat", files, [])
     big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
     e01, chunk_at, read = _e01_with_a_corrupt_chunk_in(big, volume.image, tmp_path,
                                                        compression)
+    if libewf_alone:
+        _break_the_chunk_table_checksum(e01, volume.image.stat().st_size, chunk_at)
     api.init_database(sqlite_url)
 
     api.ingest([e01], "corrupt", database_url=sqlite_url, processes=1)
@@ -274,59 +298,6 @@ def test_a_file_over_a_corrupt_ewf_chunk_is_registered_as_read_and_fails_with_th
     row = rows[f"{e01}!/DCIM/IMG_0000.JPG"]
     assert row["sha256"] == media.sha256(read) and row["predicted_camera"] is None
     assert row["error"].startswith("corrupt_chunks: 1 EWF chunk(s) under this file"), row
-
-
-@pytest.mark.parametrize("compression", ["none", "deflate:fast"])
-def test_a_corrupt_chunk_libewf_reads_alone_fails_its_file_with_the_reason(
-        tmp_path, sqlite_url, compression):
-    """The chunk table's own checksum fails too: the chunk reader does not place its
-    chunks, libewf reads them alone (through the table2 copy) and gives zeros for the
-    corrupt one. libewf's checksum-error list says which, so the file still fails."""
-    files = media.photos(87, ["IMG_0000.JPG"], size=(1600, 1200))
-    files.update(media.photos(88, ["IMG_0001.JPG"]))
-    volume = media.fat16(tmp_path / "card.fat", files, [])
-    big, small = volume.live["DCIM/IMG_0000.JPG"], volume.live["DCIM/IMG_0001.JPG"]
-    e01, chunk_at, read = _e01_with_a_corrupt_chunk_in(big, volume.image, tmp_path,
-                                                       compression)
-    chunks = EwfChunks([str(e01)], volume.image.stat().st_size)
-    try:
-        table = chunks._tables[0]
-        checksum_at = table.entries_at + 4 * table.count  # the entry array's Adler-32
-    finally:
-        chunks.close()
-    image = bytearray(e01.read_bytes())
-    image[checksum_at] ^= 0xFF
-    e01.write_bytes(bytes(image))
-    chunks = EwfChunks([str(e01)], volume.image.stat().st_size)
-    try:
-        assert chunks.stored_span(chunk_at // 32768) is None  # libewf's to read
-    finally:
-        chunks.close()
-    api.init_database(sqlite_url)
-
-    api.ingest([e01], "alone", database_url=sqlite_url, processes=1)
-
-    engine = make_engine(sqlite_url)
-    try:
-        factory = session_factory(engine)
-        code, message = _problems(factory)[str(e01)]
-        assert code == "corrupt_chunks" and f"media offsets {chunk_at})" in message, message
-        assert "1 file(s) lie in them" in message and "IMG_0000.JPG" in message, message
-        with factory() as session:
-            def job(name):
-                item = session.scalar(select(CaseItem).where(
-                    CaseItem.source_path == f"{e01}!/DCIM/{name}"))
-                return session.scalar(select(AnalysisJob).where(
-                    AnalysisJob.file_id == item.file_id))
-            bad, good = job("IMG_0000.JPG"), job("IMG_0001.JPG")
-            assert bad.file.sha256 == media.sha256(read) != media.sha256(big)
-            assert bad.status.value == "failed" and bad.error_code == "corrupt_chunks", \
-                (bad.error_code, bad.error_reason)
-            assert str(chunk_at) in bad.error_reason
-            assert good.file.sha256 == media.sha256(small)
-            assert good.error_code != "corrupt_chunks", good.error_reason
-    finally:
-        engine.dispose()
 
 
 def test_a_stored_zip_member_over_a_corrupt_ewf_chunk_fails_with_the_reason(tmp_path,

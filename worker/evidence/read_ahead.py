@@ -28,8 +28,61 @@ from lensprint.worker.evidence.ewf_chunks import EwfChunks
 _BATCH_CHUNKS = 8  # one task: 256 KiB of 32 KiB chunks (a thread hand-off costs ~20 us)
 _WINDOW_BYTES = 4 << 20  # inflated ahead of the last read (one long read of a walk)
 _STREAM_READS = 3
+_GATE_EVERY = 16  # reads between two looks at the machine's load
+_GATE_SMOOTHING = 0.3  # weight of the newest look (the runnable count jumps about)
 
 Chunk = tuple[bytes | None, bool]  # (bytes or None, the stored bytes failed a checksum)
+
+
+def _proc_loadavg() -> str:
+    with open("/proc/loadavg") as handle:
+        return handle.read()
+
+
+class SpareCoreGate:
+    """Whether the machine has a core for the read-ahead thread, looked at every few reads.
+
+    The look is the number of tasks runnable right now (the fourth field of Linux's
+    ``/proc/loadavg``), less this reader and its busy worker, smoothed over the
+    looks. With no core to spare the worker only adds CPU (thread hand-offs, the
+    GIL changing hands) to a walk that takes as long, so the reader inflates alone
+    then (bench/ingest.py --containers: at load 8 on 2 cores the realdev E01 walk
+    took 18 % more CPU with the thread). Where the count cannot be read, a core
+    counts as spare.
+
+    Parameters
+    ----------
+    read : callable
+        Gives ``/proc/loadavg``'s text.
+    cpus : int, optional
+        Cores this process may run on (default: its affinity mask).
+    """
+
+    def __init__(self, read: Callable[[], str] = _proc_loadavg, cpus: int | None = None) -> None:
+        self._read = read
+        if cpus is None:
+            cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+                else os.cpu_count() or 1
+        self._cpus = cpus
+        self._calls = 0
+        self._others: float | None = None
+        self._spare = True
+
+    def __call__(self, own_busy: int) -> bool:
+        """Whether a core is spare; ``own_busy``: this process's threads running now."""
+        if self._calls % _GATE_EVERY == 0:
+            try:
+                runnable = int(self._read().split()[3].split("/")[0])
+            except (OSError, IndexError, ValueError):
+                runnable = None
+            if runnable is not None:
+                others = max(0, runnable - own_busy)
+                self._others = others if self._others is None else \
+                    (1 - _GATE_SMOOTHING) * self._others + _GATE_SMOOTHING * others
+                # The reader takes one core; the worker wants a second one.
+                self._spare = self._others <= self._cpus - 2 + 0.5
+        self._calls += 1
+        return self._spare
 
 
 class ChunkReadAhead:
@@ -60,8 +113,10 @@ class ChunkReadAhead:
     does not survive ``fork``).
     """
 
-    def __init__(self, chunks: EwfChunks, window: int = _WINDOW_BYTES) -> None:
+    def __init__(self, chunks: EwfChunks, window: int = _WINDOW_BYTES,
+                 gate: Callable[[int], bool] | None = None) -> None:
         self._chunks = chunks
+        self._gate = gate or SpareCoreGate()
         self._ahead = max(1, window // (chunks.chunk_size * _BATCH_CHUNKS))
         self._capacity = 4 * self._ahead
         self._last_batch = (chunks.chunk_count - 1) // _BATCH_CHUNKS
@@ -70,26 +125,31 @@ class ChunkReadAhead:
         self._pid = 0
         self._previous_last = -2  # last chunk of the previous read
         self._streak = 0  # reads in a row that continued the one before
+        self._spare = True  # the gate's last answer
         # What the bench reports: batches inflated ahead and used, and dropped unused.
         self.used_batches = 0
         self.wasted_batches = 0
 
     def prefetch(self, first: int, last: int) -> None:
         """Schedule chunks ``first`` … ``last`` (at most ``window`` bytes of them)."""
+        if not self._spare:
+            return
         first_batch = first // _BATCH_CHUNKS
         self._schedule(first_batch, min(last // _BATCH_CHUNKS, first_batch + self._ahead - 1))
 
     def read(self, first: int, last: int, record: Callable[[int], None]) -> list[bytes | None]:
         """Chunks ``first`` … ``last``; ``record(index)`` for each that failed its checksum."""
         first_batch, last_batch = first // _BATCH_CHUNKS, last // _BATCH_CHUNKS
-        self._schedule(first_batch + 1, last_batch)
         # A file's first chunk may be the previous file's last (clusters < chunks).
         # Three reads in a row make a stream (verification, files written in order);
         # one alone is often a file system's own reads before a jump elsewhere.
         following = self._previous_last <= first <= self._previous_last + 1
         self._streak = self._streak + 1 if following else 0
-        if self._streak >= _STREAM_READS - 1:
-            self._schedule(last_batch + 1, last_batch + self._ahead)
+        self._spare = self._gate(1 + any(f.running() for f in self._pending.values()))
+        if self._spare:
+            self._schedule(first_batch + 1, last_batch)
+            if self._streak >= _STREAM_READS - 1:
+                self._schedule(last_batch + 1, last_batch + self._ahead)
         self._previous_last = last
         parts: list[bytes | None] = []
         for batch in range(first_batch, last_batch + 1):

@@ -11,7 +11,17 @@ import container_images as media
 import pytest
 
 from lensprint.worker.evidence.ewf_chunks import EwfChunks
+from lensprint.worker.evidence.read_ahead import SpareCoreGate
 from lensprint.worker.evidence.sources import EwfMedia, prefetch
+
+
+_LOOK = SpareCoreGate.__call__  # the gate's own, for its own test
+
+
+@pytest.fixture(autouse=True)
+def spare_core(monkeypatch):
+    """The machine's load does not decide what these tests exercise."""
+    monkeypatch.setattr(SpareCoreGate, "__call__", lambda self, own_busy: True)
 
 
 @pytest.fixture(scope="module")
@@ -93,5 +103,31 @@ def test_a_forked_child_reads_through_its_own_worker(card_e01):
         os.close(reader)
         _, status = os.waitpid(pid, 0)
         assert os.waitstatus_to_exitcode(status) == 0 and answer == b"1"
+    finally:
+        handle.close()
+
+
+def test_the_gate_lets_the_worker_run_only_with_a_core_to_spare():
+    # One look every 16 reads: idle first, then others on both cores.
+    loads = iter(["0.1 0.1 0.1 1/90 1"] + ["7.0 7.0 7.0 9/160 2"] * 4)
+    gate = SpareCoreGate(read=lambda: next(loads), cpus=2)
+    answers = [_LOOK(gate, 1) for _ in range(16 * 5)]
+    assert all(answers[:16])  # only this reader runnable: the second core is free
+    # Others keep both cores busy: off once the smoothed count says so, and it stays.
+    assert not any(answers[-16:])
+    unknown = SpareCoreGate(read=lambda: "", cpus=2)
+    assert _LOOK(unknown, 1)  # no count: a core counts as spare
+
+
+def test_with_no_core_to_spare_the_reader_inflates_alone(card_e01):
+    e01, disk = card_e01
+    handle = EwfMedia([str(e01)], read_ahead=True)
+    try:
+        handle.read_ahead._gate = lambda own_busy: False
+        step = 1 << 20
+        assert b"".join(handle.read_at(o, min(step, handle.size - o))
+                        for o in range(0, handle.size, step)) == disk
+        prefetch(handle, 0, 1 << 20)
+        assert handle.read_ahead.used_batches == 0 and not handle.read_ahead._pending
     finally:
         handle.close()
