@@ -117,55 +117,50 @@ class ChunkReadAhead:
                  gate: Callable[[int], bool] | None = None) -> None:
         self._chunks = chunks
         self._gate = gate or SpareCoreGate()
-        self._ahead = max(1, window // (chunks.chunk_size * _BATCH_CHUNKS))
-        self._capacity = 4 * self._ahead
-        self._last_batch = (chunks.chunk_count - 1) // _BATCH_CHUNKS
-        self._pending: OrderedDict[int, Future[list[Chunk]]] = OrderedDict()
+        self._ahead = max(1, window // chunks.chunk_size)  # in chunks
+        self._capacity = 4 * max(1, self._ahead // _BATCH_CHUNKS)  # in tasks
+        # batch number -> (first chunk, last chunk, its task): a task inflates the
+        # chunks of one batch that were asked for, never the rest of the batch.
+        self._pending: OrderedDict[int, tuple[int, int, Future[list[Chunk]]]] = OrderedDict()
         self._pool: ThreadPoolExecutor | None = None
         self._pid = 0
         self._previous_last = -2  # last chunk of the previous read
         self._streak = 0  # reads in a row that continued the one before
         self._spare = True  # the gate's last answer
-        # What the bench reports: batches inflated ahead and used, and dropped unused.
+        # What the bench reports: tasks inflated ahead and used, and dropped unused.
         self.used_batches = 0
         self.wasted_batches = 0
 
     def prefetch(self, first: int, last: int) -> None:
         """Schedule chunks ``first`` … ``last`` (at most ``window`` bytes of them)."""
-        if not self._spare:
-            return
-        first_batch = first // _BATCH_CHUNKS
-        self._schedule(first_batch, min(last // _BATCH_CHUNKS, first_batch + self._ahead - 1))
+        if self._spare:
+            self._schedule(first, min(last, first + self._ahead - 1))
 
     def read(self, first: int, last: int, record: Callable[[int], None]) -> list[bytes | None]:
         """Chunks ``first`` … ``last``; ``record(index)`` for each that failed its checksum."""
-        first_batch, last_batch = first // _BATCH_CHUNKS, last // _BATCH_CHUNKS
         # A file's first chunk may be the previous file's last (clusters < chunks).
         # Three reads in a row make a stream (verification, files written in order);
         # one alone is often a file system's own reads before a jump elsewhere.
         following = self._previous_last <= first <= self._previous_last + 1
         self._streak = self._streak + 1 if following else 0
-        self._spare = self._gate(1 + any(f.running() for f in self._pending.values()))
+        self._spare = self._gate(1 + any(f.running() for *_, f in self._pending.values()))
         if self._spare:
-            self._schedule(first_batch + 1, last_batch)
+            self._schedule((first // _BATCH_CHUNKS + 1) * _BATCH_CHUNKS, last)
             if self._streak >= _STREAM_READS - 1:
-                self._schedule(last_batch + 1, last_batch + self._ahead)
+                self._schedule(last + 1, last + self._ahead)
         self._previous_last = last
         parts: list[bytes | None] = []
-        for batch in range(first_batch, last_batch + 1):
-            results = self._take(batch)
-            start = batch * _BATCH_CHUNKS
-            for index in range(max(first, start), min(last, start + _BATCH_CHUNKS - 1) + 1):
-                data, failed = results[index - start]
+        for batch in range(first // _BATCH_CHUNKS, last // _BATCH_CHUNKS + 1):
+            low = max(first, batch * _BATCH_CHUNKS)
+            high = min(last, batch * _BATCH_CHUNKS + _BATCH_CHUNKS - 1)
+            for index, (data, failed) in zip(range(low, high + 1), self._take(batch, low, high)):
                 if failed:
                     record(index)
                 parts.append(data)
         return parts
 
-    def _inflate(self, batch: int) -> list[Chunk]:
-        start = batch * _BATCH_CHUNKS
-        return [self._read_chunk(index)
-                for index in range(start, min(start + _BATCH_CHUNKS, self._chunks.chunk_count))]
+    def _inflate(self, low: int, high: int) -> list[Chunk]:
+        return [self._read_chunk(index) for index in range(low, high + 1)]
 
     def _read_chunk(self, index: int) -> Chunk:
         try:
@@ -173,27 +168,44 @@ class ChunkReadAhead:
         except OSError:
             return None, False  # a segment read failed: libewf reads it and says why
 
-    def _take(self, batch: int) -> list[Chunk]:
-        future = self._pending.pop(batch, None)
-        if future is not None and not future.cancel():  # started or done: wait for it
-            try:
-                results = future.result()
-            except CancelledError:  # cancelled by close() from another thread
-                results = None
-            if results is not None:
-                self.used_batches += 1
-                return results
-        return self._inflate(batch)
+    def _take(self, batch: int, low: int, high: int) -> list[Chunk]:
+        """Chunks ``low`` … ``high`` of ``batch``: the worker's if it has them or is at
+        them, else inflated here."""
+        entry = self._pending.pop(batch, None)
+        if entry is not None:
+            start, end, future = entry
+            if future.cancel():
+                pass  # not started: inflated here, only what is needed
+            elif start <= low and high <= end:
+                try:
+                    results = future.result()
+                except CancelledError:  # cancelled by close() from another thread
+                    results = None
+                if results is not None:
+                    self.used_batches += 1
+                    return results[low - start:high - start + 1]
+            else:
+                self.wasted_batches += 1  # started on other chunks of the batch
+        return self._inflate(low, high)
 
     def _schedule(self, low: int, high: int) -> None:
-        if low > min(high, self._last_batch):
+        high = min(high, self._chunks.chunk_count - 1)
+        low = max(low, 0)
+        if low > high:
             return
         pool = self._worker()
-        for batch in range(max(low, 0), min(high, self._last_batch) + 1):
-            if batch not in self._pending:
-                self._pending[batch] = pool.submit(self._inflate, batch)
+        for batch in range(low // _BATCH_CHUNKS, high // _BATCH_CHUNKS + 1):
+            start = max(low, batch * _BATCH_CHUNKS)
+            end = min(high, batch * _BATCH_CHUNKS + _BATCH_CHUNKS - 1)
+            known = self._pending.get(batch)
+            if known is not None and (known[0] <= start and end <= known[1] or
+                                      not known[2].cancel()):
+                continue  # already asked for, or under way
+            if known is not None:  # widened: one task for the union
+                start, end = min(start, known[0]), max(end, known[1])
+            self._pending[batch] = (start, end, pool.submit(self._inflate, start, end))
         while len(self._pending) > self._capacity:  # the oldest were never read
-            _, future = self._pending.popitem(last=False)
+            _, (_, _, future) = self._pending.popitem(last=False)
             if not future.cancel():
                 self.wasted_batches += 1
 
@@ -206,7 +218,7 @@ class ChunkReadAhead:
 
     def close(self) -> None:
         """Cancel what is scheduled and wait for the batch in progress."""
-        for future in self._pending.values():
+        for *_, future in self._pending.values():
             future.cancel()
         self._pending.clear()
         if self._pool is not None and self._pid == os.getpid():
