@@ -21,7 +21,12 @@ from lensprint.worker.evidence.members import Container, ContainerError, Member,
 from lensprint.worker.evidence.opening import open_container, open_media
 from lensprint.worker.evidence.paths import inside
 from lensprint.worker.evidence.reader import open_nested
-from lensprint.worker.evidence.sources import EwfMedia, corrupt_chunks_under
+from lensprint.worker.evidence.sources import (
+    ByteSource,
+    EwfMedia,
+    corrupt_chunks_under,
+    prefetch,
+)
 
 _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 
@@ -30,6 +35,16 @@ _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
 # offset 510 are just not containers.
 DISK_IMAGE_SUFFIXES = frozenset({".dd", ".raw", ".img", ".bin", ".iso", ".dmg", ".000",
                                  ".001", ".e01", ".ex01", ".vhd"})
+
+
+def read_ahead_enabled() -> bool:
+    """Whether an EWF image's chunks are inflated ahead on a worker thread.
+
+    The thread works only while the machine has a core to spare
+    (:class:`~lensprint.worker.evidence.read_ahead.SpareCoreGate`);
+    ``LENSPRINT_EWF_READ_AHEAD=0`` turns it off altogether.
+    """
+    return os.environ.get("LENSPRINT_EWF_READ_AHEAD", "1").strip() != "0"
 
 
 def _env_int(name: str, default: int) -> int:
@@ -69,6 +84,22 @@ class ContainerRecord:
     stored_sha1: str | None = None
     verification: str = integrity.NO_STORED_HASH
     verification_detail: str | None = None
+    # A host file's sha256 still being computed while it is walked: ``sha256`` is
+    # empty until :meth:`settle` (store_container settles first).
+    sha256_pending: Callable[[], str] | None = None
+
+    def settle(self) -> None:
+        """Wait for a pending sha256 and put it in place.
+
+        Raises
+        ------
+        OSError
+            If the host file could not be read to its end.
+        """
+        if self.sha256_pending is not None:
+            self.sha256 = self.sha256_pending()
+            self.segments[0]["sha256"] = self.sha256
+            self.sha256_pending = None
 
 
 @dataclass(frozen=True)
@@ -99,11 +130,10 @@ class _Budget:
     over_corrupt_chunks: list[str] = field(default_factory=list)
 
 
-def _hash_member(member: Member) -> tuple[str, bytes, list[int]]:
-    """(sha256 of the bytes as read, their head, media offsets of corrupt EWF chunks
-    under them)."""
+def _hash_member(member: Member, source: ByteSource) -> tuple[str, bytes, list[int]]:
+    """(sha256 of the bytes as read from ``member.open()``'s ``source``, their head,
+    media offsets of corrupt EWF chunks under them)."""
     digest = hashlib.sha256()
-    source = member.open()
     head, offset = b"", 0
     while offset < member.size:
         chunk = source.read_at(offset, min(_CHUNK_BYTES, member.size - offset))
@@ -116,7 +146,8 @@ def _hash_member(member: Member) -> tuple[str, bytes, list[int]]:
     return digest.hexdigest(), head, corrupt_chunks_under(source, 0, member.size)
 
 
-def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool = True,
+def walk_container(path: str, kind: str, sha256: str | Callable[[], str], size: int, *,
+                   verify: bool = True,
                    limits: ContainerLimits | None = None,
                    on_verify: Callable[[int, int], None] | None = None,
                    carve: bool = False) -> Iterator[Event]:
@@ -128,8 +159,10 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         The container file (an EWF set's first segment, a split raw's first part).
     kind : str
         ``sniff.container_kind`` of its first bytes.
-    sha256, size : str, int
-        Of the file at ``path``, already hashed by the caller.
+    sha256, size : str or callable, int
+        Of the file at ``path``, hashed by the caller; a callable gives the sha256
+        once computed (the record is yielded with it pending, see
+        :meth:`ContainerRecord.settle`).
     verify : bool
         Recompute an EWF image's stored MD5/SHA-1 (streamed); False records ``skipped``.
     carve : bool
@@ -137,13 +170,15 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
     """
     limits = limits or ContainerLimits.from_env()
     try:
-        media, files = open_media(path, kind)
+        media, files = open_media(path, kind, read_ahead=read_ahead_enabled())
     except ContainerError as exc:
         yield FoundPath(path, exc.code, str(exc))
         return
-    record = ContainerRecord(path, kind, sha256, size,
-                             [{"name": os.path.basename(path), "size": size, "sha256": sha256}],
-                             media_size_bytes=media.size)
+    pending = None if isinstance(sha256, str) else sha256
+    known = "" if pending else sha256
+    record = ContainerRecord(path, kind, known, size,
+                             [{"name": os.path.basename(path), "size": size, "sha256": known}],
+                             media_size_bytes=media.size, sha256_pending=pending)
     try:
         if len(files) > 1:
             record.segments += integrity.segment_digests(files[1:])
@@ -169,6 +204,12 @@ def walk_container(path: str, kind: str, sha256: str, size: int, *, verify: bool
         if isinstance(media, EwfMedia) and (corrupt := media.corrupt_chunk_offsets()):
             yield FoundPath(path, "corrupt_chunks",
                             _corrupt_chunks_text(corrupt, budget.over_corrupt_chunks))
+        if isinstance(media, EwfMedia) and media.unchecked_reads:
+            yield FoundPath(path, "unchecked_chunks",
+                            f"{media.unchecked_reads} read(s) of chunks libewf inflated alone, "
+                            "and libewf's checksum errors are not readable from this pyewf "
+                            "build: a corrupt chunk among them would read as zeros unnoticed "
+                            "(only the stored-hash verification would show it)")
     finally:
         media.close()
 
@@ -187,9 +228,30 @@ def _corrupt_chunks_text(offsets: list[int], files: list[str]) -> str:
     return text
 
 
+def _opened_ahead(items: Iterator[Member | Problem]) -> Iterator[tuple[Member | Problem,
+                                                                      ByteSource | None]]:
+    """Each item with its member's source opened, the next member's bytes announced
+    (:func:`prefetch`) before this one is handed on: an EWF image inflates them on
+    its read-ahead thread while this one is hashed and registered."""
+    current: tuple[Member | Problem, ByteSource | None] | None = None
+    for item in items:
+        source = None
+        if isinstance(item, Member):
+            try:
+                source = item.open()
+                prefetch(source)
+            except (OSError, ContainerError):
+                source = None  # opened again by its reader, which records why it fails
+        if current is not None:
+            yield current
+        current = (item, source)
+    if current is not None:
+        yield current
+
+
 def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Iterator[Event]:
     archive = container.kind in sniff.ARCHIVES
-    for item in container.walk():
+    for item, source in _opened_ahead(container.walk()):
         if isinstance(item, Problem):
             yield FoundPath(inside(prefix, item.inner_path) if item.inner_path else prefix,
                             item.code, item.message)
@@ -204,16 +266,16 @@ def _walk(container: Container, prefix: str, depth: int, budget: _Budget) -> Ite
         if budget.exceeded:
             yield FoundPath(prefix, "archive_bomb", f"walk stopped: {budget.exceeded}")
             return
-        yield from _member_events(item, prefix, depth, budget)
+        yield from _member_events(item, source, prefix, depth, budget)
         if budget.exceeded:
             return
 
 
-def _member_events(member: Member, prefix: str, depth: int,
+def _member_events(member: Member, source: ByteSource | None, prefix: str, depth: int,
                    budget: _Budget) -> Iterator[Event]:
     path = inside(prefix, member.inner_path)
     try:
-        sha256, head, corrupt = _hash_member(member)
+        sha256, head, corrupt = _hash_member(member, source or member.open())
     except (OSError, ContainerError) as exc:
         code = "deleted_unreadable" if member.deleted else "read_failed"
         yield FoundPath(path, code, f"cannot read inside its container: {exc}")

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Protocol
 
 from lensprint.worker.evidence.ewf_chunks import EwfChunks, UnsupportedLayoutError
+from lensprint.worker.evidence.libewf_errors import ChecksumErrors
+from lensprint.worker.evidence.read_ahead import ChunkReadAhead
 from lensprint.worker.evidence_io import open_read_only
 
 
@@ -39,6 +41,19 @@ def corrupt_chunks_under(source: ByteSource, start: int = 0, end: int | None = N
     end = source.size if end is None else min(end, source.size)
     probe = getattr(source, "corrupt_between", None)
     return probe(start, end) if probe is not None and end > start else []
+
+
+def prefetch(source: ByteSource, start: int = 0, end: int | None = None) -> None:
+    """Announce that bytes [start, end) of ``source`` will be read next.
+
+    An EWF set read with read-ahead starts inflating the chunks under them on its
+    worker thread; a layer that knows where its bytes lie passes the announcement
+    down (``prefetch_between``); anything else ignores it.
+    """
+    end = source.size if end is None else min(end, source.size)
+    probe = getattr(source, "prefetch_between", None)
+    if probe is not None and end > start:
+        probe(start, end)
 
 
 class HostFiles:
@@ -125,9 +140,14 @@ class EwfIncompleteError(OSError):
 
 
 class EwfMedia:
-    """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only."""
+    """The media stream of an EWF set (``.E01``, ``.E02`` …) through libewf, read-only.
 
-    def __init__(self, segments: Sequence[str]) -> None:
+    ``read_ahead`` inflates the chunks that follow each read on a worker thread
+    (:class:`ChunkReadAhead`): for a reader that walks the whole image, as the
+    ingest walk and the verification do, not for one that reads a single file.
+    """
+
+    def __init__(self, segments: Sequence[str], *, read_ahead: bool = False) -> None:
         import pyewf
 
         self.paths = list(segments)
@@ -141,6 +161,20 @@ class EwfMedia:
         self._chunks = _chunk_reader(self.paths, self.size)
         # Which reader inflates the media (the bench reports it).
         self.inflater = "libdeflate" if self._chunks is not None else "libewf"
+        self.read_ahead = ChunkReadAhead(self._chunks) \
+            if read_ahead and self._chunks is not None else None
+        # libewf's own checksum-error list: the chunks it read alone (EWF2, tables
+        # failing their checksum, layouts the chunk reader does not place) and read
+        # as zeros are known from it. None where this pyewf build does not give it.
+        self._chunk_size = self.handle.get_chunk_size()
+        self._libewf_failed: set[int] = set()
+        try:
+            self._libewf_errors: ChecksumErrors | None = ChecksumErrors(self.handle,
+                                                                        pyewf.__file__)
+        except OSError:
+            self._libewf_errors = None
+        # Reads libewf served alone while its checksum errors were not readable.
+        self.unchecked_reads = 0
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -180,14 +214,15 @@ class EwfMedia:
             return self._libewf_read(offset, length)
         size = self._chunks.chunk_size
         first, last = offset // size, (offset + length - 1) // size
-        parts = []
-        for index in range(first, last + 1):
-            try:
-                data = self._chunks.chunk(index)
-            except OSError:
-                data = None  # a segment read failed: libewf gives the reason
-            parts.append(data if data is not None else
-                         self._libewf_read(index * size, self._chunks.expected_size(index)))
+        if self.read_ahead is not None:
+            parts = self.read_ahead.read(first, last, self._chunks.failed_checksums.add)
+        else:
+            parts = [self._inline_chunk(index) for index in range(first, last + 1)]
+        for position, data in enumerate(parts):
+            if data is None:  # not vouched for by the chunk reader: libewf reads it
+                index = first + position
+                parts[position] = self._libewf_read(index * size,
+                                                    self._chunks.expected_size(index))
         # Trim the end chunks before joining: one copy of the span, not two.
         end = offset + length - last * size
         if end < len(parts[-1]):
@@ -196,31 +231,67 @@ class EwfMedia:
             parts[0] = parts[0][offset - first * size:]
         return b"".join(parts)
 
+    def _inline_chunk(self, index: int) -> bytes | None:
+        try:
+            return self._chunks.chunk(index)
+        except OSError:
+            return None  # a segment read failed: libewf gives the reason
+
+    def _failed_chunks(self) -> set[int]:
+        if self._chunks is None:
+            return self._libewf_failed
+        return self._chunks.failed_checksums | self._libewf_failed \
+            if self._libewf_failed else self._chunks.failed_checksums
+
     def corrupt_chunk_offsets(self) -> list[int]:
         """Media offsets of the chunks read so far whose checksum failed (libewf
         gave zeros for them)."""
-        if self._chunks is None:
-            return []
-        return sorted(i * self._chunks.chunk_size for i in self._chunks.failed_checksums)
+        return sorted(i * self._chunk_size for i in self._failed_chunks())
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         """:func:`corrupt_chunks_under` for media bytes [start, end)."""
-        if self._chunks is None or not self._chunks.failed_checksums:
+        failed = self._failed_chunks()
+        if not failed:
             return []
-        size = self._chunks.chunk_size
-        failed = self._chunks.failed_checksums
+        size = self._chunk_size
         first, last = start // size, (end - 1) // size
         if last - first > len(failed):
             return sorted(i * size for i in failed if first <= i <= last)
         return [i * size for i in range(first, last + 1) if i in failed]
 
+    def prefetch_between(self, start: int, end: int) -> None:
+        """:func:`prefetch` for media bytes [start, end)."""
+        if self.read_ahead is not None:
+            size = self._chunks.chunk_size
+            self.read_ahead.prefetch(start // size, (end - 1) // size)
+
     def _libewf_read(self, offset: int, length: int) -> bytes:
         try:
-            return self.handle.read_buffer_at_offset(length, offset)
+            data = self.handle.read_buffer_at_offset(length, offset)
         except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError
             raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
+        self._note_libewf_errors()
+        return data
+
+    def _note_libewf_errors(self) -> None:
+        """Add the chunks libewf's checksum-error list holds to the failed ones."""
+        if self._libewf_errors is None:
+            self.unchecked_reads += 1
+            return
+        try:
+            ranges = self._libewf_errors.byte_ranges()
+        except OSError:
+            self._libewf_errors = None
+            self.unchecked_reads += 1
+            return
+        size = self._chunk_size
+        for start, length in ranges:
+            if length > 0:
+                self._libewf_failed.update(range(start // size, (start + length - 1) // size + 1))
 
     def close(self) -> None:
+        if self.read_ahead is not None:
+            self.read_ahead.close()  # before the segments it reads are closed
         if self._chunks is not None:
             self._chunks.close()
         self.handle.close()
@@ -252,6 +323,9 @@ class Slice:
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         return corrupt_chunks_under(self.parent, self.start + start, self.start + end)
+
+    def prefetch_between(self, start: int, end: int) -> None:
+        prefetch(self.parent, self.start + start, self.start + end)
 
 
 class SourceReader(io.RawIOBase):
@@ -295,6 +369,10 @@ class StreamSource:
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         return corrupt_chunks_under(self._stored) if self._stored is not None else []
+
+    def prefetch_between(self, start: int, end: int) -> None:
+        if self._stored is not None:  # the stream is decoded from all of it
+            prefetch(self._stored)
 
     def read_at(self, offset: int, length: int) -> bytes:
         if self._stream is None or offset < self._position:
