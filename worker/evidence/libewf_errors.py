@@ -7,8 +7,12 @@ API (``libewf_handle_get_number_of_checksum_errors``,
 ``libewf_handle_get_checksum_error``), so it is read here through ctypes, with
 the ``libewf_handle_t`` pointer of the pyewf object (the first field after
 ``PyObject_HEAD`` of ``pyewf_handle_t``, J. Metz, libewf ``pyewf/pyewf_handle.h``).
-The pointer is trusted only once libewf, called with it, gives back the media
-size and sector size the pyewf object gives.
+The pointer is read only from pyewf builds whose object layout was checked
+(:data:`CHECKED_PYEWF_VERSIONS`): on another layout the confirming call itself
+would go through a wrong pointer and could crash the process, so an unchecked
+build gives no list (the container then records ``unchecked_chunks``). Even on a
+checked build the pointer is trusted only once libewf, called with it, gives back
+the media size and sector size the pyewf object gives.
 
 This covers every chunk libewf reads on its own: EWF2 (``.Ex01``) sets, tables
 that fail their checksum (libewf falls back on their ``table2`` copy), layouts the
@@ -21,6 +25,11 @@ import ctypes
 
 _OK = 1  # libyal functions return 1 on success, -1 on error
 
+# pyewf builds whose ``pyewf_handle_t`` was checked to hold the libewf handle right
+# after ``PyObject_HEAD`` (the release's pyewf/pyewf_handle.h). Add a release here
+# only after checking its header.
+CHECKED_PYEWF_VERSIONS = frozenset({"20260924"})
+
 
 class ChecksumErrors:
     """libewf's checksum-error list of one open pyewf handle.
@@ -32,7 +41,10 @@ class ChecksumErrors:
         a handle pointer libewf does not confirm).
     """
 
-    def __init__(self, handle, module_path: str) -> None:
+    def __init__(self, handle, module_path: str, pyewf_version: str) -> None:
+        if pyewf_version not in CHECKED_PYEWF_VERSIONS:
+            raise OSError(f"pyewf {pyewf_version}: its handle layout was not checked, so "
+                          f"libewf's checksum errors are not read")
         try:
             lib = ctypes.CDLL(module_path)
             count = lib.libewf_handle_get_number_of_checksum_errors

@@ -169,8 +169,8 @@ class EwfMedia:
         self._chunk_size = self.handle.get_chunk_size()
         self._libewf_failed: set[int] = set()
         try:
-            self._libewf_errors: ChecksumErrors | None = ChecksumErrors(self.handle,
-                                                                        pyewf.__file__)
+            self._libewf_errors: ChecksumErrors | None = ChecksumErrors(
+                self.handle, pyewf.__file__, pyewf.get_version())
         except OSError:
             self._libewf_errors = None
         # Reads libewf served alone while its checksum errors were not readable.

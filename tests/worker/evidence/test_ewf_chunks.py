@@ -108,3 +108,24 @@ def test_a_set_this_reader_cannot_follow_is_left_to_libewf(tmp_path):
     not_ewf.write_bytes(b"EVF2\r\n\x81\x00" + bytes(500))
     with pytest.raises(UnsupportedLayoutError, match="not an EWF-E01"):
         EwfChunks([str(not_ewf)], 1 << 20)
+
+
+def test_a_pyewf_build_whose_layout_was_not_checked_gives_no_error_list(tmp_path, monkeypatch):
+    """The handle pointer is read from pyewf's object only for builds checked to have
+    that layout: on another the confirming call could crash the process, so the
+    list is simply not available and reads libewf serves alone are counted."""
+    import pyewf
+
+    from lensprint.worker.evidence import libewf_errors
+
+    with pytest.raises(OSError, match="layout was not checked"):
+        libewf_errors.ChecksumErrors(object(), "", "19990101")
+    card = media.sd_card(tmp_path / "build")
+    e01 = media.ewf(card.disk, tmp_path / "card", compression="deflate:fast")[0]
+    monkeypatch.setattr(pyewf, "get_version", lambda: "19990101")
+    handle = EwfMedia([str(e01)])
+    try:
+        assert handle._libewf_errors is None
+        assert _stream(handle, handle.size, 4 << 20) == card.disk.read_bytes()
+    finally:
+        handle.close()
