@@ -38,6 +38,11 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
    group.  ``--picture-only`` runs this part alone and keeps the others of the
    results file.
 
+``--session-gap MINUTES`` (or ``off``) sets the open-set calibration's
+shooting sessions (`training.SESSION_GAP_MINUTES`, `registry.sessions`) for the
+run; ``--out bench/results/identify_real_sessions.json --session-gap 60`` is
+the measured blocked run.
+
 Known-camera rejections are also given per camera (``genuine_unknown_by_camera``,
 ``picture.splits.*.known_rejected_by_camera``): alpha bounds the rate over the
 enrolled cameras, not each camera's (`registry.openset`).  When the model version
@@ -70,7 +75,7 @@ from attribution_cases import (
 )
 from picture_evidence import load_pool, picture_figures
 
-from lensprint.plugin import api
+from lensprint.plugin import api, training
 from lensprint.plugin.enrollment import parse_camera
 from lensprint.plugin.registry.camera_model import MODEL_VERSION
 from lensprint.plugin.simulate import generate_dataset
@@ -227,9 +232,15 @@ def main() -> None:
     parser.add_argument("--simulated", type=int, default=0, metavar="N",
                         help="simulated photos per camera instead of realdev")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--session-gap", default=None, metavar="MINUTES|off",
+                        help="shooting-session gap of the open-set calibration (default: "
+                             "training.SESSION_GAP_MINUTES; off = each reference alone)")
     parser.add_argument("--prepare-only", action="store_true",
                         help="stop after analysing the photos and forged copies (cached)")
     args = parser.parse_args()
+    if args.session_gap is not None:
+        training.SESSION_GAP_MINUTES = (None if args.session_gap == "off"
+                                        else float(args.session_gap))
     started = time.time()
     kind = f"simulated{args.simulated}" if args.simulated else "real"
     work = (args.workdir / f"identify-{kind}-seed{args.seed}").resolve()
@@ -322,6 +333,7 @@ def main() -> None:
     if before is not None:
         results["picture_before"] = before
     results["run"] = {"dataset": str(dataset), "model_version": MODEL_VERSION,
+                      "session_gap_minutes": training.SESSION_GAP_MINUTES,
                       "refs": args.refs, "repeats": args.repeats,
                       "seed": args.seed,
                       "cameras": {_label(c): len(v) for c, v in photos.items()},

@@ -119,7 +119,7 @@ def main() -> None:
               "(bench/identify_real.py --prepare-only)")
         return
     started = time.time()
-    measurements, labels = load_pool(base, _photos(REALDEV))
+    measurements, labels, _ = load_pool(base, _photos(REALDEV))
     table = build_feature_table(measurements, "kharrazi", default_kharrazi_names())
     x = table.values[:, list(table.columns_of(frozenset({FeatureGroup.KHARRAZI})))]
     cameras = sorted(set(labels.tolist()))

@@ -35,6 +35,7 @@ from lensprint.plugin.registry.features import (
 )
 from lensprint.plugin.registry.protocol import split_per_camera
 from lensprint.plugin.registry.rejection_evaluation import leave_one_camera_out
+from lensprint.plugin.training import reference_sessions
 from lensprint.schema.database import make_engine, session_factory
 from lensprint.schema.evidence import CaseItem
 
@@ -42,8 +43,10 @@ FEATURE_SETS = ("kharrazi", "distortion", "all")
 
 
 def load_pool(db: Path, photos: dict[str, list[Path]], case_name: str = "pool"
-              ) -> tuple[list[ImageMeasurement], np.ndarray]:
-    """Measurements of `photos` (camera -> files) as analysed in `db`'s case."""
+              ) -> tuple[list[ImageMeasurement], np.ndarray, np.ndarray | None]:
+    """Measurements of `photos` (camera -> files) as analysed in `db`'s case, their
+    cameras, and their shooting sessions as training would take them
+    (`training.reference_sessions`; None when that is off)."""
     camera_of = {str(p.resolve()): c for c, files in photos.items() for p in files}
     engine = make_engine(f"sqlite:///{db}")
     try:
@@ -53,19 +56,22 @@ def load_pool(db: Path, photos: dict[str, list[Path]], case_name: str = "pool"
             paths = dict(session.execute(select(CaseItem.file_id, CaseItem.source_path)
                                          .where(CaseItem.case_id == case.id)).all())
             analysed = load_analysed(session, ids)
+            measurements, labels, file_ids = [], [], []
+            for file_id, image in sorted(analysed.items()):
+                camera = camera_of.get(str(Path(paths[file_id]).resolve()))
+                if camera is not None:
+                    measurements.append(image.measurement)
+                    labels.append(camera)
+                    file_ids.append(file_id)
+            sessions = reference_sessions(session, file_ids, labels)
     finally:
         engine.dispose()
-    measurements, labels = [], []
-    for file_id, image in sorted(analysed.items()):
-        camera = camera_of.get(str(Path(paths[file_id]).resolve()))
-        if camera is not None:
-            measurements.append(image.measurement)
-            labels.append(camera)
-    return measurements, np.asarray(labels)
+    return (measurements, np.asarray(labels),
+            None if sessions is None else np.asarray(sessions))
 
 
-def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: int,
-                   seed: int) -> dict:
+def _split_figures(measurements, labels, sessions, feature_set: str, refs: int,
+                   repeats: int, seed: int) -> dict:
     table = build_feature_table(measurements, feature_set, default_kharrazi_names())
     classes = sorted(set(labels.tolist()))
     rng = np.random.default_rng(seed)
@@ -73,7 +79,8 @@ def _split_figures(measurements, labels, feature_set: str, refs: int, repeats: i
     for repeat in range(repeats):
         train, test = split_per_camera(labels, classes, refs, rng)
         model = train_camera_model(table.rows(train), labels[train], seed=seed + repeat,
-                                   cross_validated_summary=False)
+                                   cross_validated_summary=False,
+                                   sessions=None if sessions is None else sessions[train])
         predictions = model.predict(table.rows(test))
         scorable = predictions.scorable
         truth = labels[test]
@@ -103,14 +110,18 @@ def _mean_or_none(values: np.ndarray) -> float | None:
     return float(values.mean()) if values.size else None
 
 
-def picture_figures(measurements, labels, refs: int, repeats: int, seed: int) -> dict:
-    """All picture-only figures of one set (see the module docstring)."""
+def picture_figures(measurements, labels, sessions, refs: int, repeats: int, seed: int
+                    ) -> dict:
+    """All picture-only figures of one set (see the module docstring); `sessions`
+    (None: off) as `classifier.train_camera_model` takes them."""
     out: dict = {"splits": {}, "open_set": {}}
     for feature_set in FEATURE_SETS:
-        figures = _split_figures(measurements, labels, feature_set, refs, repeats, seed)
+        figures = _split_figures(measurements, labels, sessions, feature_set, refs, repeats,
+                                 seed)
         out["splits"][feature_set] = figures
         table = build_feature_table(measurements, feature_set, default_kharrazi_names())
-        loco = leave_one_camera_out(table, labels, train_per_camera=refs, seed=seed)
+        loco = leave_one_camera_out(table, labels, train_per_camera=refs, seed=seed,
+                                    sessions=sessions)
         out["open_set"][feature_set] = asdict(loco)
         print(f"    picture {feature_set:10s}: accuracy {100 * figures['accuracy']:.1f} %, "
               f"ECE {figures['reliability']['ece']:.3f}, strangers rejected "

@@ -19,12 +19,14 @@ from lensprint.plugin.registry.features import (
     build_feature_table,
     default_kharrazi_names,
 )
+from lensprint.plugin.registry.sessions import parse_capture_time, shooting_sessions
 from lensprint.plugin.registry.stabilise import DISTORTION_COORDINATES
 from lensprint.plugin.registry.zoom import ZoomRange, interval_profiles
 from lensprint.schema.database import transaction
+from lensprint.schema.measurements import ExifRecordRow
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
 from lensprint.worker.analysis.lensfun_model import fixed_lens_focal_range_mm
-from lensprint.worker.analysis.versions import ANALYSIS_VERSION, KHARRAZI_VERSION
+from lensprint.worker.analysis.versions import ANALYSIS_VERSION, EXIF_VERSION, KHARRAZI_VERSION
 
 DEFAULT_FEATURE_SET = FeatureSet.ALL
 DEFAULT_ZOOM_INTERVALS = 5
@@ -32,6 +34,16 @@ DEFAULT_ZOOM_INTERVALS = 5
 # judged by a camera's tele distortion (Choi et al. 2006 §4.3, zoom profiles).
 DEFAULT_ZOOM_PROFILES = True
 MIN_CAMERAS = 2
+# Largest pause (minutes) between two EXIF capture times of one shooting
+# session when the open-set calibration leaves out a reference's whole session
+# (`registry.sessions`; e.g. `sessions.DEFAULT_GAP_MINUTES`).  None, the
+# default: each reference alone (leave-one-out).  Off because on realdev (5
+# references, bench/results/identify_real_sessions.json against
+# identify_real.json) it changed no product-path attribution (96.4 % both, the
+# D60's 8 of 45 unknown_camera both: its ornament photos are 3-4x farther than
+# any reference's score, blocked or not) while the picture alone rejected
+# 5.3 % of strangers instead of 26.5 % (known 1.9 % instead of 6.0 %).
+SESSION_GAP_MINUTES: float | None = None
 # What a stored model's registry rows mean beyond the classifier's own pickle
 # (`CameraModel.version`): 2 = distortion columns as the lensfun-prior posterior
 # displacement (`stabilise.DISTORTION_COORDINATES`), zoom intervals over lensfun's
@@ -81,6 +93,26 @@ class TrainingOutcome:
     images_per_camera: dict[str, int]
 
 
+def capture_times(session: Session, file_ids: list[int]) -> list[dt.datetime | None]:
+    """EXIF DateTimeOriginal of each file (None: no EXIF record, no time)."""
+    found = dict(session.execute(
+        select(ExifRecordRow.file_id, ExifRecordRow.datetime_original)
+        .where(ExifRecordRow.file_id.in_(file_ids),
+               ExifRecordRow.algorithm_version == EXIF_VERSION)).all())
+    return [parse_capture_time(found.get(f)) for f in file_ids]
+
+
+def reference_sessions(session: Session, file_ids: list[int], labels: list[str]
+                       ) -> list[int] | None:
+    """Shooting session of each reference from its capture time, split at
+    pauses over `SESSION_GAP_MINUTES` (read at the call, so a bench can switch
+    it; None when that is None: the calibration leaves out each reference alone)."""
+    gap_minutes = SESSION_GAP_MINUTES
+    if gap_minutes is None:
+        return None
+    return shooting_sessions(capture_times(session, file_ids), labels, gap_minutes).tolist()
+
+
 def _lens_ranges(refs: ReferenceSet) -> dict[int, tuple[float, float] | None]:
     """Each enrolled camera's fixed-lens focal range in lensfun (None: unknown there)."""
     return {camera_id: fixed_lens_focal_range_mm(camera.make, camera.model)
@@ -127,7 +159,8 @@ def train_registry(factory: sessionmaker[Session], *,
     """Train a new model on every analysed reference image; old models are kept."""
     with factory() as session:
         refs = load_reference_set(session)
-    labels = refs.labels
+        labels = refs.labels
+        sessions = reference_sessions(session, [i.file_id for i in refs.images], labels)
     counts: dict[str, int] = defaultdict(int)
     for label in labels:
         counts[label] += 1
@@ -138,7 +171,7 @@ def train_registry(factory: sessionmaker[Session], *,
     names = default_kharrazi_names()
     table = build_feature_table([i.measurement for i in refs.images], feature_set, names,
                                 zoom_profiles)
-    model: CameraModel = train_camera_model(table, labels, seed=seed)
+    model: CameraModel = train_camera_model(table, labels, seed=seed, sessions=sessions)
     summary = {
         "submodels": [dataclasses.asdict(s) for s in model.summary],
         "n_per_class": dict(model.n_per_class),

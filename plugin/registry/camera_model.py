@@ -32,6 +32,8 @@ from lensprint.plugin.registry.openset import (
     low_confidence,
 )
 
+# /10: the conformal calibration leaves out each reference's shooting session
+# (openset.GroupNovelty.reference_sessions, registry.sessions).
 # /9: full conformal open-set p-values (openset.GroupNovelty.augmented_p: the
 # tested camera's references rescored with the photo among them).
 # /8: fusion weights and temperature fitted on the cameras with enough rows to
@@ -45,7 +47,7 @@ from lensprint.plugin.registry.openset import (
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/9"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/10"
 
 
 class ModelFormatError(ValueError):

@@ -386,6 +386,7 @@ def train_camera_model(
     cross_validated_summary: bool = True,
     distortion_novelty: str = DISTORTION_NOVELTY,
     per_photo_weighting: bool = PER_PHOTO_WEIGHTING,
+    sessions: Sequence[int] | None = None,
 ) -> CameraModel:
     """Train the classifier (and its open-set profiles) on enrollment images.
 
@@ -413,6 +414,10 @@ def train_camera_model(
     per_photo_weighting : bool
         Scale the distortion group's fusion weight on each photo by its own
         stated precision within the covered radius (`fusion.photo_reliability`).
+    sessions : sequence of int, optional
+        Shooting session of each row (`sessions.shooting_sessions`): the
+        open-set calibration leaves out a reference's whole session
+        (`openset._left_out`); None = each reference alone.
 
     Returns
     -------
@@ -426,6 +431,8 @@ def train_camera_model(
     y = np.asarray([str(label) for label in labels])
     if len(y) != len(table.values):
         raise ValueError("labels: one label per table row is required")
+    if sessions is not None and len(sessions) != len(y):
+        raise ValueError("sessions: one session per table row is required")
     all_patterns = scorable_patterns(tuple(table.groups))
     wanted = all_patterns if patterns is None else tuple(p for p in all_patterns if p in patterns)
     submodels = []
@@ -460,7 +467,8 @@ def train_camera_model(
             table.values, y, novelty_groups(table, distortion_novelty), alpha,
             [fit_curve_novelty(table, y, "distortion", MIN_IMAGES_FOR_PROFILE, PRIOR_IMAGES)
              if distortion_novelty == "curve" and FeatureGroup.DISTORTION in table.groups
-             else None]),
+             else None],
+            None if sessions is None else np.asarray(sessions, dtype=np.int64)),
     )
 
 

@@ -59,7 +59,11 @@ its scenes (the D60's gilded ornament sequence) has larger distances than the
 pooled references.  A per-camera
 (Mondrian) p-value would bound each camera but cannot fall below 1/(n + 1) =
 1/6 with 5 references.  The rate is therefore measured (bench/identify_real.py,
-``picture.known_rejected_by_camera``).  With
+``picture.known_rejected_by_camera``).  A reference's calibration score may
+leave out its whole shooting session instead of itself alone (``sessions``,
+`registry.sessions`: blocked calibration for photos of sessions the references
+do not cover); measured and off by default (`training.SESSION_GAP_MINUTES`):
+on realdev it changed no product-path verdict on genuine photos.  With
 fewer than ``1/alpha - 1`` pooled references no photo can be rejected; the model
 says so (`OpenSetTest.can_reject`).
 """
@@ -173,9 +177,13 @@ class GroupNovelty:
         (N,) their cameras.
     reference_pooled : numpy.ndarray
         (N, q, q) the pooled within-camera covariance each calibration score
-        was taken with (fitted without that reference).
+        was taken with (fitted without that reference's left-out block).
     prior_images : float
         `PRIOR_IMAGES` at fitting.
+    reference_sessions : numpy.ndarray of int
+        (N,) shooting session of each reference (`sessions`): a reference's
+        calibration score leaves out its whole session (`_left_out`); all
+        distinct = plain leave-one-out.
     """
 
     name: str
@@ -192,6 +200,7 @@ class GroupNovelty:
     reference_labels: np.ndarray
     reference_pooled: np.ndarray
     prior_images: float
+    reference_sessions: np.ndarray
     parametric: ClassVar[bool] = False
 
     def project(self, values: np.ndarray) -> np.ndarray:
@@ -255,7 +264,8 @@ class GroupNovelty:
                            _mahalanobis(z, self.means[label], self.precisions[label])[0])
         own = np.flatnonzero(self.reference_labels == label)
         for i in own:
-            rest = np.vstack([self.reference_z[own[own != i]], z])
+            kept = own[~_left_out(self.reference_sessions, own, i)]
+            rest = np.vstack([self.reference_z[kept], z])
             mean, precision = _shrunk(rest, self.reference_pooled[i], self.prior_images)
             scores[i] = _mahalanobis(self.reference_z[i], mean, precision)[0]
         return scores
@@ -289,6 +299,7 @@ def fit_group_novelty(
     column_index: tuple[int, ...],
     n_dimensions: int | None = None,
     prior_images: float = PRIOR_IMAGES,
+    sessions: np.ndarray | None = None,
 ) -> GroupNovelty | None:
     """Fit one group's test on the references where the group was measured.
 
@@ -304,6 +315,9 @@ def fit_group_novelty(
     n_dimensions : int, optional
         Principal components to keep; None = the standardised columns as they are.
     prior_images : float
+    sessions : numpy.ndarray of int, optional
+        Shooting session of each row (`sessions.shooting_sessions`); None =
+        each row its own (leave-one-out calibration).
 
     Returns
     -------
@@ -319,6 +333,7 @@ def fit_group_novelty(
         return None
     rows = np.flatnonzero(measured & np.isin(labels, tested))
     x, y = x_all[rows], labels[rows]
+    blocks = (np.arange(len(labels)) if sessions is None else np.asarray(sessions))[rows]
     centre = x.mean(axis=0)
     scale = x.std(axis=0)
     scale[~(scale > 0)] = 1.0
@@ -328,31 +343,47 @@ def fit_group_novelty(
     means, precisions = {}, {}
     for c in tested:
         means[c], precisions[c] = _shrunk(z[y == c], pooled, prior_images)
-    calibration, pooled_without = _leave_one_out_scores(z, y, tested, prior_images)
+    calibration, pooled_without = _left_out_scores(z, y, tested, prior_images, blocks)
     return GroupNovelty(name, tuple(column_index), centre, scale, components,
                         tuple(tested), means, precisions, calibration,
-                        rows.astype(int), z, y, pooled_without, float(prior_images))
+                        rows.astype(int), z, y, pooled_without, float(prior_images),
+                        blocks.astype(np.int64))
 
 
-def _leave_one_out_scores(z: np.ndarray, y: np.ndarray, classes: Sequence[str],
-                          prior_images: float) -> tuple[np.ndarray, np.ndarray]:
-    """Each row's distance to its own camera's other rows (their mean and shrunk
-    covariance), the pooled covariance also fitted without it; and that pooled
+def _left_out(sessions: np.ndarray, own: np.ndarray, i: int) -> np.ndarray:
+    """Which of a camera's rows `own` are left out when row `i` is scored: its
+    whole shooting session, or `i` alone when the session would leave fewer
+    than ``MIN_IMAGES_FOR_PROFILE - 1`` rows to form a mean and a spread (a
+    camera enrolled in one session: plain leave-one-out, exchangeable only
+    with new photos of that session)."""
+    block = sessions[own] == sessions[i]
+    if len(own) - block.sum() < MIN_IMAGES_FOR_PROFILE - 1:
+        return own == i
+    return block
+
+
+def _left_out_scores(z: np.ndarray, y: np.ndarray, classes: Sequence[str],
+                     prior_images: float, sessions: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's distance to its own camera's rows outside its left-out block
+    (`_left_out`: its shooting session; their mean and shrunk covariance), the
+    pooled covariance also fitted without the block; and that pooled
     covariance of each row.
 
-    Leave-one-out all the way: in 34 dimensions an in-sample pooled covariance
+    Left out all the way: in 34 dimensions an in-sample pooled covariance
     makes the scored row look closer than a row left out (measured: median 3.5
     against 4.0 for the enrolled cameras' new photos on realdev).
     """
     scores = np.full(len(y), np.nan)
     pooled = np.zeros((len(y), z.shape[1], z.shape[1]))
-    everyone = np.arange(len(y))
     for c in classes:
         own = np.flatnonzero(y == c)
         for i in own:
-            keep = everyone != i
+            keep = np.ones(len(y), dtype=bool)
+            left = _left_out(sessions, own, i)
+            keep[own[left]] = False
             pooled[i] = _pooled_within(z[keep], y[keep], classes)
-            mean, precision = _shrunk(z[own[own != i]], pooled[i], prior_images)
+            mean, precision = _shrunk(z[own[~left]], pooled[i], prior_images)
             scores[i] = _mahalanobis(z[i], mean, precision)[0]
     return scores, pooled
 
@@ -530,6 +561,7 @@ def fit_open_set(
     groups: Sequence[tuple[str, tuple[int, ...], int | None]],
     alpha: float = DEFAULT_ALPHA,
     fitted_tests: Sequence[GroupTest | None] = (),
+    sessions: np.ndarray | None = None,
 ) -> OpenSetTest:
     """Fit the per-group tests and their combination on the references.
 
@@ -547,6 +579,9 @@ def fit_open_set(
         Group tests fitted elsewhere on the same rows (e.g.
         `distortion_novelty.fit_curve_novelty`), tested first; None entries
         (a test that could not be fitted) are skipped.
+    sessions : numpy.ndarray of int, optional
+        Shooting session of each row: a reference's calibration score leaves
+        out its whole session (`fit_group_novelty`); None = leave-one-out.
 
     Returns
     -------
@@ -556,7 +591,8 @@ def fit_open_set(
         raise ValueError("alpha: must be in (0, 1)")
     y = np.asarray([str(c) for c in labels])
     fitted = [g for g in fitted_tests if g is not None]
-    fitted += [g for g in (fit_group_novelty(values, y, *spec) for spec in groups)
+    fitted += [g for g in (fit_group_novelty(values, y, *spec, sessions=sessions)
+                                  for spec in groups)
                if g is not None]
     conformal = [g for g in fitted if not getattr(g, "parametric", False)]
     reference_p = np.full((len(y), len(conformal)), np.nan)

@@ -54,6 +54,7 @@ def leave_one_camera_out(
     seed: int = 0,
     alpha: float = DEFAULT_ALPHA,
     distortion_novelty: str = DISTORTION_NOVELTY,
+    sessions: Sequence[int] | None = None,
 ) -> RejectionResult:
     """Rejection rate of unenrolled cameras and false rejection rate of enrolled ones.
 
@@ -70,6 +71,8 @@ def leave_one_camera_out(
         Level of the open-set test passed to the classifier.
     distortion_novelty : str
         The distortion group's test (`classifier.train_camera_model`).
+    sessions : sequence of int, optional
+        Shooting session of each row (`classifier.train_camera_model`).
 
     Returns
     -------
@@ -93,6 +96,7 @@ def leave_one_camera_out(
             alpha=alpha,
             cross_validated_summary=False,
             distortion_novelty=distortion_novelty,
+            sessions=None if sessions is None else np.asarray(sessions)[train],
         )
         unknown_rows = model.predict(table.rows(np.flatnonzero(y == left_out)))
         known_rows = model.predict(table.rows(known_test))

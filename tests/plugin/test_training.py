@@ -62,3 +62,34 @@ def test_a_model_of_another_registry_format_is_refused_with_what_to_do():
     assert reason is not None and "re-enroll or retrain" in reason
     assert "registry format 1" in reason
     assert stale_features_reason(_row({"registry_format": REGISTRY_FORMAT})) is None
+
+
+def test_reference_sessions_come_from_the_stored_exif_capture_times(tmp_path, monkeypatch):
+    from lensprint.plugin import api, training
+    from lensprint.schema.database import make_engine, session_factory, transaction
+    from lensprint.schema.evidence import EvidenceFile
+    from lensprint.schema.measurements import ExifRecordRow
+    from lensprint.worker.analysis.versions import EXIF_VERSION
+
+    url = f"sqlite:///{tmp_path / 'r.db'}"
+    api.init_database(url)
+    engine = make_engine(url)
+    factory = session_factory(engine)
+    times = ["2011:05:02 17:30:07", "2011:05:02 17:31:00", "2014:09:05 10:24:43", None]
+    with transaction(factory) as session:
+        for i, t in enumerate(times):
+            session.add(EvidenceFile(id=i + 1, sha256=f"{i:064x}", size_bytes=1,
+                                     first_path=f"/x/{i}.jpg"))
+            session.flush()
+            session.add(ExifRecordRow(file_id=i + 1, algorithm_version=EXIF_VERSION,
+                                      present=True, datetime_original=t, summary={}, tags={}))
+    try:
+        with factory() as session:
+            monkeypatch.setattr(training, "SESSION_GAP_MINUTES", 60.0)
+            labels = ["d60"] * 4 + ["other"]
+            s = training.reference_sessions(session, [1, 2, 3, 4, 99], labels)
+            assert s[0] == s[1] and len({s[1], s[2], s[3], s[4]}) == 4
+            monkeypatch.setattr(training, "SESSION_GAP_MINUTES", None)
+            assert training.reference_sessions(session, [1, 2], ["d60"] * 2) is None
+    finally:
+        engine.dispose()

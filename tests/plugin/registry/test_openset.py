@@ -4,6 +4,8 @@ import pytest
 from lensprint.plugin.registry.classifier import train_camera_model
 from lensprint.plugin.registry.features import ImageMeasurement, build_feature_table
 from lensprint.plugin.registry.openset import (
+    _mahalanobis,
+    _shrunk,
     fit_group_novelty,
     fit_open_set,
     low_confidence,
@@ -204,3 +206,55 @@ def test_tested_cameras_references_are_rescored_with_the_photo_among_them():
     assert np.allclose(reference_p, [np.mean(scores >= s) for s in scores[:-1]])
     assert p == pytest.approx(group.p_values(photo, ["cam0"])[0])
     assert group.augmented_p(photo, "cam9") is None
+
+
+def _sessions_of_cameras(rng, centres, n_sessions, per_session, offset):
+    """Photos in shooting sessions: each session shifts its camera's mean (a
+    scene, a light), its photos scatter about that."""
+    rows, labels, sessions = [], [], []
+    for k, centre in enumerate(centres):
+        for _ in range(n_sessions):
+            shifted = centre + rng.normal(scale=offset, size=centre.shape)
+            rows.append(shifted + rng.normal(size=(per_session, len(centre))))
+            labels += [f"cam{k}"] * per_session
+            sessions += [len(set(sessions)) + 1] * per_session
+    return np.vstack(rows), np.asarray(labels), np.asarray(sessions)
+
+
+def test_session_blocked_calibration_holds_alpha_on_new_sessions():
+    rng = np.random.default_rng(1)
+    centres = rng.normal(scale=8.0, size=(4, 3))
+    values, labels, sessions = _sessions_of_cameras(rng, centres, 5, 4, 1.0)
+    fresh, fresh_labels, _ = _sessions_of_cameras(rng, centres, 30, 3, 1.0)
+    group = [("lens", (0, 1, 2), None)]
+    alone = fit_open_set(values, labels, group, alpha=0.05)
+    blocked = fit_open_set(values, labels, group, alpha=0.05, sessions=sessions)
+    # A reference left out alone keeps its session's siblings: new sessions'
+    # photos look stranger than the calibration says (measured ~15 %).
+    assert alone.evaluate(fresh, list(fresh_labels)).rejected.mean() > 0.10
+    assert 0.01 < blocked.evaluate(fresh, list(fresh_labels)).rejected.mean() < 0.085
+
+
+def test_distinct_sessions_are_leave_one_out_and_one_session_falls_back():
+    rng = np.random.default_rng(2)
+    _, values, labels = _gaussian_cameras(rng, 3, 8, 3)
+    alone = fit_group_novelty(values, labels, "lens", (0, 1, 2))
+    distinct = fit_group_novelty(values, labels, "lens", (0, 1, 2),
+                                 sessions=np.arange(len(labels)) + 100)
+    np.testing.assert_allclose(distinct.calibration, alone.calibration)
+    # cam0 shot in one session: nothing would be left to score against, so
+    # its references are left out alone; cam1 in two sessions of four.
+    sessions = np.concatenate([np.zeros(8), np.repeat([1, 2], 4), np.arange(3, 11)])
+    blocked = fit_group_novelty(values, labels, "lens", (0, 1, 2), sessions=sessions)
+    cam0, cam1 = labels == "cam0", labels == "cam1"
+    np.testing.assert_allclose(blocked.calibration[cam0], alone.calibration[cam0])
+    assert np.all(blocked.calibration[cam1] != alone.calibration[cam1])
+    # The photo's full conformal rescoring leaves the same blocks out: cam1's
+    # first reference against its other session's four and the photo.
+    own = np.flatnonzero(blocked.reference_labels == "cam1")
+    photo = values[cam1].mean(axis=0, keepdims=True)
+    rescored = blocked.augmented_scores(photo, "cam1")
+    z = blocked.reference_z
+    rest = np.vstack([z[own[4:]], blocked.project(photo)])
+    mean, precision = _shrunk(rest, blocked.reference_pooled[own[0]], blocked.prior_images)
+    assert rescored[own[0]] == pytest.approx(_mahalanobis(z[own[0]], mean, precision)[0])

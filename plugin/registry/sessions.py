@@ -1,0 +1,90 @@
+"""Shooting sessions of the reference photos, from their EXIF capture times.
+
+The open-set test's calibration scores (`openset`) must be exchangeable with a
+new photo's.  A new photo of an enrolled camera often comes from a shooting
+session (a place, a light, a subject) that none of the references covers, while
+a reference left out alone still has its own session's siblings among the
+others, which makes its score the smaller.  Leaving out the reference's whole
+session instead is the group-wise (blocked) calibration of hierarchical
+conformal prediction (Dunn, Wasserman & Ramdas 2022, "Distribution-free
+prediction sets for two-layer hierarchical models", J. Amer. Statist. Assoc.:
+exchangeability holds between groups, not between the photos of one group; cf.
+the leave-one-block-out residuals of Barber, Candès, Ramdas & Tibshirani 2021,
+"Predictive inference with the jackknife+", Ann. Statist. 49(1)).
+
+Rule.  A camera's photos sorted by EXIF DateTimeOriginal form one session
+while consecutive capture times are at most `DEFAULT_GAP_MINUTES` apart
+(single linkage on time).  A photo without a parsable time is a session of its
+own (the blocked calibration then reduces to leave-one-out for it).  The gap is
+not tuned on any result: an hour is the usual span of one outing's light and
+place; on realdev's photos the capture times form clear bursts (seconds to
+minutes apart within a scene, days to years between scenes), so any gap between
+about 10 minutes and a few hours gives the same sessions there except the
+Panasonic's, whose outings have pauses of 20-70 minutes.
+
+Measured, and off by default (`training.SESSION_GAP_MINUTES`): on realdev with 5
+references per camera the blocked calibration changed no product-path verdict
+(bench/results/identify_real_sessions.json against identify_real.json).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Sequence
+
+import numpy as np
+
+# Largest pause, in minutes, between two consecutive photos of one session.
+DEFAULT_GAP_MINUTES = 60.0
+_EXIF_TIME = "%Y:%m:%d %H:%M:%S"
+
+
+def parse_capture_time(value: str | None) -> dt.datetime | None:
+    """EXIF ``YYYY:MM:DD HH:MM:SS`` as a naive datetime; None when absent or
+    unparsable (blank fields, zeros written by some firmware)."""
+    if not value:
+        return None
+    try:
+        return dt.datetime.strptime(value.strip()[:19], _EXIF_TIME)
+    except ValueError:
+        return None
+
+
+def shooting_sessions(times: Sequence[dt.datetime | None], labels: Sequence[str],
+                      gap_minutes: float = DEFAULT_GAP_MINUTES) -> np.ndarray:
+    """Session number of each photo (unique over all cameras).
+
+    Parameters
+    ----------
+    times : sequence of datetime or None
+        Capture time of each photo (None: unknown).
+    labels : sequence of str
+        Camera of each photo: sessions never span two cameras.
+    gap_minutes : float
+        Largest pause within one session.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        (n,) session numbers; a photo without a time has one of its own.
+    """
+    if len(times) != len(labels):
+        raise ValueError("labels: one label per capture time is required")
+    if not gap_minutes >= 0:
+        raise ValueError("gap_minutes: must be >= 0")
+    gap = dt.timedelta(minutes=gap_minutes)
+    out = np.full(len(times), -1, dtype=np.int64)
+    next_id = 0
+    y = np.asarray([str(label) for label in labels])
+    for camera in sorted(set(y.tolist())):
+        timed = sorted((t, i) for i, t in enumerate(times) if y[i] == camera and t is not None)
+        previous = None
+        for t, i in timed:
+            if previous is None or t - previous > gap:
+                next_id += 1
+            out[i] = next_id
+            previous = t
+    for i in np.flatnonzero(out < 0):
+        next_id += 1
+        out[i] = next_id
+    return out
