@@ -18,9 +18,10 @@ while consecutive capture times are at most `DEFAULT_GAP_MINUTES` apart
 own (the blocked calibration then reduces to leave-one-out for it).  The gap is
 not tuned on any result: an hour is the usual span of one outing's light and
 place; on realdev's photos the capture times form clear bursts (seconds to
-minutes apart within a scene, days to years between scenes), so any gap between
-about 10 minutes and a few hours gives the same sessions there except the
-Panasonic's, whose outings have pauses of 20-70 minutes.
+minutes apart within a scene, days to years between scenes), so any gap from
+10 minutes to 10 hours gives the same sessions there (A10 2, D60 4, E4200 4,
+Redmi 4 and SM-G980F 1 each) except the Panasonic's, whose outings have pauses
+of 20-70 minutes (18 sessions at 10 min, 10 at 60, 9 at 3 h).
 
 Measured, and off by default (`training.SESSION_GAP_MINUTES`): on realdev with 5
 references per camera the blocked calibration changed no product-path verdict
