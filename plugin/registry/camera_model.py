@@ -25,13 +25,19 @@ from sklearn.calibration import CalibratedClassifierCV
 
 from lensprint.plugin.registry.calibration import apply_temperature
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, best_pattern
-from lensprint.plugin.registry.fusion import photo_reliability, product_rule
+from lensprint.plugin.registry.fusion import (
+    FUSION_MIN_REFERENCES,
+    photo_reliability,
+    product_rule,
+)
 from lensprint.plugin.registry.openset import (
     DEFAULT_LOW_CONFIDENCE_THRESHOLD,
     OpenSetTest,
     low_confidence,
 )
 
+# /10: a group is neutral in the fused posterior on a camera it has fewer than
+# fusion.FUSION_MIN_REFERENCES references of (fitted on, never checked out of fold).
 # /9: full conformal open-set p-values (openset.GroupNovelty.augmented_p: the
 # tested camera's references rescored with the photo among them).
 # /8: fusion weights and temperature fitted on the cameras with enough rows to
@@ -45,7 +51,7 @@ from lensprint.plugin.registry.openset import (
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/9"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/10"
 
 
 class ModelFormatError(ValueError):
@@ -184,11 +190,13 @@ class GroupClassifier:
     def fusion_terms(self, values: np.ndarray, classes: Sequence[str]
                      ) -> tuple[np.ndarray, np.ndarray]:
         """Posterior and prior of `classes` for the product rule, neutral on the
-        classes this classifier was not trained on.
+        classes this classifier was not trained on or trained on with fewer
+        than `fusion.FUSION_MIN_REFERENCES` references.
 
-        A camera with fewer than `MIN_IMAGES_PER_CLASS` references where this
-        group was measured (k measured on 1 of 10 Redmi 4 photos) gets the
-        likelihood ratio 1: the prior-weighted mean of the known cameras'
+        A camera with fewer than `FUSION_MIN_REFERENCES` references where this
+        group was measured (k measured on 1 of 10 Redmi 4 photos, or on 2 of 5
+        Canon A10 references: fitted on 2 points, outside the out-of-fold rows
+        that chose the fusion weights) gets the likelihood ratio 1: the prior-weighted mean of the known cameras'
         ratios, so this group neither favours nor excludes it, and the other
         groups decide between it and the rest.  On the known classes both are
         renormalised to sum to 1 (the ratio's mean is then 1); with every class
@@ -199,7 +207,8 @@ class GroupClassifier:
         posterior, prior : numpy.ndarray
             (n, len(classes)) each; 1 in both on the unknown classes.
         """
-        own = {str(c) for c in self.classifier.classes_}
+        own = {str(c) for c in self.classifier.classes_
+               if self.summary.n_per_class.get(str(c), 0) >= FUSION_MIN_REFERENCES}
         known = [j for j, c in enumerate(classes) if c in own]
         n = len(values)
         posterior = np.ones((n, len(classes)))

@@ -86,6 +86,7 @@ from lensprint.plugin.registry.camera_model import (
 from lensprint.plugin.registry.distortion_novelty import fit_curve_novelty
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
 from lensprint.plugin.registry.fusion import (
+    FUSION_MIN_REFERENCES,
     choose_weights,
     out_of_fold_score,
     photo_reliability,
@@ -237,7 +238,8 @@ def _out_of_fold_probabilities(
 
 
 def _calibration_rows(y: np.ndarray) -> np.ndarray:
-    """Rows whose camera has more than `MIN_IMAGES_PER_CLASS` of them: the
+    """Rows whose camera has `fusion.FUSION_MIN_REFERENCES` (more than
+    `MIN_IMAGES_PER_CLASS`) of them: the
     out-of-fold posteriors refit the Platt calibration on every training fold,
     which needs `MIN_IMAGES_PER_CLASS` images of each camera there, and a camera
     with only that many rows (k measured on 2 of its 5 references) leaves one
@@ -247,7 +249,7 @@ def _calibration_rows(y: np.ndarray) -> np.ndarray:
     ECE rose from 0.124 to 0.200 when the regression fix of session 6 kept
     those sub-models (bench/results/identify_real.json, ``picture``)."""
     names, counts = np.unique(y, return_counts=True)
-    return np.isin(y, names[counts > MIN_IMAGES_PER_CLASS])
+    return np.isin(y, names[counts >= FUSION_MIN_REFERENCES])
 
 
 def _within_camera_std(x: np.ndarray, y: np.ndarray) -> float:

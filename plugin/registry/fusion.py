@@ -23,6 +23,15 @@ import numpy as np
 # Calibrated (Platt) probabilities are never exactly 0 in theory; the floor guards
 # the logarithm and bounds the veto of one group at a likelihood ratio of 1e6.
 PROBABILITY_FLOOR = 1e-6
+# References of a camera a group needs before the fused posterior trusts that
+# group on it: the fusion weights and temperature are fitted on out-of-fold
+# posteriors that refit the Platt calibration on every training fold, which
+# needs 2 images of the camera there, so only cameras with more than 2 rows are
+# in that fit (`classifier._calibration_rows`).  A group's posterior on a camera
+# it saw twice (k measured on 2 of 5 references) was never checked out of fold,
+# and its SVM learned the camera from 2 points: fused, it is neutral there
+# (`camera_model.GroupClassifier.fusion_terms`), as on a camera it never saw.
+FUSION_MIN_REFERENCES = 3
 
 
 def product_rule(

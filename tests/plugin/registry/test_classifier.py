@@ -144,3 +144,29 @@ def test_camera_with_two_fused_rows_leaves_the_temperature_fitted(clusters, khar
     assert fused.summary.reliability is not None
     assert fused.summary.reliability["n"] == 30
     assert fused.summary.temperature != 1.0
+
+
+def test_group_is_neutral_in_fusion_on_a_camera_it_saw_twice(clusters, kharrazi_names):
+    # camera_2's k was measured on 2 of its references: the distortion
+    # classifier learned it from 2 points, outside the out-of-fold rows that
+    # chose the fusion weights, so fused it is neutral there (likelihood ratio
+    # 1) while it still scores camera_2 alone and the other cameras fused.
+    measurements, labels = clusters(3, 16, seed=3)
+    labels = np.asarray(labels)
+    train = np.concatenate([np.flatnonzero(labels == c)[:10] for c in np.unique(labels)])
+    test = np.setdiff1d(np.arange(len(labels)), train)
+    rare = [i for i in train if labels[i] == "camera_2"][2:]
+    refs = [replace(m, k1=None, k2=None) if i in rare else m
+            for i, m in enumerate(measurements)]
+    table = build_feature_table(refs, "all", kharrazi_names)
+    model = train_camera_model(table.rows(train), labels[train], seed=0)
+    fused = model.submodels[0]
+    distortion = fused.components[0]
+    assert distortion.summary.n_per_class["camera_2"] == 2
+    assert "camera_2" in distortion.summary.classes
+    posterior, prior = distortion.fusion_terms(table.values[test], fused.classes)
+    assert np.all(posterior[:, 2] == 1.0) and np.all(prior[:, 2] == 1.0)
+    assert np.allclose(posterior[:, :2].sum(axis=1), 1.0)
+    assert not np.allclose(posterior[:, 0], posterior[0, 0])
+    predictions = model.predict(table.rows(test))
+    assert np.mean(np.asarray(predictions.predicted) == labels[test]) >= 0.8
