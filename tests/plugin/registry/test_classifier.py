@@ -94,20 +94,26 @@ def test_needs_two_trainable_cameras(clusters, kharrazi_names):
         train_camera_model(table.rows(range(6)), labels[:6])
 
 
+def _fused_with_rare_k(clusters, kharrazi_names, measured):
+    """3 cameras, 10 references each, camera_2's k measured on `measured` of
+    them; the model trained on those and the other photos to test."""
+    measurements, labels = clusters(3, 16, seed=3)
+    labels = np.asarray(labels)
+    train = np.concatenate([np.flatnonzero(labels == c)[:10] for c in np.unique(labels)])
+    test = np.setdiff1d(np.arange(len(labels)), train)
+    rare = [i for i in train if labels[i] == "camera_2"][measured:]
+    refs = [replace(m, k1=None, k2=None) if i in rare else m
+            for i, m in enumerate(measurements)]
+    table = build_feature_table(refs, "all", kharrazi_names)
+    return labels, test, table, train_camera_model(table.rows(train), labels[train], seed=0)
+
+
 def test_camera_with_k_too_rarely_measured_stays_in_the_fused_model(clusters, kharrazi_names):
     # camera_2's k was measured on one reference only: the distortion classifier
     # cannot know it, so it is neutral on it, and its photos with k measured are
     # still scored by the fused sub-model (not forced onto the other cameras, nor
     # sent to the sub-model without distortion).
-    measurements, labels = clusters(3, 16, seed=3)
-    labels = np.asarray(labels)
-    train = np.concatenate([np.flatnonzero(labels == c)[:10] for c in np.unique(labels)])
-    test = np.setdiff1d(np.arange(len(labels)), train)
-    rare = [i for i in train if labels[i] == "camera_2"][1:]
-    refs = [replace(m, k1=None, k2=None) if i in rare else m
-            for i, m in enumerate(measurements)]
-    table = build_feature_table(refs, "all", kharrazi_names)
-    model = train_camera_model(table.rows(train), labels[train], seed=0)
+    labels, test, table, model = _fused_with_rare_k(clusters, kharrazi_names, measured=1)
     fused = model.submodels[0]
     assert fused.summary.fusion == "product"
     assert fused.classes == ("camera_0", "camera_1", "camera_2")
@@ -151,15 +157,7 @@ def test_group_is_neutral_in_fusion_on_a_camera_it_saw_twice(clusters, kharrazi_
     # classifier learned it from 2 points, outside the out-of-fold rows that
     # chose the fusion weights, so fused it is neutral there (likelihood ratio
     # 1) while it still scores camera_2 alone and the other cameras fused.
-    measurements, labels = clusters(3, 16, seed=3)
-    labels = np.asarray(labels)
-    train = np.concatenate([np.flatnonzero(labels == c)[:10] for c in np.unique(labels)])
-    test = np.setdiff1d(np.arange(len(labels)), train)
-    rare = [i for i in train if labels[i] == "camera_2"][2:]
-    refs = [replace(m, k1=None, k2=None) if i in rare else m
-            for i, m in enumerate(measurements)]
-    table = build_feature_table(refs, "all", kharrazi_names)
-    model = train_camera_model(table.rows(train), labels[train], seed=0)
+    labels, test, table, model = _fused_with_rare_k(clusters, kharrazi_names, measured=2)
     fused = model.submodels[0]
     distortion = fused.components[0]
     assert distortion.summary.n_per_class["camera_2"] == 2
