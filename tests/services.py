@@ -10,6 +10,7 @@ from __future__ import annotations
 import glob
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import tempfile
@@ -77,6 +78,13 @@ class RedisServer:
     def stop(self) -> None:
         subprocess.run(["redis-cli", "-p", str(self.port), "shutdown", "nosave"],
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+        # A test that set a password makes the unauthenticated shutdown fail
+        # (NOAUTH), which left one daemon behind per run: end it by its pid too.
+        try:
+            pid = int((self.folder / "redis.pid").read_text())
+            os.kill(pid, signal.SIGTERM)
+        except (OSError, ValueError):
+            pass  # already gone, or never wrote its pid
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
