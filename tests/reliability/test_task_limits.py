@@ -11,6 +11,8 @@ fitted in 1000 MB on some runs.)
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -24,15 +26,13 @@ from lensprint.plugin import api
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def heavy_batch(tmp_path_factory):
+def _heavy_batch(root: Path, height: int, width: int, lines: int) -> Path:
     rng = np.random.default_rng(51)
-    root = tmp_path_factory.mktemp("limits") / "seized"
     root.mkdir()
-    image = np.full((6000, 8000, 3), 128, np.uint8)
-    for _ in range(60):
-        p1 = tuple(int(v) for v in rng.integers(0, 6000, 2))
-        p2 = tuple(int(v) for v in rng.integers(0, 6000, 2))
+    image = np.full((height, width, 3), 128, np.uint8)
+    for _ in range(lines):
+        p1 = tuple(int(v) for v in rng.integers(0, height, 2))
+        p2 = tuple(int(v) for v in rng.integers(0, height, 2))
         cv2.line(image, p1, p2, (int(rng.integers(0, 255)),) * 3, 5)
     ok, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
     assert ok
@@ -40,6 +40,24 @@ def heavy_batch(tmp_path_factory):
     for index in range(3):
         (root / f"small{index}.jpg").write_bytes(synthetic_jpeg(rng, 192, 144))
     return root
+
+
+@pytest.fixture(scope="module")
+def heavy_batch(tmp_path_factory):
+    """48 MP: decodes within 1000 MB, then the analysis passes that limit."""
+    return _heavy_batch(tmp_path_factory.mktemp("limits") / "seized", 6000, 8000, 60)
+
+
+@pytest.fixture(scope="module")
+def slow_batch(tmp_path_factory):
+    """84 MP (under LENSPRINT_MAX_PIXELS' default) with 200 lines: on an idle machine
+    the 48 MP photo was analysed within the 1 s limit, so the time-limit case needs a
+    file that takes longer everywhere."""
+    return _heavy_batch(tmp_path_factory.mktemp("slow") / "seized", 7000, 12000, 200)
+
+
+def _batch(request, code: str) -> Path:
+    return request.getfixturevalue("slow_batch" if code == "time_limit" else "heavy_batch")
 
 
 def _outcome(url):
@@ -57,8 +75,9 @@ LIMITS = [
 
 
 @pytest.mark.parametrize(("variable", "value", "code"), LIMITS)
-def test_limit_fails_the_heavy_file_and_the_batch_goes_on(heavy_batch, sqlite_url, monkeypatch,
+def test_limit_fails_the_heavy_file_and_the_batch_goes_on(request, sqlite_url, monkeypatch,
                                                           variable, value, code):
+    heavy_batch = _batch(request, code)
     monkeypatch.setenv(variable, value)
     api.init_database(sqlite_url)
     result = api.ingest([heavy_batch], "limits", database_url=sqlite_url, processes=2)
@@ -72,7 +91,8 @@ def test_limit_fails_the_heavy_file_and_the_batch_goes_on(heavy_batch, sqlite_ur
 
 @pytest.mark.parametrize(("variable", "value", "code"), LIMITS)
 def test_celery_worker_limit_fails_the_heavy_file_and_the_batch_goes_on(
-        heavy_batch, postgres_url, redis_server, tmp_path, variable, value, code):
+        request, postgres_url, redis_server, tmp_path, variable, value, code):
+    heavy_batch = _batch(request, code)
     # The limit is the worker's own environment: Celery's soft time limit and the
     # pool child's address-space limit, not the ingesting machine's settings.
     env = {"LENSPRINT_DATABASE_URL": postgres_url, "LENSPRINT_BROKER_URL": redis_server.url}
