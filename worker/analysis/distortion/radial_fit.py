@@ -250,10 +250,26 @@ class RadialProblem:
                 + (z[:, 1] + k[0] * z[:, 3] + k[1] * z[:, 5]) * np.repeat(normal[:, 1], counts)
                 - np.repeat(np.einsum("ij,ij->i", normal, lifted_mean), counts))
 
+    def segment_terms(self, k: np.ndarray, weight: np.ndarray | None,
+                      noise_var: float = 0.0, geometric: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment J^T W J (n_segments, 2, 2) and score (n_segments, 2) at ``k``:
+        what :func:`cluster_covariances` sums by cluster.  Computed once, they serve
+        every clustering of the same fit (lines, ridge twins, sectors)."""
+        weight = np.ones(len(self.z)) if weight is None else weight
+        k = np.asarray(k, dtype=float)
+        if geometric:
+            geometry = _Geometric(self, k, weight)
+            segment_bread, score = _segment_terms(k, geometry.scatter)
+            return segment_bread, score + geometry.score_correction
+        _, scatter = self.scatter(weight, noise_var)
+        return _segment_terms(k, scatter)
+
     def covariances(self, k: np.ndarray, weight: np.ndarray | None,
                     cluster: np.ndarray | None = None, noise_var: float = 0.0,
                     geometric: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Cluster-robust sandwich and one-step jackknife covariances of k.
+        """Cluster-robust sandwich and one-step jackknife covariances of k
+        (:func:`cluster_covariances` of :meth:`segment_terms`).
 
         Parameters
         ----------
@@ -282,33 +298,8 @@ class RadialProblem:
         sandwich it weighs a cluster that alone holds k in place (a lone long line
         near the corner) by how far k moves without it.
         """
-        weight = np.ones(len(self.z)) if weight is None else weight
-        k = np.asarray(k, dtype=float)
-        if geometric:
-            geometry = _Geometric(self, k, weight)
-            segment_bread, score = _segment_terms(k, geometry.scatter)
-            score = score + geometry.score_correction
-        else:
-            _, scatter = self.scatter(weight, noise_var)
-            segment_bread, score = _segment_terms(k, scatter)
-        if cluster is not None:
-            n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
-            cluster_bread = np.zeros((n_clusters, 2, 2))
-            cluster_score = np.zeros((n_clusters, 2))
-            np.add.at(cluster_bread, cluster, segment_bread)
-            np.add.at(cluster_score, cluster, score)
-            segment_bread, score = cluster_bread, cluster_score
-        n = len(score)
-        bread = segment_bread.sum(axis=0)
-        infinite = np.full((2, 2), np.inf)
-        try:
-            bread_inv = np.linalg.inv(bread)
-            moves = np.linalg.solve(bread[None] - segment_bread, score[:, :, None])[:, :, 0]
-        except np.linalg.LinAlgError:
-            return infinite, infinite
-        sandwich = n / max(n - 1, 1) * bread_inv @ (score.T @ score) @ bread_inv
-        deviation = moves - moves.mean(axis=0)
-        return sandwich, (n - 1) / max(n, 1) * deviation.T @ deviation
+        return cluster_covariances(self.segment_terms(k, weight, noise_var, geometric),
+                                   cluster)
 
     def solve(
         self, k_start: np.ndarray, *, pixels_per_unit: float, robust_scale_px: float,
@@ -394,6 +385,32 @@ class RadialProblem:
                               / np.maximum(self.count, 1.0))
         return RadialFit(k=k, covariance=covariance, residual_px=residual_px,
                          segment_rms_px=segment_rms, success=success, weight=weight)
+
+
+def cluster_covariances(terms: tuple[np.ndarray, np.ndarray],
+                        cluster: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sandwich and one-step jackknife covariances of k from per-segment terms
+    (:meth:`RadialProblem.segment_terms`), segments summed by ``cluster`` (default:
+    each its own); see :meth:`RadialProblem.covariances`."""
+    segment_bread, score = terms
+    if cluster is not None:
+        n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
+        cluster_bread = np.zeros((n_clusters, 2, 2))
+        cluster_score = np.zeros((n_clusters, 2))
+        np.add.at(cluster_bread, cluster, segment_bread)
+        np.add.at(cluster_score, cluster, score)
+        segment_bread, score = cluster_bread, cluster_score
+    n = len(score)
+    bread = segment_bread.sum(axis=0)
+    infinite = np.full((2, 2), np.inf)
+    try:
+        bread_inv = np.linalg.inv(bread)
+        moves = np.linalg.solve(bread[None] - segment_bread, score[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        return infinite, infinite
+    sandwich = n / max(n - 1, 1) * bread_inv @ (score.T @ score) @ bread_inv
+    deviation = moves - moves.mean(axis=0)
+    return sandwich, (n - 1) / max(n, 1) * deviation.T @ deviation
 
 
 class _Geometric:

@@ -9,7 +9,11 @@ import numpy as np
 
 from lensprint.worker.analysis.distortion.grouping import pair_parallel_twins
 from lensprint.worker.analysis.distortion.params import DistortionParams
-from lensprint.worker.analysis.distortion.radial_fit import RadialProblem, undistort
+from lensprint.worker.analysis.distortion.radial_fit import (
+    RadialProblem,
+    cluster_covariances,
+    undistort,
+)
 from lensprint.worker.analysis.distortion.segments import Segments
 from lensprint.worker.analysis.distortion.selection import SampledFit
 
@@ -47,15 +51,16 @@ def statistical_covariance(fit: SampledFit, settings: DistortionParams,
                                   max_separation_px=separation_px)
     problem = fit.problem if fit.problem is not None else RadialProblem(
         fit.points, fit.segment_id, fit.n_segments)
-    sandwich, jackknife = problem.covariances(fit.result.k, fit.result.weight, cluster,
-                                              fit.noise_var, fit.geometric)
+    # One set of per-segment terms at the fit, summed by twins and by sectors.
+    terms = problem.segment_terms(fit.result.k, fit.result.weight, fit.noise_var,
+                                  fit.geometric)
+    sandwich, jackknife = cluster_covariances(terms, cluster)
     if not settings.jackknife_covariance:
         return sandwich
     covariance = _larger_covariance(sandwich, jackknife)
     if settings.sector_jackknife_sectors:
         sector = _sector_of_segments(fit, settings.sector_jackknife_sectors)
-        _, by_sector = problem.covariances(fit.result.k, fit.result.weight, sector,
-                                           fit.noise_var, fit.geometric)
+        _, by_sector = cluster_covariances(terms, sector)
         covariance = _larger_covariance(covariance, by_sector)
     return covariance
 
