@@ -70,6 +70,19 @@ _PLAIN_FILESYSTEMS = frozenset(int(getattr(pytsk3, f"TSK_FS_TYPE_{name}"))
 _PLAIN_ATTRIBUTE = int(pytsk3.TSK_FS_ATTR_INUSE) | int(pytsk3.TSK_FS_ATTR_NONRES)
 
 
+def _volume_spans(runs: list[tuple[int, int, int]], start: int, end: int
+                  ) -> list[tuple[int, int]]:
+    """The volume byte spans [at, stop) holding a file's bytes [start, end), from its
+    runs (byte offset in the file, byte offset in the volume, bytes)."""
+    spans = []
+    for first, addr, count in runs:
+        low, high = max(start, first), min(end, first + count)
+        if low < high:
+            at = addr + (low - first)
+            spans.append((at, at + high - low))
+    return spans
+
+
 class _FileSource:
     """The content of one TSK file.
 
@@ -98,21 +111,15 @@ class _FileSource:
         data) has no runs and is not placed: such files are under a kilobyte.
         """
         found: set[int] = set()
-        for first, addr, count in self._data_runs():
-            low, high = max(start, first), min(end, first + count)
-            if low < high:
-                at = addr + (low - first)
-                found.update(corrupt_chunks_under(self._volume, at, at + high - low))
+        for at, stop in _volume_spans(self._data_runs(), start, end):
+            found.update(corrupt_chunks_under(self._volume, at, stop))
         return sorted(found)
 
     def prefetch_between(self, start: int, end: int) -> None:
         """Announce the blocks holding bytes [start, end) (see :func:`prefetch`)."""
         runs = self._plain if self._plain is not None else self._data_runs()
-        for first, addr, count in runs:
-            low, high = max(start, first), min(end, first + count)
-            if low < high:
-                at = addr + (low - first)
-                prefetch(self._volume, at, at + high - low)
+        for at, stop in _volume_spans(runs, start, end):
+            prefetch(self._volume, at, stop)
 
     def _data_attributes(self) -> list[tuple[int, int, list[tuple[int, int, int, int]]]]:
         """(flags, size, runs) of each unnamed data attribute; a run is (byte offset
@@ -164,11 +171,8 @@ class _FileSource:
             raise OSError(f"TSK cannot read at {offset}: {exc}") from None
 
     def _read_runs(self, start: int, end: int) -> bytes:
-        parts = []
-        for first, addr, count in self._plain:
-            low, high = max(start, first), min(end, first + count)
-            if low < high:
-                parts.append(self._volume.read_at(addr + low - first, high - low))
+        parts = [self._volume.read_at(at, stop - at)
+                 for at, stop in _volume_spans(self._plain, start, end)]
         return parts[0] if len(parts) == 1 else b"".join(parts)
 
 
