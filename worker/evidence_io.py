@@ -7,6 +7,7 @@ import os
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import cast
 
 from lensprint.worker.analysis.errors import AnalysisError
 
@@ -34,8 +35,9 @@ def hash_file(path: str | os.PathLike[str], head_bytes: int = 64) -> tuple[str, 
     tuple
         (hex digest, size in bytes, the first ``head_bytes`` bytes for format sniffing).
     """
+    # Never handed off, so the digest is computed here: a str, never a Future.
     digest, size, head = hash_file_handing_off(path, head_bytes, lambda head: False)
-    return digest if isinstance(digest, str) else digest.result(), size, head
+    return cast(str, digest), size, head
 
 
 def hash_file_handing_off(path: str | os.PathLike[str], head_bytes: int,
