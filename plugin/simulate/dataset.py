@@ -85,9 +85,13 @@ DEFAULT_SCENE_MIX: Mapping[str, float] = {
     "no_lines": 0.2 / 3,
 }
 
-#: Scene kinds whose shots are also defocused, shaken and JPEG-degraded, and whose
-#: edges wander as real ones do (``edge_wiggle``).
+#: Scene kinds whose shots are also defocused, shaken and JPEG-degraded.
 DEGRADED_SCENES = frozenset({"street"})
+#: Scene kinds whose edges wander as real ones do (``edge_wiggle``).  Every
+#: line-rich scene: with clean edges the facades and interiors measured 0.76-0.82e-4
+#: half-diagonals of edge-point spread against 0.8-3.8e-4 (median 2.4e-4) on real
+#: photos (``bench/distortion_noise.py``), so they flattered the estimator.
+WANDERING_SCENES = frozenset({"facade", "interior", "street"})
 
 # Largest optical-centre offset of a simulated unit, as a fraction of the width.
 MAX_CENTRE_OFFSET_FRACTION = 0.01
@@ -250,7 +254,7 @@ def render_shot(
     """One developed (pre-JPEG) uint8 RGB image of ``scene`` through ``lens`` (and the
     unit's sensor non-uniformity ``prnu``, see ``sensor_prnu``)."""
     lookup = undistorted_lookup(width, height, lens)
-    if scene in DEGRADED_SCENES:
+    if scene in WANDERING_SCENES:
         # Drawn from a jumped copy of the stream, so every other draw (and every
         # other scene) stays as it was before the wiggle existed.
         d_col, d_row, _ = edge_wiggle(np.random.Generator(rng.bit_generator.jumped()),

@@ -10,9 +10,11 @@ printed edges wander, and optics and processing add their own.  With the bend th
 street scenes measure 1.9e-4 and 0.42.  Such wander is not lens distortion, but it
 is what the line fit must cope with: residuals in the undistorted geometry are
 magnified by the correction and pull k towards less barrel
-(:class:`lensprint.worker.analysis.distortion.radial_fit._Geometric`).  Only the hard
-scenes (``dataset.DEGRADED_SCENES``) are bent; the first simulator's facades and
-interiors stay as they were, one part of the mix, so old figures can be compared.
+(:class:`lensprint.worker.analysis.distortion.radial_fit._Geometric`).  Every
+line-rich scene is bent (``dataset.WANDERING_SCENES``): the street scenes since
+session 7, the first simulator's facades and interiors since session 8 (they
+measured 0.82e-4 and 0.76e-4 with clean edges, a third of real photos'); their
+figures before the bend stay in ``bench/results/distortion_distortion-4.json``.
 
 The bend is a displacement of the ideal render's lookup: white noise smoothed by a
 Gaussian (correlation length ``length``), scaled to ``amplitude`` per component.

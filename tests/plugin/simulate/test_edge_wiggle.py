@@ -1,11 +1,12 @@
 """The simulator's edge wander: its size, smoothness, and that it touches only the
-hard scenes."""
+line-rich scenes."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
 from lensprint.plugin.simulate import dataset
 from lensprint.plugin.simulate.dataset import render_shot, resolve_camera
@@ -29,15 +30,16 @@ def test_wiggle_has_the_drawn_size_and_is_smooth_along_an_edge():
             assert step.std() < 0.2 * field.std()
 
 
-def test_wiggle_bends_street_shots_without_changing_any_other_draw(monkeypatch):
+@pytest.mark.parametrize("scene", ["street", "facade", "interior"])
+def test_wiggle_bends_line_rich_shots_without_changing_any_other_draw(monkeypatch, scene):
     camera = resolve_camera("Canon PowerShot A80")
     lens = LensGeometry(0.05, -0.01)
 
     def shot(scene: str, seed: int) -> np.ndarray:
         return render_shot(camera, lens, scene, 320, 240, np.random.default_rng(seed))
 
-    with_wiggle = shot("street", 3)
-    np.testing.assert_array_equal(with_wiggle, shot("street", 3))
+    with_wiggle = shot(scene, 3)
+    np.testing.assert_array_equal(with_wiggle, shot(scene, 3))
 
     def flat(draws: int):
         def wiggle(rng, width, height):
@@ -47,10 +49,21 @@ def test_wiggle_bends_street_shots_without_changing_any_other_draw(monkeypatch):
         return wiggle
 
     monkeypatch.setattr(dataset, "edge_wiggle", flat(0))
-    without = shot("street", 3)
+    without = shot(scene, 3)
     # The wiggle is drawn from a jumped copy of the shot's stream: however much it
     # draws, the scene, the camera pipeline and the degradation draw what they drew
     # before it existed.
     monkeypatch.setattr(dataset, "edge_wiggle", flat(10_000))
-    np.testing.assert_array_equal(shot("street", 3), without)
+    np.testing.assert_array_equal(shot(scene, 3), without)
     assert np.abs(with_wiggle.astype(int) - without).mean() > 0.1
+
+
+def test_line_poor_scenes_are_not_bent(monkeypatch):
+    def refuse(rng, width, height):
+        raise AssertionError("edge_wiggle called for a line-poor scene")
+
+    monkeypatch.setattr(dataset, "edge_wiggle", refuse)
+    camera = resolve_camera("Canon PowerShot A80")
+    for scene in ("few_lines", "central_lines", "no_lines"):
+        render_shot(camera, LensGeometry(0.05, -0.01), scene, 160, 120,
+                    np.random.default_rng(1))
