@@ -146,8 +146,12 @@ def compare(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None
                                    half_diagonal_px))
     std = displacement_std_px(estimate, RADII, half_diagonal_px)
     covered = record["max_radius"] + 1e-9 >= RADII
-    at = {r: round(r * (len(RADII) - 1)) for r in (0.9, 1.0)}
+    at = {r: round(r * (len(RADII) - 1)) for r in (0.75, 0.9, 1.0)}
     record.update(
+        # Signed (estimate - truth) at r = 0.75: negative is less barrel than the truth.
+        signed_error_r075_px=float(displacement_px(record["k1"] - k1, record["k2"] - k2,
+                                                   RADII[at[0.75]:at[0.75] + 1],
+                                                   half_diagonal_px)[0]),
         covered_error_px=float(error[covered].max()),
         covered_std_px=float(std[covered].max()),
         error_r09_px=float(error[at[0.9]]), std_r09_px=float(std[at[0.9]]),
@@ -156,10 +160,15 @@ def compare(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None
     )
 
 
-def sequences(realdev: Path, cache: dict[str, dict]) -> list[dict]:
+def sequences(realdev: Path, cache: dict[str, dict], split: str = "all") -> list[dict]:
+    """Every registered photo of every sequence (of ``split``: "tuning", "held_out"
+    or "all") measured and compared with its sequence's truth."""
     rows = []
     for path in sorted((realdev / "sfm").glob("*.json")):
         truth = json.loads(path.read_text())
+        if split != "all" and split != ("tuning" if truth["camera"] in TUNING_CAMERAS
+                                        else "held_out"):
+            continue
         half_diagonal_px = math.hypot(truth["width"], truth["height"]) / 2.0
         for name in truth["registered_images"]:
             record = {"sequence": path.stem, "camera": truth["camera"],
@@ -281,7 +290,31 @@ def summary(rows: list[dict]) -> dict:
                           for name in ("all", "tuning", "held_out")},
             "unmeasured": unmeasured,
             "by_camera": {c: stats([r for r in rs if "covered_error_px" in r], rs)
-                          for c, rs in sorted(by_camera.items())}}
+                          for c, rs in sorted(by_camera.items())},
+            "by_sequence": by_sequence(rows)}
+
+
+def by_sequence(rows: list[dict]) -> dict:
+    """Per sequence: photos, measured, mean and median signed error at r = 0.75 (a
+    bias shared by one scene's photos), median covered error, truth within 3 sigma."""
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[r["sequence"]].append(r)
+    out = {}
+    for name, group in sorted(groups.items()):
+        measured = [r for r in group if "covered_error_px" in r]
+        signed = [r["signed_error_r075_px"] for r in measured]
+        out[name] = {
+            "split": group[0]["split"], "n_photos": len(group), "n_measured": len(measured),
+            "mean_signed_error_r075_px": statistics.fmean(signed) if signed else None,
+            "median_signed_error_r075_px": statistics.median(signed) if signed else None,
+            "median_covered_error_px": statistics.median(
+                r["covered_error_px"] for r in measured) if measured else None,
+            "share_truth_within_3_sigma_covered": statistics.fmean(
+                r["covered_error_px"] <= 3 * max(r["covered_std_px"], 1e-9)
+                for r in measured) if measured else None,
+        }
+    return out
 
 
 def _line(r: dict) -> str:
@@ -300,6 +333,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="override a DistortionParams field (parameter sweeps)")
+    parser.add_argument("--split", choices=("all", "tuning"), default="all",
+                        help="tuning: measure only the tuning cameras' sequences (for "
+                             "choosing parameters without looking at held-out photos)")
     args = parser.parse_args()
     for item in args.param:
         name, value = item.split("=", 1)
@@ -309,12 +345,17 @@ def main() -> None:
         sys.exit(0)
     cv2.setNumThreads(1)
     cache: dict[str, dict] = {}
-    rows = sequences(args.realdev, cache)
-    groups = repeatability(args.realdev, cache)
-    series = held_out_series(args.corpus)
+    rows = sequences(args.realdev, cache, args.split)
+    if args.split == "tuning":
+        # Tuning runs look at the tuning sequences only: no held-out photo, group or
+        # series is measured.
+        groups, series = [], []
+    else:
+        groups = repeatability(args.realdev, cache)
+        series = held_out_series(args.corpus)
     for r in rows:
         r.pop("estimate", None)
-    result = {"version": DISTORTION_VERSION, "params": PARAMS,
+    result = {"version": DISTORTION_VERSION, "params": PARAMS, "split": args.split,
               "tuning_cameras": list(TUNING_CAMERAS), "summary": summary(rows),
               "repeatability": groups, "held_out_series": series, "photos": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,13 @@ Per sequence: the median bow of horizontal-ish and vertical-ish segments in each
 of the frame (upper / lower, left / right), its common part (half the difference of
 the two halves, positive: the middle of horizontal lines moved up, of vertical lines
 moved left) and its radial part (half their sum, positive: towards the centre).
+
+Per photo, the spread of the bows across its segments (``bends.segment_bows``: robust,
+1.4826 x the median absolute deviation from the median bow) under the estimator's own
+k and under the true k, beside the median white-noise standard error of one bow; per
+sequence their medians (``photo_bow_spread``).  A spread that is the same under both
+k and well above the standard error is the scene's (every line bends a little), not
+the lens's: the per-line bow test (``bow_sigmas``) can drop only the few worst.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import cv2
 import numpy as np
 
 from lensprint.worker.analysis.distortion import DISTORTION_VERSION
+from lensprint.worker.analysis.distortion.bends import segment_bows as fitted_bows
 from lensprint.worker.analysis.distortion.radial_fit import undistort
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -66,6 +74,19 @@ def segment_bows(fit, half_diagonal_px: float, k_true: np.ndarray) -> list[dict]
                     "length_px": 2.0 * half, "row": float(centroid[0]),
                     "col": float(centroid[1]),
                     "horizontal": bool(abs(direction[0]) < abs(direction[1]))})
+    return out
+
+
+def bow_spread(fit, half_diagonal_px: float, k_true: np.ndarray) -> dict:
+    """Robust spread of one photo's segment bows under its fitted k and the true k,
+    and the median standard error of one bow (pixels)."""
+    out = {}
+    for name, k in (("fitted", fit.result.k), ("true", k_true)):
+        bow, se = fitted_bows(fit.points, fit.segment_id, fit.n_segments, k,
+                              half_diagonal_px)
+        out[f"spread_{name}_k_px"] = 1.4826 * float(np.median(np.abs(bow - np.median(bow))))
+        if name == "fitted":
+            out["bow_se_px"] = float(np.median(se[np.isfinite(se)]))
     return out
 
 
@@ -102,22 +123,28 @@ def main() -> None:
     for path in sorted((args.realdev / "sfm").glob("*.json")):
         truth = json.loads(path.read_text())
         k_true = np.array([truth["k1"], truth["k2"]])
-        bows = []
+        bows, spreads = [], []
         for name in truth["registered_images"]:
             data = np.fromfile(str(args.realdev / truth["image_dir"] / name), np.uint8)
             _, fit, half_diagonal_px = final_fit(cv2.imdecode(data, DECODE_FLAGS))
             if fit is not None:
                 bows += [dict(b, file=name)
                          for b in segment_bows(fit, half_diagonal_px, k_true)]
+                spreads.append(bow_spread(fit, half_diagonal_px, k_true))
         if bows:
             sequences[path.stem] = summarise(bows)
             s = sequences[path.stem]
+            s["photo_bow_spread"] = {f"median_{key}": statistics.median(p[key] for p in spreads)
+                                     for key in spreads[0]}
             print(f"{path.stem:32s} {s['n_segments']:4d} segments, median bow "
                   f"{s['median_bow_px']:+.2f} px; horizontal common "
                   f"{s['horizontal'].get('common_px', math.nan):+.2f} radial "
                   f"{s['horizontal'].get('radial_px', math.nan):+.2f}; vertical common "
                   f"{s['vertical'].get('common_px', math.nan):+.2f} radial "
-                  f"{s['vertical'].get('radial_px', math.nan):+.2f}", flush=True)
+                  f"{s['vertical'].get('radial_px', math.nan):+.2f}; bow spread "
+                  f"{s['photo_bow_spread']['median_spread_fitted_k_px']:.2f} (true k "
+                  f"{s['photo_bow_spread']['median_spread_true_k_px']:.2f}, se "
+                  f"{s['photo_bow_spread']['median_bow_se_px']:.2f})", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"version": DISTORTION_VERSION, "sequences": sequences},
                                    indent=1))

@@ -22,7 +22,10 @@ EXIF_VERSION = "exif-1"
 # distortion-4: every point's residual is measured in the photo's pixels (a
 # Sampson-type geometric error, ``geometric_residuals``), not in the undistorted
 # geometry, whose stretching by the correction pulled k towards less barrel.
-DISTORTION_VERSION = "distortion-4"
+# distortion-5: a sector whose removal leaves less than 0.5 % of the information about
+# k in some direction gives no replicate of the sector jackknife (its one-step move
+# measured the near-singularity, stating 30-320 px where the error was 4-5 px).
+DISTORTION_VERSION = "distortion-5"
 """Radial distortion estimate (``distortion``)."""
 
 # kharrazi-2: channel correlations of constant planes as documented (1.0 for

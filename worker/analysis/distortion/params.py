@@ -129,6 +129,31 @@ class DistortionParams:
       (``bench/results/distortion.json``, street scenes with real edge wander):
       see that file; the first simulator's scenes are unchanged within 0.02 px.
 
+    distortion-5 (session 8, same protocol; ``bench/distortion_sfm.py --split tuning``
+    for the choice, then the whole bench once):
+
+    * ``sector_min_remaining_information`` 0.005: on the A10 kermit photos one sector
+      held 99.8-100 % of the information about some direction of k, and its
+      replicate of the sector jackknife stated 32-324 px where the error was 4-5 px
+      (``cluster_covariances``).  Tuning: 0 / 0.001 / 0.005 / 0.01 / 0.02 gave
+      22 / 23 / 24 / 24 / 24 of 44 measured, median 4.19 / 4.18 / 4.19 / 4.19 / 4.19
+      px, truth within 3 sigma 95 / 96 / 96 / 96 / 92 %: at 0.02 an A10 ET photo
+      whose far sector holds 98.6 % loses the replicate that keeps its 15.6 px
+      error within 3 sigma; 0.005 lies between (log scale) the two.  The two photos
+      gained: 4.0 px error / 4.6 px stated, 5.4 / 8.1.  Held out, once: 31 -> 32 of
+      33 measured (the E4200 data8 photo that stated 66 px: 3.6 px error, 1.8
+      stated), median 2.71 -> 2.93 px, within 3 sigma 94 -> 94 %.  Simulated
+      (seed 2024): no photo changes.
+    * ``bow_sigmas`` (the per-line bow test, :mod:`~lensprint.worker.analysis.
+      distortion.bends`), NOT adopted (off): tuning 2 / 2.5 / 3 / 4 / off gave
+      20 / 21 / 21 / 22 / 22 of 44 measured, median 4.25 / 4.10 / 4.18 / 4.19 /
+      4.19 px, truth within 3 sigma 80 / 86 / 86 / 91 / 95 %.  Every line of a
+      real photo bows a little: the spread of bows across one photo's lines
+      (median per tuning sequence) is 0.13-0.50 px (Redmi 4: 1.13 px), about as
+      large under the true k (0.19-0.39; 1.46 px), against a white-noise standard
+      error of one bow of 0.05-0.13 px (0.22 px) (``bench/distortion_sfm_bow.py``),
+      so dropping the few worst lines leaves the others' bows and loses coverage.
+
     Attributes
     ----------
     detection_downsample : int
@@ -228,6 +253,11 @@ class DistortionParams:
     sector_jackknife_sectors : int
         Also take the jackknife over this many angular sectors of the frame (each
         segment in the sector of its centroid) when it is larger (0: not).
+    sector_min_remaining_information : float
+        A sector whose removal leaves less than this fraction of the information
+        about k in some direction gives no replicate of the sector jackknife
+        (k is not identified without it; see
+        :func:`~lensprint.worker.analysis.distortion.radial_fit.cluster_covariances`).
     twin_separation_fraction : float
         Parallel overlapping segments closer than this fraction of the diagonal
         (and at least twice the cut tolerance) are twins, the borders of one thin
@@ -243,6 +273,11 @@ class DistortionParams:
         gives 0.4 A, and a step of contrast C a gradient of 0.4 C: the defaults,
         ``canny_low / 8`` and ``canny_high / 8`` (the Sobel kernel's factor), take
         a bar where Canny takes a step of the same contrast.
+    bow_sigmas : float
+        After each fit, also drop segments whose bow along the line (a parabola
+        across it, under the fitted k) differs from the median bow by more than this
+        many robust spreads (:mod:`~lensprint.worker.analysis.distortion.bends`):
+        lines bent in the scene, which the radial model cannot straighten (0: not).
     covered_fraction_corner : float
         Lines reaching this radius (half-diagonals) or beyond make the corner value
         a measurement rather than an extrapolation.
@@ -283,11 +318,13 @@ class DistortionParams:
     jackknife_covariance: bool = True
     twin_separation_fraction: float = 0.002
     sector_jackknife_sectors: int = 6
+    sector_min_remaining_information: float = 0.005
     noise_bias_correction: bool = False
     geometric_residuals: bool = True
     ridge_lines: bool = False
     ridge_low: float = 3.75
     ridge_high: float = 9.375
+    bow_sigmas: float = 0.0
 
     def detection_factor(self, n_rows: int, n_cols: int) -> int:
         """The reduction of an image of this size before edge detection."""
@@ -319,6 +356,9 @@ class DistortionParams:
                 and self.sector_jackknife_sectors >= 0):
             raise AnalysisError("sector_jackknife_sectors must be an integer >= 0",
                                 code="bad_parameter")
+        if not (isinstance(self.bow_sigmas, int | float) and math.isfinite(self.bow_sigmas)
+                and self.bow_sigmas >= 0):
+            raise AnalysisError("bow_sigmas must be a number >= 0", code="bad_parameter")
         if not (isinstance(self.corner_trim_points, int) and self.corner_trim_points >= 0):
             raise AnalysisError("corner_trim_points must be an integer >= 0",
                                 code="bad_parameter")
@@ -333,6 +373,9 @@ class DistortionParams:
             raise AnalysisError("canny_low must be <= canny_high", code="bad_parameter")
         if not 0 < self.min_length_fraction < 1:
             raise AnalysisError("min_length_fraction must be in (0, 1)", code="bad_parameter")
+        if not 0 <= self.sector_min_remaining_information < 1:
+            raise AnalysisError("sector_min_remaining_information must be in [0, 1)",
+                                code="bad_parameter")
         if not 0 <= self.twin_separation_fraction < 0.05:
             raise AnalysisError("twin_separation_fraction must be in [0, 0.05)",
                                 code="bad_parameter")

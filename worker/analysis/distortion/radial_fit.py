@@ -388,10 +388,21 @@ class RadialProblem:
 
 
 def cluster_covariances(terms: tuple[np.ndarray, np.ndarray],
-                        cluster: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                        cluster: np.ndarray | None = None,
+                        min_remaining_information: float = 0.0,
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """Sandwich and one-step jackknife covariances of k from per-segment terms
     (:meth:`RadialProblem.segment_terms`), segments summed by ``cluster`` (default:
-    each its own); see :meth:`RadialProblem.covariances`."""
+    each its own); see :meth:`RadialProblem.covariances`.
+
+    ``min_remaining_information``: a cluster whose removal leaves less than this
+    fraction of the information about k in some direction (the largest generalised
+    eigenvalue lambda of its information against the total exceeds
+    1 - this) gives no jackknife replicate: without it k is not identified, and the
+    one-step move (H - H_g)^-1 s_g, magnified by 1 / (1 - lambda), measures the
+    near-singularity, not the cluster's influence.  The jackknife is then taken
+    over the other clusters.  0 (default) keeps every cluster.
+    """
     segment_bread, score = terms
     if cluster is not None:
         n_clusters = int(cluster.max()) + 1 if len(cluster) else 0
@@ -409,8 +420,25 @@ def cluster_covariances(terms: tuple[np.ndarray, np.ndarray],
     except np.linalg.LinAlgError:
         return infinite, infinite
     sandwich = n / max(n - 1, 1) * bread_inv @ (score.T @ score) @ bread_inv
+    if min_remaining_information > 0 and n:
+        moves = moves[_identified_without(segment_bread, bread, min_remaining_information)]
+        n = len(moves)
+        if n == 0:
+            return sandwich, np.zeros((2, 2))
     deviation = moves - moves.mean(axis=0)
     return sandwich, (n - 1) / max(n, 1) * deviation.T @ deviation
+
+
+def _identified_without(cluster_bread: np.ndarray, bread: np.ndarray,
+                        min_remaining: float) -> np.ndarray:
+    """Boolean per cluster: does leaving it out keep at least ``min_remaining`` of
+    the information about k in every direction?  The largest eigenvalue of
+    H^-1/2 H_g H^-1/2 is the share of some direction's information held by the
+    cluster alone."""
+    values, vectors = np.linalg.eigh(bread)
+    inverse_root = (vectors / np.sqrt(np.maximum(values, 1e-300))) @ vectors.T
+    share = np.linalg.eigvalsh(inverse_root @ cluster_bread @ inverse_root)[:, -1]
+    return share <= 1.0 - min_remaining
 
 
 class _Geometric:

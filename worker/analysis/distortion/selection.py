@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lensprint.worker.analysis.distortion.bends import bent_segments, segment_bows
 from lensprint.worker.analysis.distortion.grouping import group_distant_collinear
 from lensprint.worker.analysis.distortion.params import DistortionParams
 from lensprint.worker.analysis.distortion.radial_fit import RadialFit, RadialProblem
@@ -104,6 +105,11 @@ def fit_without_outliers(
         scale_px = max(settings.robust_scale_sigmas * sigma_px, 0.01)
         limit = max(settings.outlier_rms_sigmas * sigma_px, floor_px)
         straight = result.segment_rms_px <= limit
+        if settings.bow_sigmas > 0:
+            # A bow of its own that the joint fit cannot take out: bent in the scene.
+            bow_px, bow_se_px = segment_bows(points, segment_id, problem.n_segments,
+                                             result.k, half_diagonal_px)
+            straight &= ~bent_segments(bow_px, bow_se_px, settings.bow_sigmas)
         k = result.k
         # No selection after the last fit: the segments returned are the fitted ones.
         if (straight.all() or straight.sum() < settings.min_lines

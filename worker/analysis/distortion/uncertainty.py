@@ -60,7 +60,8 @@ def statistical_covariance(fit: SampledFit, settings: DistortionParams,
     covariance = _larger_covariance(sandwich, jackknife)
     if settings.sector_jackknife_sectors:
         sector = _sector_of_segments(fit, settings.sector_jackknife_sectors)
-        _, by_sector = cluster_covariances(terms, sector)
+        _, by_sector = cluster_covariances(terms, sector,
+                                           settings.sector_min_remaining_information)
         covariance = _larger_covariance(covariance, by_sector)
     return covariance
 

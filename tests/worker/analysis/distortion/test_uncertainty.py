@@ -1,4 +1,5 @@
-"""Tests of the uncertainty of k: the jackknife over sectors of the frame."""
+"""Tests of the uncertainty of k: the jackknife over sectors of the frame, and its
+replicates that leave k unidentified."""
 
 from __future__ import annotations
 
@@ -6,7 +7,11 @@ import math
 
 import numpy as np
 
-from lensprint.worker.analysis.distortion.radial_fit import RadialProblem
+from lensprint.worker.analysis.distortion.radial_fit import (
+    RadialProblem,
+    _identified_without,
+    cluster_covariances,
+)
 from lensprint.worker.analysis.distortion.selection import SampledFit
 from lensprint.worker.analysis.distortion.uncertainty import _sector_of_segments
 
@@ -102,3 +107,46 @@ def test_without_a_shared_error_the_sector_jackknife_changes_little():
     by_line_ok, by_sector_ok, ratios = _coverage(bow=0.0)
     assert by_line_ok >= 10 and by_sector_ok >= by_line_ok
     assert float(np.median(ratios)) < 1.2
+
+
+def _one_sector_scene(seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """24 short lines near the centre, where r^3 and r^5 are tiny, and 3 long lines
+    across the radius at r ~ 0.8 in one sector only: that sector alone says how
+    large k is."""
+    rng = np.random.default_rng(seed)
+    lines = [(rng.uniform(-0.25, 0.25, 2), rng.uniform(0, math.pi), 0.12) for _ in range(24)]
+    lines += [(np.array([rng.uniform(-0.15, 0.15), 0.75 + 0.05 * i]),
+               rng.uniform(-0.05, 0.05), 0.3) for i in range(3)]
+    points, ids = [], []
+    for line, (centre, angle, half) in enumerate(lines):
+        t = np.linspace(-half, half, 80)
+        undistorted = centre + t[:, None] * np.array([math.cos(angle), math.sin(angle)])
+        points.append(_distort(undistorted) + rng.normal(0, 2e-4, (len(t), 2)))
+        ids.append(np.full(len(t), line))
+    return np.concatenate(points), np.concatenate(ids), len(lines)
+
+
+def test_a_sector_that_alone_identifies_k_gives_no_jackknife_replicate():
+    """Left out, the far sector leaves k unidentified: its one-step move, magnified
+    by 1 / (1 - lambda), stated 12x the line-level sigma (realdev A10 photos: 30-320
+    px where the error was 4-5 px).  Below 0.5 % of the information left, the
+    replicate is dropped and the other sectors' jackknife remains."""
+    points, ids, n = _one_sector_scene(1)
+    problem = RadialProblem(points, ids, n)
+    fit = problem.solve(np.zeros(2), pixels_per_unit=_PPU, robust_scale_px=0.5)
+    terms = problem.segment_terms(fit.k, fit.weight)
+    _, by_line = cluster_covariances(terms)
+    sectors = _sector_of_segments(SampledFit(fit, points, ids, n, 0.5), 6)
+    _, every_sector = cluster_covariances(terms, sectors)
+    _, identified = cluster_covariances(terms, sectors, 0.005)
+    line_std = _std_at(by_line, 0.75)
+    assert _std_at(every_sector, 0.75) > 10 * line_std
+    assert _std_at(identified, 0.75) < line_std
+    # Only the far lines' sector goes: its replicate leaves < 0.5 % in some direction.
+    sector_bread = np.zeros((sectors.max() + 1, 2, 2))
+    np.add.at(sector_bread, sectors, terms[0])
+    kept = _identified_without(sector_bread, sector_bread.sum(axis=0), 0.005)
+    assert kept.sum() == len(kept) - 1
+    assert not kept[sectors[-1]]
+    # 0 keeps every replicate: the jackknife of distortion-4.
+    np.testing.assert_array_equal(cluster_covariances(terms, sectors, 0.0)[1], every_sector)
