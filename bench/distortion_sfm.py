@@ -110,6 +110,8 @@ def displacement_std_px(estimate, radii: np.ndarray, half_diagonal_px: float) ->
 
 PARAMS: dict = {}
 """Overrides of ``DistortionParams`` given with ``--param NAME=VALUE``."""
+UNGATED = {"max_uncertainty_px": 1e9, "min_lines": 4}
+"""The gates lifted for a refused photo's diagnostic answer (``ungated``)."""
 
 
 def measure(path: Path) -> dict:
@@ -136,7 +138,27 @@ def measure(path: Path) -> dict:
         record.update(k1=estimate.k1, k2=estimate.k2, estimate=estimate)
     else:
         record["reason"] = estimate.reason
+        # What the refused photo would have said without the gates (uncertainty
+        # limit, line count): is the refusal what keeps a wrong answer out?
+        ungated = estimate_distortion(gray, **{**PARAMS, **UNGATED})
+        if ungated:
+            record["ungated"] = {"estimate": ungated, "n_lines": ungated.support.n_lines,
+                                 "max_radius": ungated.support.max_radius}
     return record
+
+
+def compare_ungated(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None:
+    """Error and stated std, within the covered radius, of a refused photo's answer
+    with the gates lifted (``record["ungated"]``)."""
+    ungated = record["ungated"]
+    estimate = ungated.pop("estimate")
+    error = np.abs(displacement_px(estimate.k1 - k1, estimate.k2 - k2, RADII,
+                                   half_diagonal_px))
+    covered = ungated["max_radius"] + 1e-9 >= RADII
+    ungated.update(
+        covered_error_px=float(error[covered].max()),
+        covered_std_px=float(displacement_std_px(estimate, RADII,
+                                                 half_diagonal_px)[covered].max()))
 
 
 def compare(record: dict, k1: float, k2: float, half_diagonal_px: float) -> None:
@@ -180,6 +202,9 @@ def sequences(realdev: Path, cache: dict[str, dict], split: str = "all") -> list
             record.update(cache[relative])
             if "k1" in record:
                 compare(record, truth["k1"], truth["k2"], half_diagonal_px)
+            elif "ungated" in record:
+                record["ungated"] = dict(record["ungated"])
+                compare_ungated(record, truth["k1"], truth["k2"], half_diagonal_px)
             rows.append(record)
             print(_line(record), flush=True)
     return rows
@@ -252,7 +277,8 @@ def held_out_series(corpus: Path) -> list[dict]:
                  "share_measured": len(measured) / max(len(photos), 1)}
         if len(measured) >= 3:
             entry.update(spread(measured))
-        entry["photos"] = [{k: v for k, v in r.items() if k != "estimate"} for r in photos]
+        entry["photos"] = [{k: v for k, v in r.items() if k not in ("estimate", "ungated")}
+                           for r in photos]
         out.append(entry)
     return out
 
@@ -282,7 +308,8 @@ def summary(rows: list[dict]) -> dict:
         return stats([r for r in subset if "covered_error_px" in r], subset)
 
     unmeasured = [{"camera": r["camera"], "split": r["split"], "file": r["file"],
-                   "status": r["status"], "reason": r.get("reason")}
+                   "status": r["status"], "reason": r.get("reason"),
+                   "ungated": r.get("ungated")}
                   for r in rows if "covered_error_px" not in r]
     return {"tuning": split("tuning"), "held_out": split("held_out"),
             "all": stats(measured, rows),
@@ -291,7 +318,41 @@ def summary(rows: list[dict]) -> dict:
             "unmeasured": unmeasured,
             "by_camera": {c: stats([r for r in rs if "covered_error_px" in r], rs)
                           for c, rs in sorted(by_camera.items())},
-            "by_sequence": by_sequence(rows)}
+            "by_sequence": by_sequence(rows),
+            "refused_by_camera": refused_by_camera(rows)}
+
+
+def refused_by_camera(rows: list[dict]) -> dict:
+    """Per camera: refused photos by reason (too few lines, lines too central, the
+    uncertainty limit), and for those that give an answer with the gates lifted,
+    its median error against its median stated std (covered radius) and the share
+    within 3 stated sigma: a refusal is right where the answer would be wrong."""
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in rows:
+        if "covered_error_px" not in r:
+            groups[r["camera"]].append(r)
+    out = {}
+    for camera, refused in sorted(groups.items()):
+        reasons: dict[str, int] = defaultdict(int)
+        for r in refused:
+            reason = r.get("reason") or r["status"]
+            kind = ("uncertainty" if "uncertain" in reason else "line_count"
+                    if "straight line" in reason else "radius" if "radius" in reason
+                    else "other")
+            reasons[kind] += 1
+        answered = [r["ungated"] for r in refused if r.get("ungated")]
+        out[camera] = {
+            "n_refused": len(refused), "by_reason": dict(reasons),
+            "n_answered_ungated": len(answered),
+            "median_ungated_error_px": statistics.median(
+                a["covered_error_px"] for a in answered) if answered else None,
+            "median_ungated_std_px": statistics.median(
+                a["covered_std_px"] for a in answered) if answered else None,
+            "share_ungated_within_3_sigma": statistics.fmean(
+                a["covered_error_px"] <= 3 * a["covered_std_px"] for a in answered)
+            if answered else None,
+        }
+    return out
 
 
 def by_sequence(rows: list[dict]) -> dict:
