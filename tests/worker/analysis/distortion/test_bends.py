@@ -15,17 +15,8 @@ from lensprint.worker.analysis.distortion.bends import (
     segment_bows,
 )
 from lensprint.worker.analysis.errors import AnalysisError
-
-_K = np.array([0.05, -0.01])
-_PPU = 1000.0
-
-
-def _distort(undistorted: np.ndarray) -> np.ndarray:
-    distorted = undistorted.copy()
-    for _ in range(60):
-        r2 = np.sum(distorted**2, axis=1)
-        distorted = undistorted / (1 + _K[0] * r2 + _K[1] * r2**2)[:, None]
-    return distorted
+from tests.worker.analysis.distortion.test_uncertainty import _K_TRUE as _K
+from tests.worker.analysis.distortion.test_uncertainty import _PPU, _distort
 
 
 def _lines(seed: int, n_lines: int, bent: int, bow: float):
