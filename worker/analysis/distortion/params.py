@@ -143,7 +143,10 @@ class DistortionParams:
       gained: 4.0 px error / 4.6 px stated, 5.4 / 8.1.  Held out, once: 31 -> 32 of
       33 measured (the E4200 data8 photo that stated 66 px: 3.6 px error, 1.8
       stated), median 2.71 -> 2.93 px, within 3 sigma 94 -> 94 %.  Simulated
-      (seed 2024): no photo changes.
+      (seed 2024): no photo changes.  The same rule on the line jackknife too (not
+      taken): tuning 25 of 44, truth within 3 sigma 92 %: the A10 kermit photo it
+      adds states 0.9 px for a 9.5 px error, where one line's replicate was the
+      warning.
     * ``bow_sigmas`` (the per-line bow test, :mod:`~lensprint.worker.analysis.
       distortion.bends`), NOT adopted (off): tuning 2 / 2.5 / 3 / 4 / off gave
       20 / 21 / 21 / 22 / 22 of 44 measured, median 4.25 / 4.10 / 4.18 / 4.19 /
