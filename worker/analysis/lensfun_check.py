@@ -46,6 +46,22 @@ def max_displacement(k1: float, k2: float) -> float:
     return abs(k1 * r**3 + k2 * r**5)
 
 
+def displacement_std(r: float, k1_std: float | None, k2_std: float | None,
+                     k1_k2_correlation: float | None) -> float:
+    """Standard error of the displacement k1 r³ + k2 r⁵ at radius r, in half-diagonals.
+
+    σ(r)² = r⁶σ₁² + 2ρ r⁸σ₁σ₂ + r¹⁰σ₂², with ρ clipped to [−1, 1]; missing stds
+    count as 0 and a missing or non-finite ρ as 0.
+    """
+    s1, s2 = k1_std or 0.0, k2_std or 0.0
+    rho = 0.0
+    if k1_k2_correlation is not None and math.isfinite(k1_k2_correlation):
+        rho = min(1.0, max(-1.0, float(k1_k2_correlation)))
+    variance = r**6 * s1 * s1 + 2.0 * rho * r**8 * s1 * s2 + r**10 * s2 * s2
+    # |ρ| = 1 with equal terms cancels exactly; rounding must not make it negative.
+    return math.sqrt(max(variance, 0.0))
+
+
 @dataclass(frozen=True)
 class LensfunAgreement:
     """Measured versus lensfun distortion at the radius where they differ most.
@@ -74,6 +90,7 @@ class LensfunAgreement:
 
 def compare_with_lensfun(k1: float, k2: float, k1_std: float | None, k2_std: float | None,
                          lensfun_k: tuple[float, float], half_diagonal_px: float, *,
+                         k1_k2_correlation: float | None = None,
                          sigmas: float = DEFAULT_SIGMAS,
                          relative_floor: float = DEFAULT_RELATIVE_FLOOR,
                          absolute_floor_px: float = DEFAULT_ABSOLUTE_FLOOR_PX,
@@ -83,9 +100,19 @@ def compare_with_lensfun(k1: float, k2: float, k1_std: float | None, k2_std: flo
     The displacement difference d(r) = (Δk1 r³ + Δk2 r⁵)·h (h = half-diagonal in
     px, SPEC §1 units) is taken at the radius where it is largest. The tolerance
     there is ``sigmas``·σ(r)·h + ``relative_floor``·max|lensfun displacement|·h +
-    ``absolute_floor_px`` with σ(r)² = r⁶σ₁² + r¹⁰σ₂². Ignoring the (usually
-    negative) k1–k2 covariance overstates σ: the check errs towards not flagging.
-    A missing std counts as 0.
+    ``absolute_floor_px`` with σ(r)² = r⁶σ₁² + 2ρ r⁸σ₁σ₂ + r¹⁰σ₂², the variance
+    of the measured displacement at r (first-order propagation of the k1–k2
+    covariance; ρ = ``k1_k2_correlation``).
+
+    A missing std counts as 0; a missing ρ counts as 0, and that is the
+    product's rule (``checks-1``: ``image_analysis`` passes no ρ). A line fit
+    trades k1 against k2 (ρ is often below −0.99), so without ρ σ(r) is
+    overstated several times where the two terms cancel and the check errs
+    towards not flagging. With ρ, on real photos (``bench/lensfun_check.py``),
+    forged claims are flagged 5× as often, but so are 2 of 35 genuine photos:
+    their estimates state less uncertainty than their error, and an accusation
+    resting on that is worse than a missed one. Passing ρ waits until the stated
+    uncertainty holds on real photos.
     """
     if not half_diagonal_px > 0:
         raise ValueError("half_diagonal_px: must be > 0")
@@ -93,7 +120,7 @@ def compare_with_lensfun(k1: float, k2: float, k1_std: float | None, k2_std: flo
     delta_k1, delta_k2 = k1 - lens_k1, k2 - lens_k2
     r = worst_radius(delta_k1, delta_k2)
     difference_px = abs(delta_k1 * r**3 + delta_k2 * r**5) * half_diagonal_px
-    sigma = math.sqrt(r**6 * (k1_std or 0.0) ** 2 + r**10 * (k2_std or 0.0) ** 2)
+    sigma = displacement_std(r, k1_std, k2_std, k1_k2_correlation)
     tolerance_px = (sigmas * sigma * half_diagonal_px
                     + relative_floor * max_displacement(lens_k1, lens_k2) * half_diagonal_px
                     + absolute_floor_px)
