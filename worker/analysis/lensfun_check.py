@@ -109,7 +109,8 @@ def compare_with_lensfun(k1: float, k2: float, k1_std: float | None, k2_std: flo
     trades k1 against k2 (ρ is often below −0.99), so without ρ σ(r) is
     overstated several times where the two terms cancel and the check errs
     towards not flagging. With ρ, on real photos (``bench/lensfun_check.py``),
-    forged claims are flagged 5× as often, but so are 2 of 35 genuine photos:
+    forged claims are flagged 5× as often (54 against 11 % at distortion-5),
+    but so are 2 of 38 genuine photos:
     their estimates state less uncertainty than their error, and an accusation
     resting on that is worse than a missed one. Passing ρ waits until the stated
     uncertainty holds on real photos.

@@ -38,21 +38,28 @@ def test_genuine_photo_agrees_with_lensfun(a80_photo):
     assert doc["exif"]["model"] == "Canon PowerShot A80" and len(doc["kharrazi"]) == 34
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Since the simulated facades' edges wander as real ones do (session 8), the A80 "
-    "facade states k1_std 0.0039, k2_std 0.0029 with correlation -0.998; "
-    "lensfun_check adds the marginal stds (4.45 px at r = 0.98), so the tolerance is "
-    "25.8 px against a 19.0 px difference from the EX-Z4.  With the k1-k2 covariance "
-    "(1.14 px) it would be 15.8 px and flagged: image_analysis must pass "
-    "k1_k2_correlation to compare_with_lensfun (issue #13: propagate the covariance, "
-    "not the marginal std)."))
 def test_exif_claiming_a_lens_that_bends_otherwise_is_flagged(a80_photo):
+    path, _ = a80_photo
+    # The Canon G2 at its 21 mm end is nearly free of distortion; the picture holds
+    # the A80's wide-end barrel (~41 px at the corner against a ~16 px tolerance).
+    result = analyze_bytes(_claim(path, b"Canon", b"Canon PowerShot G2", 21.0))
+    assert "lensfun_inconsistent" in result.flags
+    note = next(n for n in result.notes if n.code == "lensfun_inconsistent")
+    assert "px" in note.message and "PowerShot G2" in note.message
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "A known gap of the conservative rule.  With real edge wander (session 8) the A80 "
+    "facade states k1_std 0.0039, k2_std 0.0029 at correlation -0.998; lensfun_check "
+    "adds the marginal stds (4.45 px at r = 0.98), so the tolerance is 25.8 px against "
+    "the EX-Z4's 19.0 px difference.  The covariance would give 15.8 px and flag it, "
+    "but on real photos it also flags 2 of 38 genuine ones (bench/lensfun_check.py), "
+    "so the product keeps the marginal rule until stated uncertainties hold."))
+def test_a_claim_of_a_lens_with_more_barrel_is_flagged(a80_photo):
     path, _ = a80_photo
     # The Casio EX-Z4 at 5.8 mm has ~1.5x the A80's barrel: the picture denies the claim.
     result = analyze_bytes(_claim(path, b"CASIO COMPUTER CO.,LTD.", b"EX-Z4", 5.8))
     assert "lensfun_inconsistent" in result.flags
-    note = next(n for n in result.notes if n.code == "lensfun_inconsistent")
-    assert "px" in note.message and "EX-Z4" in note.message
 
 
 def test_real_canon_g2_photo_is_not_flagged(corpus):
