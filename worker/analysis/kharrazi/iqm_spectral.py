@@ -242,12 +242,17 @@ def _block_spectral_errors(
         # Ĉ's block means from C's less the exact mean differences (only the
         # centring uses them; the DC bin is handled apart).
         means_hat = means - mean_difference
+        # Each block less its mean, with the means repeated along the block's
+        # row (the same float32 subtraction): numpy's broadcast over a
+        # 32-sample inner axis cost 1.4x this, measured.
+        row_shape = (count, size, n_cols * size)
         polar = []
         for index, (image, image_means) in enumerate(((centred, means),
                                                       (centred_hat, means_hat))):
-            blocks = np.subtract(image[region].reshape(blocks_shape),
-                                 image_means[:, None, :, None],
-                                 out=scratch("blocks", blocks_shape))
+            blocks = scratch("blocks", blocks_shape)
+            np.subtract(image[region].reshape(row_shape),
+                        np.repeat(image_means, size, axis=1)[:, None, :],
+                        out=blocks.reshape(row_shape))
             real, imag = _block_spectra(blocks, scratch)
             polar.append(cv2.cartToPolar(
                 real.reshape(-1, half), imag.reshape(-1, half),
@@ -255,8 +260,12 @@ def _block_spectral_errors(
                 angle=scratch(f"angle{index}", (real.size // half, half))))
         magnitude_squared = np.square(polar[0][0], out=scratch("square", polar[0][0].shape))
         rms = np.sqrt(_block_spectrum_sum(magnitude_squared.reshape(view_shape)) / n_bins)
-        tolerance = (PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32)[:, None, :, None]
-        magnitude_error, phase_error = _bin_errors(*polar, tolerance, view_shape, scratch)
+        # Repeated along each block's v columns, so the comparison runs over
+        # whole rows of bins instead of 17-bin inner loops (same comparison).
+        tolerance = np.repeat((PHASE_MAGNITUDE_TOLERANCE * rms).astype(np.float32), half,
+                              axis=1)[:, None, :]
+        magnitude_error, phase_error = (errors.reshape(view_shape) for errors in _bin_errors(
+            *polar, tolerance, (count, size, n_cols * half), scratch))
         magnitude_sum = _block_spectrum_sum(magnitude_error)
         magnitude_sum += (n_bins * np.square(mean_difference.astype(np.float64))
                           - magnitude_error[:, 0, :, 0])
