@@ -97,14 +97,33 @@ def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
     return lower_sum / n_pairs + 0.5
 
 
-def neighbour_pair_sums(plane: np.ndarray) -> tuple[int, float]:
+def neighbour_pair_sums(plane: np.ndarray, tile_rows: int | None = None) -> tuple[int, float]:
     """The number of 4-connected neighbour pairs of one plane whose values differ
     by exactly 1, and the sum of the lower value over those pairs (the two sums of
-    :func:`neighbour_distribution_centroid_level`, which add up over tiles)."""
+    :func:`neighbour_distribution_centroid_level`, which add up over tiles).
+
+    With ``tile_rows``, the plane is tiles of that many rows stacked top to
+    bottom and the vertical pairs across their borders are left out: the sums
+    are those of the tiles added up (exact integers either way), from passes
+    over the whole stack instead of one set per tile.
+    """
+    n_pairs, lower_sum = _step_pair_sums(((plane[:, :-1], plane[:, 1:]),
+                                          (plane[:-1, :], plane[1:, :])))
+    if tile_rows is not None and plane.shape[0] > tile_rows:
+        borders = np.arange(tile_rows, plane.shape[0], tile_rows)
+        across, across_sum = _step_pair_sums(((plane[borders - 1], plane[borders]),))
+        n_pairs -= across
+        lower_sum -= across_sum
+    return n_pairs, lower_sum
+
+
+def _step_pair_sums(pairs) -> tuple[int, float]:
+    """Over (first, second) pairs of equally shaped uint8 arrays: how many pixels
+    differ by exactly 1 from their partner, and the sum of the lower values."""
     # Exact integer sums with SIMD element-wise passes; no histogram needed.
     n_pairs = 0
     lower_sum = 0.0
-    for first, second in ((plane[:, :-1], plane[:, 1:]), (plane[:-1, :], plane[1:, :])):
+    for first, second in pairs:
         step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_EQ)
         n_pairs += cv2.countNonZero(step)
         lower_sum += cv2.sumElems(cv2.bitwise_and(cv2.min(first, second), step))[0]

@@ -203,7 +203,23 @@ def _tile_planes(tile: np.ndarray, greyscale: bool) -> list[np.ndarray]:
     return list(cv2.split(np.ascontiguousarray(tile)))
 
 
-def _features_of_tiles(tiles: list[list[np.ndarray]], greyscale: bool) -> KharraziFeatures:
+def _stacked_tile_planes(tiles: list[np.ndarray],
+                         greyscale: bool) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+    """The channel planes of equally sized tiles stacked top to bottom (their
+    union), and per tile its planes as row slices of those (contiguous views).
+
+    One copy and one channel split for all tiles, instead of a split per tile
+    and a concatenation of the planes afterwards: the same pixels.
+    """
+    stacked = tiles[0] if len(tiles) == 1 else np.concatenate(tiles, axis=0)
+    union = _tile_planes(stacked, greyscale)
+    rows = tiles[0].shape[0]
+    return union, [[plane[start:start + rows] for plane in union]
+                   for start in range(0, stacked.shape[0], rows)]
+
+
+def _features_of_tiles(tiles: list[list[np.ndarray]], greyscale: bool,
+                       union: list[np.ndarray] | None = None) -> KharraziFeatures:
     """The 34 features over equally sized tiles, each given as its channel planes.
 
     Colour statistics are those of the union of the tiles' pixels (pixel
@@ -212,28 +228,32 @@ def _features_of_tiles(tiles: list[list[np.ndarray]], greyscale: bool) -> Kharra
     Each image quality measure is the mean over the tiles of its value with the
     tile taken as the image (its own denoised copy, DFT, blocks and HVS band).
     One tile holding the whole frame gives the full-frame definition.
+    ``union``, when given, is the tiles' planes stacked top to bottom
+    (:func:`_stacked_tile_planes`), else it is made here.
     """
     n_planes = len(tiles[0])
-    if len(tiles) == 1:
-        union = tiles[0]
-    else:
-        union = [np.concatenate([t[k] for t in tiles], axis=0) for k in range(n_planes)]
+    tile_rows = tiles[0][0].shape[0]
+    if union is None:
+        union = tiles[0] if len(tiles) == 1 else [
+            np.concatenate([t[k] for t in tiles], axis=0) for k in range(n_planes)]
     rgb_union = union * 3 if greyscale else union
     values: list[float] = []
     values += channel_means_level(rgb_union)
     values += channel_pair_correlations(rgb_union)
     centroids = []
-    for k in range(n_planes):
-        sums = [neighbour_pair_sums(t[k]) for t in tiles]
-        n_pairs = sum(n for n, _ in sums)
-        centroids.append(sum(s for _, s in sums) / n_pairs + 0.5 if n_pairs
-                         else float(cv2.mean(union[k])[0]))
+    for plane in union:
+        n_pairs, lower_sum = neighbour_pair_sums(plane, tile_rows)
+        centroids.append(lower_sum / n_pairs + 0.5 if n_pairs else float(cv2.mean(plane)[0]))
     values += centroids * 3 if greyscale else centroids
     values += energy_ratios(rgb_union)
     # Equal tiles hold equally many Haar coefficients: the mean over tiles of
-    # each tile's mean |coefficient| is the mean over all of them.
-    wavelets = [np.mean([haar_detail_mean_abs_level(t[k]) for t in tiles], axis=0).tolist()
-                for k in range(n_planes)]
+    # each tile's mean |coefficient| is the mean over all of them, which is
+    # taken over the union when its 2x2 blocks cannot straddle two tiles.
+    if tile_rows % 2 == 0:
+        wavelets = [haar_detail_mean_abs_level(plane) for plane in union]
+    else:
+        wavelets = [np.mean([haar_detail_mean_abs_level(t[k]) for t in tiles], axis=0).tolist()
+                    for k in range(n_planes)]
     for channel_bands in (wavelets * 3 if greyscale else wavelets):
         values += channel_bands
     per_tile = compute_tile_image_quality_measures(tiles)
@@ -282,8 +302,8 @@ def compute_kharrazi(rgb: np.ndarray, *, budget: int = DEFAULT_TILE_BUDGET) -> K
     image = _validated_image(rgb)
     greyscale = _is_grey(image)
     choice = select_tiles(image, budget)
-    return _features_of_tiles([_tile_planes(t, greyscale) for t in choice.cut(image)],
-                              greyscale)
+    union, tiles = _stacked_tile_planes(choice.cut(image), greyscale)
+    return _features_of_tiles(tiles, greyscale, union)
 
 
 def compute_kharrazi_full_frame(rgb: np.ndarray) -> KharraziFeatures:
