@@ -157,32 +157,37 @@ class _Screening:
         squares = cv2.multiply(green, green, dtype=cv2.CV_32F)
         steps = cv2.absdiff(green[:, 1:], green[:, :-1])
         self._band = {row: index for index, row in enumerate(row_starts)}
-        self._sampled_rows = []
-        tables = []
-        for row in row_starts:
-            r0 = -(-row // _SCREEN_ROW_STEP)  # first sampled row in the band
-            r1 = -(-(row + rows) // _SCREEN_ROW_STEP)
-            self._sampled_rows.append(r1 - r0)
-            # float64 running sums of integers: exact.
-            tables.append([np.concatenate(([0.0], np.cumsum(
-                cv2.reduce(plane[r0:r1], 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0])))
-                for plane in (clipped, green, squares, steps)])
+        first = [-(-row // _SCREEN_ROW_STEP) for row in row_starts]  # first sampled row
+        last = [-(-(row + rows) // _SCREEN_ROW_STEP) for row in row_starts]
+        self._sampled_rows = np.subtract(last, first)
         self._clipped, self._sum, self._square, self._step = (
-            [table[k] for table in tables] for k in range(4))
+            self._band_tables(plane, first, last) for plane in (clipped, green, squares, steps))
+
+    @staticmethod
+    def _band_tables(plane: np.ndarray, first: list[int], last: list[int]) -> np.ndarray:
+        """(bands, columns + 1): per band, the running sums along the columns of
+        its sampled rows' column sums, with a leading 0 (float64 sums of
+        integers: exact).  All bands' running sums in one call."""
+        sums = np.empty((len(first), plane.shape[1]))
+        for band, (r0, r1) in enumerate(zip(first, last, strict=True)):
+            cv2.reduce(plane[r0:r1], 0, cv2.REDUCE_SUM, dst=sums[band:band + 1],
+                       dtype=cv2.CV_64F)
+        tables = np.zeros((len(first), plane.shape[1] + 1))
+        np.cumsum(sums, axis=1, out=tables[:, 1:])
+        return tables
 
     def statistics(self, corners: list[tuple[int, int]], rows: int,
                    cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(clipped, flat, focus measure) of the tiles of that size at ``corners``
         (row, col), as three arrays in the order of the corners; the corners'
         rows must be among the ``row_starts`` given at construction."""
-        bands = [self._band[row] for row, _ in corners]
+        bands = np.array([self._band[row] for row, _ in corners])
         col = np.array([c for _, c in corners])
 
-        def box(tables: list[np.ndarray], width: int) -> np.ndarray:
-            return np.array([tables[b][c + width] - tables[b][c]
-                             for b, c in zip(bands, col.tolist(), strict=True)])
+        def box(tables: np.ndarray, width: int) -> np.ndarray:
+            return tables[bands, col + width] - tables[bands, col]
 
-        sampled = np.array([self._sampled_rows[b] for b in bands])
+        sampled = self._sampled_rows[bands]
         n = sampled * cols
         clipped = box(self._clipped, cols) / n
         mean = box(self._sum, cols) / n
