@@ -200,6 +200,18 @@ def _broker_location(broker_url: str) -> str:
     return f"{parts.scheme}://{host}" + (f":{parts.port}" if parts.port else "")
 
 
+class _NoProgress:
+    """What :func:`take_missing_comparisons` tells when no one shows its progress:
+    the methods of :class:`~lensprint.plugin.progress.ComparisonProgress`, doing
+    nothing."""
+
+    def started(self, total: int, awaiting: str) -> None:
+        pass
+
+    def compared(self, done: int, detail: str = "", *, event: bool = False) -> None:
+        pass
+
+
 def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
                              file_ids: Select, broker_url: str | None, *,
                              processes: int | None = None, poll_interval_s: float = 0.5,
@@ -227,51 +239,45 @@ def take_missing_comparisons(database_url: str, factory: sessionmaker[Session],
     if not missing:
         return []
     total = len(missing)
+    progress = progress if progress is not None else _NoProgress()
     if not broker_url:
-        if progress is not None:
-            progress.started(total, f"computing the sensor-fingerprint comparisons of {total} "
-                                    "files with units enrolled or extended since their "
-                                    "analysis, in local worker processes")
+        progress.started(total, f"computing the sensor-fingerprint comparisons of {total} "
+                                "files with units enrolled or extended since their "
+                                "analysis, in local worker processes")
         LocalWorkerPool(database_url, processes=processes).compare(missing)
         left = _missing(factory, file_ids)
-        if progress is not None:
-            progress.compared(total - len(left), "done", event=True)
+        progress.compared(total - len(left), "done", event=True)
         return left
     from lensprint.worker.tasks import COMPARE_UNITS
 
     settings = settings or RedeliverySettings.from_env()
     _send_tasks(COMPARE_UNITS, missing, broker_url)
-    if progress is not None:
-        progress.started(total, (
-            f"waiting for Celery workers at {_broker_location(broker_url)} to compute the "
-            f"sensor-fingerprint comparisons of {total} files (task {COMPARE_UNITS}); with "
-            f"no progress for {settings.stale_after_s} s the tasks are sent once more, and "
-            "after a second such wait this command computes them itself"))
+    progress.started(total, (
+        f"waiting for Celery workers at {_broker_location(broker_url)} to compute the "
+        f"sensor-fingerprint comparisons of {total} files (task {COMPARE_UNITS}); with "
+        f"no progress for {settings.stale_after_s} s the tasks are sent once more, and "
+        "after a second such wait this command computes them itself"))
     resent = False
     last_change = time.monotonic()
     while True:
         time.sleep(poll_interval_s)
         now_missing = _missing(factory, file_ids)
         if not now_missing:
-            if progress is not None:
-                progress.compared(total, "done", event=True)
+            progress.compared(total, "done", event=True)
             return []
         if len(now_missing) < len(missing):
             missing, last_change = now_missing, time.monotonic()
-            if progress is not None:
-                progress.compared(total - len(missing))
+            progress.compared(total - len(missing))
         elif time.monotonic() - last_change > settings.stale_after_s:
             if resent:
                 log.warning("%d files still lack sensor fingerprint comparisons after the "
                             "workers' second try", len(now_missing))
-                if progress is not None:
-                    progress.compared(total - len(now_missing), (
-                        f"no worker took the {len(now_missing)} files left: computing "
-                        "them here"), event=True)
+                progress.compared(total - len(now_missing), (
+                    f"no worker took the {len(now_missing)} files left: computing "
+                    "them here"), event=True)
                 return now_missing
             _send_tasks(COMPARE_UNITS, now_missing, broker_url)
             resent, last_change = True, time.monotonic()
-            if progress is not None:
-                progress.compared(total - len(now_missing), (
-                    f"no progress for {settings.stale_after_s} s: the tasks of "
-                    f"{len(now_missing)} files sent once more"), event=True)
+            progress.compared(total - len(now_missing), (
+                f"no progress for {settings.stale_after_s} s: the tasks of "
+                f"{len(now_missing)} files sent once more"), event=True)
