@@ -222,13 +222,16 @@ def compute_tile_image_quality_measures(
     hvs_absolute = hvs_absolute.reshape(n_tiles, n_channels).mean(axis=1)
     hvs_square = hvs_square.reshape(n_tiles, n_channels).mean(axis=1)
     lam = SPECTRAL_PHASE_WEIGHT
+    # The medians over each tile's blocks, all tiles in one call per measure.
+    block_medians = zip(*(np.median(values, axis=1) for values in (
+        block_magnitude, block_phase, lam * block_phase + (1 - lam) * block_magnitude)),
+        strict=True)
     measures = []
-    for tile, pixel in enumerate(sums):
+    for tile, (pixel, medians) in enumerate(zip(sums, block_medians, strict=True)):
         cross_correlation = 0.0
         for plane, cross_term in zip(tiles[tile], pixel.cross_terms, strict=True):
             energy = float(cv2.norm(plane, cv2.NORM_L2SQR))
             cross_correlation += (energy - cross_term) / energy if energy > 0.0 else 1.0
-        magnitude_blocks, phase_blocks = block_magnitude[tile], block_phase[tile]
         measures.append(ImageQualityMeasures(
             mean_absolute_error_level=pixel.absolute_total / n_pixels / n_channels,
             mean_square_error_level2=pixel.square_total / n_pixels / n_channels,
@@ -240,10 +243,9 @@ def compute_tile_image_quality_measures(
             spectral_phase_error_rad2=float(spectral_phase[tile]),
             spectral_phase_magnitude_error=float(
                 lam * spectral_phase[tile] + (1 - lam) * spectral_magnitude[tile]),
-            block_spectral_magnitude_error_level2=float(np.median(magnitude_blocks)),
-            block_spectral_phase_error_rad2=float(np.median(phase_blocks)),
-            block_spectral_phase_magnitude_error=float(
-                np.median(lam * phase_blocks + (1 - lam) * magnitude_blocks)),
+            block_spectral_magnitude_error_level2=float(medians[0]),
+            block_spectral_phase_error_rad2=float(medians[1]),
+            block_spectral_phase_magnitude_error=float(medians[2]),
             hvs_normalised_absolute_error=float(hvs_absolute[tile]),
             hvs_normalised_mean_square_error=float(hvs_square[tile]),
         ))
