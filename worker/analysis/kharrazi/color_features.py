@@ -44,15 +44,26 @@ def pearson_correlation(a: np.ndarray, b: np.ndarray) -> float:
     value returned then is 1.0 if the planes are identical (the greyscale case)
     and 0.0 otherwise, never NaN.
     """
+    return _correlation(a, b, _plane_moments(a), _plane_moments(b))
+
+
+def _plane_moments(plane: np.ndarray) -> tuple[int, int]:
+    """A plane's sum and sum of squares, as exact integers."""
     # Every sum is an integer below 2**53; the moments are then formed with
     # Python integers, so nothing is lost to cancellation.  cv2.norm's L2SQR
     # comes back a hair off the integer (64033199.99999999), hence round(), not
     # int(): truncation made a constant plane's variance negative (kharrazi-1).
+    return round(cv2.sumElems(plane)[0]), round(cv2.norm(plane, cv2.NORM_L2SQR))
+
+
+def _correlation(a: np.ndarray, b: np.ndarray, moments_a: tuple[int, int],
+                 moments_b: tuple[int, int]) -> float:
+    """:func:`pearson_correlation` from the planes' :func:`_plane_moments`."""
     n = a.size
-    sum_a, sum_b = round(cv2.sumElems(a)[0]), round(cv2.sumElems(b)[0])
+    (sum_a, square_a), (sum_b, square_b) = moments_a, moments_b
     sum_ab = round(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
-    n2_var_a = n * round(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
-    n2_var_b = n * round(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
+    n2_var_a = n * square_a - sum_a * sum_a
+    n2_var_b = n * square_b - sum_b * sum_b
     if n2_var_a == 0 or n2_var_b == 0:
         return 1.0 if np.array_equal(a, b) else 0.0
     n2_cov = n * sum_ab - sum_a * sum_b
@@ -65,13 +76,11 @@ def channel_pair_correlations(planes: Sequence[np.ndarray]) -> list[float]:
 
     Kharrazi et al. use them because colour filter array interpolation
     correlates the channels, differently for each camera's demosaicing.
+    Each channel's sums are taken once for its two pairs.
     """
-    red, green, blue = planes
-    return [
-        pearson_correlation(red, green),
-        pearson_correlation(red, blue),
-        pearson_correlation(green, blue),
-    ]
+    moments = [_plane_moments(plane) for plane in planes]
+    return [_correlation(planes[i], planes[j], moments[i], moments[j])
+            for i, j in ((0, 1), (0, 2), (1, 2))]
 
 
 def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
