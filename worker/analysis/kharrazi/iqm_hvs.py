@@ -155,20 +155,28 @@ def _band_coefficients(planes: np.ndarray, n_rows: int, n_cols: int,
     """The orthonormal 2-D DCT-II coefficients (u < n_rows, v < n_cols) of each
     plane of a (P, rows, cols) float32 stack, (P, n_rows, n_cols) float32.
 
-    Even-sided planes go through ``cv2.dct`` (OpenCV's FFT-based transform,
-    even sizes only), whole-plane and then cut to the band: at 256 px it
-    costs about 0.8 of the folded band-limited products of :func:`_band_dct`,
-    which take the odd-sided ones.  Both are the same orthonormal DCT-II and
-    differ by float32 rounding (about 1e-6 of the largest coefficient).
+    Even-sided planes go through OpenCV's FFT-based transform (even sizes
+    only): at 256 px it costs about 0.8 of the folded band-limited products of
+    :func:`_band_dct`, which take the odd-sided ones.  Both are the same
+    orthonormal DCT-II and differ by float32 rounding (about 1e-6 of the
+    largest coefficient).  OpenCV's 2-D transform is its 1-D transform along
+    the rows and then down the columns, so the rows are transformed
+    (``DCT_ROWS``) and only the band's n_cols columns are then transformed,
+    as rows of their transpose: the same coefficients (bit for bit, measured)
+    for 0.8 of the time at 256 px, the other columns' transforms being dropped.
     """
     rows, cols = planes.shape[1:]
     if rows % 2 or cols % 2:
         return _band_dct(_band_dct(planes, n_rows, axis=1), n_cols, axis=2)
     out = np.empty((planes.shape[0], n_rows, n_cols), np.float32)
-    full = scratch("hvs_dct", (rows, cols))
+    along_rows = scratch("hvs_dct", (rows, cols))
+    band_columns = scratch("hvs_dct_columns", (n_cols, rows))
+    down_columns = scratch("hvs_dct_down", (n_cols, rows))
     for plane, coefficients in zip(planes, out, strict=True):
-        cv2.dct(plane, dst=full)
-        coefficients[...] = full[:n_rows, :n_cols]
+        cv2.dct(plane, dst=along_rows, flags=cv2.DCT_ROWS)
+        np.copyto(band_columns, along_rows[:, :n_cols].T)
+        cv2.dct(band_columns, dst=down_columns, flags=cv2.DCT_ROWS)
+        coefficients[...] = down_columns[:, :n_rows].T
     return out
 
 
