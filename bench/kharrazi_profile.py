@@ -1,4 +1,4 @@
-"""Benchmark: where ``kharrazi-3``'s time goes, per group of statistics, on real and simulated photos.
+"""Benchmark: where ``kharrazi-3``'s time goes, per group of statistics, real and simulated.
 
 Issue 14 asks for Kharrazi at most one bare decode at 12 MP and for the whole
 analysis at most 5 decodes at 1600x1200; this bench says which part of
@@ -6,8 +6,9 @@ analysis at most 5 decodes at 1600x1200; this bench says which part of
 speed-up is aimed where the time is.  The stage functions the computation calls
 are wrapped, for the run only, with process-CPU timers:
 
-- ``tile_choice``: validation, the grey test, :func:`~lensprint.worker.analysis.kharrazi.tiles.select_tiles`
-  and the stacking of the chosen tiles into channel planes;
+- ``tile_choice``: validation, the grey test,
+  :func:`~lensprint.worker.analysis.kharrazi.tiles.select_tiles` and the stacking
+  of the chosen tiles into channel planes;
 - ``colour_21``: the 21 colour statistics (``color_features``);
 - ``iqm_denoise``: the denoised copy of every tile and channel;
 - ``iqm_pixel_5``: the per-pixel pass (the 5 pixel IQMs and the block means);
@@ -117,7 +118,8 @@ def _timed_groups(spent: dict[str, float]) -> Iterator[None]:
             setattr(module, name, function)
 
 
-def _first_jpeg(path: Path) -> Path | None:
+def first_jpeg(path: Path) -> Path | None:
+    """The file itself, or the first ``*.jpg`` of a folder (None when absent)."""
     if path.is_file():
         return path
     if path.is_dir():
@@ -125,16 +127,17 @@ def _first_jpeg(path: Path) -> Path | None:
     return None
 
 
-def _simulated(folder: Path) -> dict[str, Path]:
-    """One ``lensprint simulate`` photo per size of SIMULATED_SIZES."""
+def simulated(folder: Path, per_size: int = 1) -> dict[str, list[Path]]:
+    """``per_size`` ``lensprint simulate`` photos (Canon PowerShot G2, seed 0) per
+    size of SIMULATED_SIZES, made in ``folder``."""
     command = Path(sys.executable).parent / "lensprint"
     photos = {}
     for name, (width, height) in SIMULATED_SIZES.items():
         out = folder / name
-        subprocess.run([str(command), "simulate", "--camera", "Canon PowerShot G2", "--n", "1",
-                        "--seed", "0", "--size", str(width), str(height), str(out)],
-                       check=True, stdout=subprocess.DEVNULL)
-        photos[name] = next(iter(sorted(out.glob("*.jpg"))))
+        subprocess.run([str(command), "simulate", "--camera", "Canon PowerShot G2", "--n",
+                        str(per_size), "--seed", "0", "--size", str(width), str(height),
+                        str(out)], check=True, stdout=subprocess.DEVNULL)
+        photos[name] = sorted(out.glob("*.jpg"))
     return photos
 
 
@@ -179,12 +182,12 @@ def main() -> None:
     photos = {}
     if SHARED.is_dir():
         photos = {name: p for name, path in REAL_PHOTOS.items()
-                  if (p := _first_jpeg(path)) is not None}
+                  if (p := first_jpeg(path)) is not None}
     else:
         print(f"{SHARED} is absent: real photos skipped, simulated ones only", flush=True)
     results = {}
     with tempfile.TemporaryDirectory() as folder, threadpool_limits(1):
-        photos.update(_simulated(Path(folder)))
+        photos.update({name: paths[0] for name, paths in simulated(Path(folder)).items()})
         for name, path in photos.items():
             results[name] = entry = _profile(path, args.repeats)
             shares = "  ".join(f"{g} {entry['groups_median_ms'][g]:5.1f} ms"

@@ -1,4 +1,4 @@
-"""Benchmark: a speed-up of ``kharrazi-3`` that must keep its values, checked and timed against a revision.
+"""Benchmark: a speed-up of ``kharrazi-3`` that keeps its values, checked and timed against a rev.
 
 Issue 14 asks for ``kharrazi-3`` itself to cost less with the same values (a
 change of values is a new definition and a new ``KHARRAZI_VERSION``).  This
@@ -8,7 +8,7 @@ bench imports the ``worker/analysis/kharrazi`` package of git revision
 - **same values**: computes the 34 statistics with both on every JPEG of
   ``../shared/corpus`` and ``../shared/realdev`` (decoded as the analysis
   decodes them), on simulated photos (``lensprint simulate``, Canon PowerShot
-  G2: four at 1600x1200, one at 4032x3024) and on seeded synthetic images (noise
+  G2: four at 1600x1200 and four at 4032x3024) and on seeded synthetic images (noise
   of odd sizes, a grey one in three channels, black, constant); at the default
   tile budget, and also over the whole frame (``kharrazi-2``, the large-plane
   code paths) for images of at most 1 MP.  Reported: the largest relative change
@@ -22,8 +22,9 @@ bench imports the ``worker/analysis/kharrazi`` package of git revision
   their ratios to the decode (best over best), new over old (best over best)
   and the spread of the per-round new/old ratios.  Photos: the real Canon
   PowerShot G2 1600x1200 and Pixel 5 4032x3024 of the corpus, the first
-  realdev Canon A10 (640x480) and Nikon E4200 (2272x1704), and the simulated
-  1600x1200 and 4032x3024.
+  realdev Canon A10 (640x480), Nikon E4200 (2272x1704) and Xiaomi Redmi 4
+  (4160x2340), and the first simulated 1600x1200 and 4032x3024 (the photos of
+  ``bench/kharrazi_profile.py``).
 
 Run: ``nice -n 5 python bench/kharrazi_speed.py --baseline 5550520 [--repeats
 15]``; prints the figures and writes ``bench/results/kharrazi_speed.json``.
@@ -38,8 +39,6 @@ import json
 import os
 import platform
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -49,6 +48,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from baseline_code import load_package
+from kharrazi_profile import REAL_PHOTOS, first_jpeg, simulated
 from lensprint.worker.analysis import imagefile
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.kharrazi import (
@@ -63,26 +63,7 @@ SHARED = ROOT.parent / "shared"
 RESULTS = ROOT / "bench" / "results" / "kharrazi_speed.json"
 SAME = 1e-9
 FULL_FRAME_MAX_PIXELS = 1_000_000
-TIMED_REAL = {
-    "real_canon_g2_1600x1200": SHARED / "corpus" / "digicam_corpus" / "Canon" / "PowerShot G2"
-    / "IMG_0306.JPG",
-    "real_pixel5_4032x3024": SHARED / "corpus" / "cartridgeocr" / "deviceComparison"
-    / "androidPixel5" / "PXL_20210518_214224624.jpg",
-    "realdev_canon_a10_640x480": SHARED / "realdev" / "cameras" / "Canon_PowerShot_A10",
-    "realdev_nikon_e4200_2272x1704": SHARED / "realdev" / "cameras" / "Nikon_E4200",
-}
-SIMULATED = {"simulated_g2_1600x1200": ((1600, 1200), 4), "simulated_g2_4032x3024": ((4032, 3024), 1)}
-
-
-def _simulate(folder: Path) -> dict[str, list[Path]]:
-    command = Path(sys.executable).parent / "lensprint"
-    made = {}
-    for name, ((width, height), count) in SIMULATED.items():
-        subprocess.run([str(command), "simulate", "--camera", "Canon PowerShot G2", "--n",
-                        str(count), "--seed", "0", "--size", str(width), str(height),
-                        str(folder / name)], check=True, stdout=subprocess.DEVNULL)
-        made[name] = sorted((folder / name).glob("*.jpg"))
-    return made
+SIMULATED_PER_SIZE = 4  # for the same-values check; the first is also timed
 
 
 def _synthetic() -> dict[str, np.ndarray]:
@@ -186,21 +167,19 @@ def main() -> None:
     if SHARED.is_dir():
         real_files = sorted(p for root in (SHARED / "corpus", SHARED / "realdev")
                             for p in root.rglob("*") if p.suffix.lower() in (".jpg", ".jpeg"))
-        for name, path in TIMED_REAL.items():
-            found = path if path.is_file() else next(iter(sorted(path.glob("*.jpg"))), None)
-            if found is not None:
-                timed_paths[name] = found
+        timed_paths = {name: p for name, path in REAL_PHOTOS.items()
+                       if (p := first_jpeg(path)) is not None}
     else:
         print(f"{SHARED} is absent: real photos skipped", flush=True)
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as workdir, threadpool_limits(1):
         baseline = load_package(args.baseline, "worker/analysis/kharrazi", Path(workdir))
-        simulated = _simulate(Path(workdir))
-        timed_paths.update({name: paths[0] for name, paths in simulated.items()})
+        made = simulated(Path(workdir), SIMULATED_PER_SIZE)
+        timed_paths.update({name: paths[0] for name, paths in made.items()})
         undecodable: dict[str, int] = {}
 
         def images():
-            for path in real_files + [p for paths in simulated.values() for p in paths]:
+            for path in real_files + [p for paths in made.values() for p in paths]:
                 image = _decoded(path)
                 if isinstance(image, str):
                     undecodable[image] = undecodable.get(image, 0) + 1
