@@ -46,6 +46,7 @@ from lensprint.worker.analysis.kharrazi.iqm_features import (
     ImageQualityMeasures,
     compute_tile_image_quality_measures,
 )
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _thread_scratch
 from lensprint.worker.analysis.kharrazi.tiles import (
     DEFAULT_TILE_BUDGET,
     select_tiles,
@@ -209,11 +210,21 @@ def _stacked_tile_planes(tiles: list[np.ndarray],
     union), and per tile its planes as row slices of those (contiguous views).
 
     One copy and one channel split for all tiles, instead of a split per tile
-    and a concatenation of the planes afterwards: the same pixels.
+    and a concatenation of the planes afterwards: the same pixels, written into
+    the thread's reused work arrays (fresh ones cost their first-touch page
+    faults).
     """
-    stacked = tiles[0] if len(tiles) == 1 else np.concatenate(tiles, axis=0)
-    union = _tile_planes(stacked, greyscale)
+    scratch = _thread_scratch()
     rows = tiles[0].shape[0]
+    shape = (rows * len(tiles), tiles[0].shape[1])
+    stacked = np.concatenate(tiles, axis=0, out=scratch("tile_stack", shape + tiles[0].shape[2:],
+                                                        np.uint8))
+    if stacked.ndim == 2 or greyscale:
+        union = [scratch("tile_plane0", shape, np.uint8)]
+        np.copyto(union[0], stacked if stacked.ndim == 2 else stacked[:, :, 0])
+    else:
+        union = list(cv2.split(stacked, [scratch(f"tile_plane{k}", shape, np.uint8)
+                                         for k in range(3)]))
     return union, [[plane[start:start + rows] for plane in union]
                    for start in range(0, stacked.shape[0], rows)]
 

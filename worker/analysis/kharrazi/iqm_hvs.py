@@ -112,10 +112,16 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     n_planes, rows, cols = planes.shape
     weights, difference_weights = _hvs_weights(rows, cols)
     coefficients = _band_coefficients(planes, *weights.shape, scratch)
-    filtered = weights * coefficients
-    filtered_difference = difference_weights * coefficients
-    square_ratio = _safe_ratio(np.square(filtered_difference, dtype=np.float64).sum(axis=(1, 2)),
-                               np.square(filtered, dtype=np.float64).sum(axis=(1, 2)))
+    # The work arrays below come from the thread's pool (fresh ones cost their
+    # first-touch page faults, some 1,300 pages per call measured at 12 MP).
+    band_shape = coefficients.shape
+    filtered = np.multiply(weights, coefficients, out=scratch("hvs_filtered", band_shape))
+    filtered_difference = np.multiply(difference_weights, coefficients,
+                                      out=scratch("hvs_filtered_difference", band_shape))
+    squares = scratch("hvs_squares", band_shape, np.float64)
+    square_ratio = _safe_ratio(
+        np.square(filtered_difference, out=squares, dtype=np.float64).sum(axis=(1, 2)),
+        np.square(filtered, out=squares, dtype=np.float64).sum(axis=(1, 2)))
     even, odd, middle = _folded_basis(cols, weights.shape[1])
     half = cols // 2
     total_rows = n_planes * rows
@@ -123,8 +129,10 @@ def _hvs_ratios(planes: np.ndarray, scratch: _Scratch) -> tuple[np.ndarray, np.n
     norms = []
     for band in (filtered_difference, filtered):
         # The inverse down the columns, split by the parity of the column index k.
-        left_even = _band_idct_rows(band[:, :, 0::2], rows).reshape(total_rows, -1)
-        left_odd = _band_idct_rows(band[:, :, 1::2], rows).reshape(total_rows, -1)
+        left_even = _band_idct_rows(band[:, :, 0::2], rows, scratch, "even").reshape(
+            total_rows, -1)
+        left_odd = _band_idct_rows(band[:, :, 1::2], rows, scratch, "odd").reshape(
+            total_rows, -1)
         totals = np.zeros(n_planes)
         if middle.size:
             middle_values = left_even @ middle[0::2] + left_odd @ middle[1::2]
@@ -168,7 +176,7 @@ def _band_coefficients(planes: np.ndarray, n_rows: int, n_cols: int,
     rows, cols = planes.shape[1:]
     if rows % 2 or cols % 2:
         return _band_dct(_band_dct(planes, n_rows, axis=1), n_cols, axis=2)
-    out = np.empty((planes.shape[0], n_rows, n_cols), np.float32)
+    out = scratch("hvs_coefficients", (planes.shape[0], n_rows, n_cols))
     along_rows = scratch("hvs_dct", (rows, cols))
     band_columns = scratch("hvs_dct_columns", (n_cols, rows))
     down_columns = scratch("hvs_dct_down", (n_cols, rows))
@@ -214,10 +222,11 @@ def _band_dct(values: np.ndarray, n_coefficients: int, axis: int) -> np.ndarray:
     return out
 
 
-def _band_idct_rows(band: np.ndarray, length: int) -> np.ndarray:
+def _band_idct_rows(band: np.ndarray, length: int, scratch: _Scratch, tag: str) -> np.ndarray:
     """A^T band for a (P, n_coefficients, cols) stack of DCT-II coefficients
     down the columns, A the band-limited basis of :func:`_dct_basis`: the
-    inverse transform down the columns, (P, length, cols) float32.
+    inverse transform down the columns, (P, length, cols) float32, in the work
+    array of ``scratch`` named by ``tag`` (valid until the next call with it).
 
     Folded as in :func:`_band_dct`: with E from the even-k rows and O from the
     odd-k rows on the first half of the samples, sample m is E + O and sample
@@ -225,9 +234,12 @@ def _band_idct_rows(band: np.ndarray, length: int) -> np.ndarray:
     """
     even, odd, middle = _folded_basis(length, band.shape[1])
     half = length // 2
-    from_even = np.matmul(even.T, band[:, 0::2])
-    from_odd = np.matmul(odd.T, band[:, 1::2])
-    out = np.empty((band.shape[0], length, band.shape[2]), np.float32)
+    n_planes, _, n_cols = band.shape
+    from_even = np.matmul(even.T, band[:, 0::2],
+                          out=scratch("idct_from_even", (n_planes, even.shape[1], n_cols)))
+    from_odd = np.matmul(odd.T, band[:, 1::2],
+                         out=scratch("idct_from_odd", (n_planes, odd.shape[1], n_cols)))
+    out = scratch(f"idct_rows_{tag}", (n_planes, length, n_cols))
     np.add(from_even, from_odd, out=out[:, :half])
     np.subtract(from_even, from_odd, out=out[:, : length - half - 1 : -1])
     if middle.size:

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _thread_scratch
+
 #: Side of a tile in pixels.
 TILE_SIDE_PX = 256
 
@@ -146,16 +148,33 @@ class _Screening:
         # A strided view, not a copy: OpenCV takes any row step.
         sample = image[::_SCREEN_ROW_STEP]
         channels = sample.shape[2] if sample.ndim == 3 else 1
-        planes = cv2.split(sample) if channels == 3 else [np.ascontiguousarray(sample)]
+        # The planes go into the thread's reused work arrays: fresh ones cost
+        # their first-touch page faults, about 3 us a page here (a 12 MP
+        # photo's screening touched some 1,900 new pages per call).
+        scratch = _thread_scratch()
+        shape = sample.shape[:2]
+        if channels == 3:
+            planes = cv2.split(sample, [scratch(f"screen_plane{k}", shape, np.uint8)
+                                        for k in range(3)])
+        else:
+            planes = [scratch("screen_plane0", shape, np.uint8)]
+            np.copyto(planes[0], sample)
         # A channel >= CLIP_HIGH_LEVEL, or all channels <= CLIP_LOW_LEVEL: both
         # depend on the brightest channel only, so one look-up of it gives both.
-        brightest = planes[0] if channels == 1 else cv2.max(cv2.max(planes[0], planes[1]),
-                                                             planes[2])
-        clipped = cv2.LUT(brightest, _CLIPPED_LEVEL)
+        if channels == 1:
+            brightest = planes[0]
+        else:
+            brightest = cv2.max(planes[0], planes[1], dst=scratch("screen_brightest", shape,
+                                                                  np.uint8))
+            cv2.max(brightest, planes[2], dst=brightest)
+        clipped = cv2.LUT(brightest, _CLIPPED_LEVEL,
+                          dst=scratch("screen_clipped", shape, np.uint8))
         green = planes[1] if channels == 3 else planes[0]
         # Squares of 8-bit levels summed over at most 16 rows are exact in float32.
-        squares = cv2.multiply(green, green, dtype=cv2.CV_32F)
-        steps = cv2.absdiff(green[:, 1:], green[:, :-1])
+        squares = cv2.multiply(green, green, dst=scratch("screen_squares", shape),
+                               dtype=cv2.CV_32F)
+        steps = cv2.absdiff(green[:, 1:], green[:, :-1],
+                            dst=scratch("screen_steps", (shape[0], shape[1] - 1), np.uint8))
         self._band = {row: index for index, row in enumerate(row_starts)}
         first = [-(-row // _SCREEN_ROW_STEP) for row in row_starts]  # first sampled row
         last = [-(-(row + rows) // _SCREEN_ROW_STEP) for row in row_starts]
