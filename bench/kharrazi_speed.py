@@ -14,13 +14,19 @@ bench imports the ``worker/analysis/kharrazi`` package of git revision
   code paths) for images of at most 1 MP.  Reported: the largest relative change
   of each statistic (``|new - old| / |old|``, 0 where both are 0), where the
   largest one is, and whether all stay within 1e-9;
-- **speed**: per photo, one process, one thread (OpenCV and BLAS limited),
+- **speed** (measured first, while the process's memory is a fresh worker's):
+  per photo, one process, one thread (OpenCV and BLAS limited),
   ``--repeats`` rounds of a bare ``cv2.imdecode`` (colour, EXIF orientation not
   applied), the old and the new ``compute_kharrazi`` on the decoded image,
   interleaved, the old and new taken in alternating order (the one run second
   finds the tiles in cache).  Reported: best and median process CPU of each,
   their ratios to the decode (best over best), new over old (best over best)
-  and the spread of the per-round new/old ratios.  Photos: the real Canon
+  and the spread of the per-round new/old ratios, and the minor page faults
+  per call (a fresh work array costs about 3 us a page here).  Then, as in a
+  worker, half as many rounds of the old and new call each preceded by the
+  file's whole analysis (``image_analysis.analyze_bytes``), which leaves the
+  memory allocator as a worker has it: their best and median times and page
+  faults (``worker_like``).  Photos: the real Canon
   PowerShot G2 1600x1200 and Pixel 5 4032x3024 of the corpus, the first
   realdev Canon A10 (640x480), Nikon E4200 (2272x1704) and Xiaomi Redmi 4
   (4160x2340), and the first simulated 1600x1200 and 4032x3024 (the photos of
@@ -38,6 +44,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import tempfile
 import time
@@ -49,7 +56,7 @@ from threadpoolctl import threadpool_limits
 
 from baseline_code import load_package
 from kharrazi_profile import REAL_PHOTOS, first_jpeg, simulated
-from lensprint.worker.analysis import imagefile
+from lensprint.worker.analysis import image_analysis, imagefile
 from lensprint.worker.analysis.errors import AnalysisError
 from lensprint.worker.analysis.kharrazi import (
     FEATURE_NAMES,
@@ -125,6 +132,28 @@ def _same_values(baseline, images) -> dict:
     }
 
 
+def _minor_faults() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
+
+def _rounds(functions: dict, first: tuple[str, ...], pair: tuple[str, str], repeats: int,
+            before=None) -> tuple[dict, dict]:
+    """Process CPU seconds and minor page faults of each call, ``repeats`` rounds of
+    the ``first`` functions and then the ``pair`` in alternating order;
+    ``before()`` runs ahead of each call when given."""
+    times = {name: [] for name in functions}
+    faults = {name: [] for name in functions}
+    for round_ in range(repeats):
+        for name in first + (pair if round_ % 2 == 0 else pair[::-1]):
+            if before is not None:
+                before()
+            start_faults, start = _minor_faults(), time.process_time()
+            functions[name]()
+            times[name].append(time.process_time() - start)
+            faults[name].append(_minor_faults() - start_faults)
+    return times, faults
+
+
 def _timed(baseline, path: Path, repeats: int) -> dict:
     data = path.read_bytes()
     buffer = np.frombuffer(data, np.uint8)
@@ -135,14 +164,14 @@ def _timed(baseline, path: Path, repeats: int) -> dict:
                  "new": lambda: compute_kharrazi(rgb)}
     for function in functions.values():
         function()  # warm the caches (bases, scratch buffers)
-    times = {name: [] for name in functions}
-    for round_ in range(repeats):
-        for name in ("imdecode", "old", "new") if round_ % 2 == 0 else ("imdecode", "new", "old"):
-            start = time.process_time()
-            functions[name]()
-            times[name].append(time.process_time() - start)
+    times, faults = _rounds(functions, ("imdecode",), ("old", "new"), repeats)
     best = {name: min(values) * 1e3 for name, values in times.items()}
     per_round = [n / o for n, o in zip(times["new"], times["old"], strict=True)]
+    # As in a worker: the file's whole analysis (decode, distortion, ...) runs
+    # before each call, so the allocator's state is a worker's, not a loop's.
+    worker_times, worker_faults = _rounds(
+        {"old": functions["old"], "new": functions["new"]}, (), ("old", "new"),
+        max(2, repeats // 2), before=lambda: image_analysis.analyze_bytes(data))
     return {
         "width": rgb.shape[1], "height": rgb.shape[0],
         "best_ms": best,
@@ -152,6 +181,15 @@ def _timed(baseline, path: Path, repeats: int) -> dict:
         "new_over_old_best": best["new"] / best["old"],
         "new_over_old_per_round": {"median": statistics.median(per_round),
                                    "min": min(per_round), "max": max(per_round)},
+        "minor_page_faults_per_call_median": {
+            name: statistics.median(values) for name, values in faults.items()},
+        "worker_like": {
+            "best_ms": {name: min(values) * 1e3 for name, values in worker_times.items()},
+            "median_ms": {name: statistics.median(values) * 1e3
+                          for name, values in worker_times.items()},
+            "minor_page_faults_per_call_median": {
+                name: statistics.median(values) for name, values in worker_faults.items()},
+        },
     }
 
 
@@ -188,11 +226,7 @@ def main() -> None:
                           else path.name), image
             yield from _synthetic().items()
 
-        same = _same_values(baseline, images())
-        same["undecodable_files"] = undecodable
-        print(f"same values: {same['vectors_compared']} vectors, largest relative change "
-              f"{same['max_relative_change']:.2g} at {same['at']}; within 1e-9: "
-              f"{same['within_1e-9']}", flush=True)
+        # Timed first, while the process's memory is still a fresh worker's.
         speed = {}
         for name, path in timed_paths.items():
             speed[name] = entry = _timed(baseline, path, args.repeats)
@@ -202,6 +236,17 @@ def main() -> None:
                   f"new {entry['best_ms']['new']:6.1f} ms ({entry['new_ratio_to_imdecode']:5.2f}x)"
                   f" | new/old {entry['new_over_old_best']:.3f} (per round {spread['min']:.3f}-"
                   f"{spread['max']:.3f}, median {spread['median']:.3f})", flush=True)
+            worker = entry["worker_like"]
+            print(f"  worker-like: old {worker['best_ms']['old']:6.1f} ms, "
+                  f"{worker['minor_page_faults_per_call_median']['old']:.0f} page faults | new "
+                  f"{worker['best_ms']['new']:6.1f} ms, "
+                  f"{worker['minor_page_faults_per_call_median']['new']:.0f} page faults",
+                  flush=True)
+        same = _same_values(baseline, images())
+        same["undecodable_files"] = undecodable
+        print(f"same values: {same['vectors_compared']} vectors, largest relative change "
+              f"{same['max_relative_change']:.2g} at {same['at']}; within 1e-9: "
+              f"{same['within_1e-9']}", flush=True)
     RESULTS.write_text(json.dumps({
         "kharrazi_version": KHARRAZI_VERSION, "baseline": args.baseline,
         "repeats": args.repeats, "same_values": same, "speed": speed,

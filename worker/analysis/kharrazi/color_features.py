@@ -18,6 +18,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _thread_scratch
+
 #: Floor on a channel's mean square value (levels^2) in the energy ratios: the
 #: energy of a channel whose every pixel is half a quantisation step.  Any 8-bit
 #: channel with a quarter or more of its pixels above zero exceeds it, so real
@@ -130,12 +132,18 @@ def _step_pair_sums(pairs) -> tuple[int, float]:
     """Over (first, second) pairs of equally shaped uint8 arrays: how many pixels
     differ by exactly 1 from their partner, and the sum of the lower values."""
     # Exact integer sums with SIMD element-wise passes; no histogram needed.
+    # The work arrays are the thread's reused ones (no first-touch page faults).
+    scratch = _thread_scratch()
     n_pairs = 0
     lower_sum = 0.0
     for first, second in pairs:
-        step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_EQ)
+        difference = cv2.absdiff(first, second,
+                                 dst=scratch("pair_difference", first.shape, np.uint8))
+        step = cv2.compare(difference, 1, cv2.CMP_EQ,
+                           dst=scratch("pair_step", first.shape, np.uint8))
         n_pairs += cv2.countNonZero(step)
-        lower_sum += cv2.sumElems(cv2.bitwise_and(cv2.min(first, second), step))[0]
+        lower = cv2.min(first, second, dst=difference)
+        lower_sum += cv2.sumElems(cv2.bitwise_and(lower, step, dst=lower))[0]
     return n_pairs, lower_sum
 
 
@@ -175,12 +183,23 @@ def haar_detail_mean_abs_level(plane: np.ndarray) -> list[float]:
     # and c, d the bottom pixels of a 2x2 block: cH = (a+b) - (c+d),
     # cV = (a+c) - (b+d), cD = (a-b) - (c-d), each sum of |.| one cv2.norm of
     # a difference of int16 images.
-    even, odd = cv2.split(x.reshape(rows, cols // 2, 2))
+    # The work arrays are the thread's reused ones (no first-touch page faults).
+    scratch = _thread_scratch()
+    half_shape = (rows, cols // 2)
+    even, odd = cv2.split(x.reshape(rows, cols // 2, 2),
+                          [scratch("haar_even", half_shape, np.uint8),
+                           scratch("haar_odd", half_shape, np.uint8)])
     a, b, c, d = even[0::2], odd[0::2], even[1::2], odd[1::2]
+    band_shape = (rows // 2, cols // 2)
+
+    def combined(operation, first, second, name):
+        return operation(first, second, dst=scratch(name, band_shape, np.int16),
+                         dtype=cv2.CV_16S)
+
     pairs = (
-        (cv2.add(a, b, dtype=cv2.CV_16S), cv2.add(c, d, dtype=cv2.CV_16S)),  # horizontal (cH)
-        (cv2.add(a, c, dtype=cv2.CV_16S), cv2.add(b, d, dtype=cv2.CV_16S)),  # vertical (cV)
-        (cv2.subtract(a, b, dtype=cv2.CV_16S), cv2.subtract(c, d, dtype=cv2.CV_16S)),  # diagonal
+        (combined(cv2.add, a, b, "haar_h0"), combined(cv2.add, c, d, "haar_h1")),  # cH
+        (combined(cv2.add, a, c, "haar_v0"), combined(cv2.add, b, d, "haar_v1")),  # cV
+        (combined(cv2.subtract, a, b, "haar_d0"), combined(cv2.subtract, c, d, "haar_d1")),  # cD
     )
     n_coefficients = (rows // 2) * (cols // 2)
     # The orthonormal Haar filters carry 1/sqrt(2) per pass: 1/2 in total.
