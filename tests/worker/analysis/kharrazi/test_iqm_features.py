@@ -65,3 +65,18 @@ def test_band_coefficients_match_the_dct_basis_products(shape):
     expected = row_basis @ planes.astype(np.float64) @ col_basis.T
     got = iqm_hvs._band_coefficients(planes, n_rows, n_cols, scratch_buffers._Scratch())
     np.testing.assert_allclose(got, expected, atol=2e-6 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("shape", [(256, 256), (40, 64), (480, 640)])
+def test_even_band_coefficients_are_opencvs_2d_dct_bit_for_bit(shape):
+    # The band comes from cv2.dct along the rows and then down the band's
+    # columns only; that is kharrazi-3's value only while OpenCV's 2-D DCT is
+    # those two passes, which this pins.
+    import cv2
+
+    rng = np.random.default_rng(7)
+    planes = rng.integers(0, 256, (3, *shape)).astype(np.float32)
+    n_rows, n_cols = min(shape[0], iqm_hvs.HVS_BAND_LIMIT), min(shape[1], iqm_hvs.HVS_BAND_LIMIT)
+    got = iqm_hvs._band_coefficients(planes, n_rows, n_cols, scratch_buffers._Scratch())
+    expected = np.stack([cv2.dct(plane)[:n_rows, :n_cols] for plane in planes])
+    np.testing.assert_array_equal(got, expected)

@@ -168,3 +168,26 @@ def test_batched_tiles_give_the_values_of_the_per_tile_code_on_a_real_photo():
     rgb = decode_image(REAL_PHOTO.read_bytes()).rgb
     assert len(select_tiles(rgb).corners) == 6
     np.testing.assert_allclose(compute_kharrazi(rgb).as_vector(), KHARRAZI_3_FD7, rtol=1e-5)
+
+
+@pytest.mark.parametrize("tile_rows", [2, 7, 64])
+def test_neighbour_pairs_of_stacked_tiles_add_up_the_tiles_own(tile_rows):
+    from lensprint.worker.analysis.kharrazi.color_features import neighbour_pair_sums
+
+    # Few levels, so value-1 steps are common inside the tiles and across the seams.
+    tiles = [np.random.default_rng(seed).integers(50, 54, (tile_rows, 37), dtype=np.uint8)
+             for seed in range(5)]
+    own = [neighbour_pair_sums(tile) for tile in tiles]
+    stacked = neighbour_pair_sums(np.concatenate(tiles), tile_rows)
+    assert stacked == (sum(n for n, _ in own), sum(s for _, s in own))
+
+
+def test_repeated_calls_of_other_sizes_leave_the_values_unchanged():
+    # The tile stack, the screening planes and the HVS arrays are reused work
+    # arrays: a call on another photo in between must not show through.
+    rng = np.random.default_rng(8)
+    image = _photo_like(rng, 900, 1300)
+    first = compute_kharrazi(image).as_vector()
+    compute_kharrazi(_photo_like(rng, 1500, 700))
+    compute_kharrazi(_photo_like(rng, 300, 300)[:, :, 0])
+    np.testing.assert_array_equal(compute_kharrazi(image).as_vector(), first)
