@@ -18,6 +18,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _thread_scratch
+
 #: Floor on a channel's mean square value (levels^2) in the energy ratios: the
 #: energy of a channel whose every pixel is half a quantisation step.  Any 8-bit
 #: channel with a quarter or more of its pixels above zero exceeds it, so real
@@ -44,15 +46,26 @@ def pearson_correlation(a: np.ndarray, b: np.ndarray) -> float:
     value returned then is 1.0 if the planes are identical (the greyscale case)
     and 0.0 otherwise, never NaN.
     """
+    return _correlation(a, b, _plane_moments(a), _plane_moments(b))
+
+
+def _plane_moments(plane: np.ndarray) -> tuple[int, int]:
+    """A plane's sum and sum of squares, as exact integers."""
     # Every sum is an integer below 2**53; the moments are then formed with
     # Python integers, so nothing is lost to cancellation.  cv2.norm's L2SQR
     # comes back a hair off the integer (64033199.99999999), hence round(), not
     # int(): truncation made a constant plane's variance negative (kharrazi-1).
+    return round(cv2.sumElems(plane)[0]), round(cv2.norm(plane, cv2.NORM_L2SQR))
+
+
+def _correlation(a: np.ndarray, b: np.ndarray, moments_a: tuple[int, int],
+                 moments_b: tuple[int, int]) -> float:
+    """:func:`pearson_correlation` from the planes' :func:`_plane_moments`."""
     n = a.size
-    sum_a, sum_b = round(cv2.sumElems(a)[0]), round(cv2.sumElems(b)[0])
+    (sum_a, square_a), (sum_b, square_b) = moments_a, moments_b
     sum_ab = round(cv2.sumElems(cv2.multiply(a, b, dtype=cv2.CV_32S))[0])
-    n2_var_a = n * round(cv2.norm(a, cv2.NORM_L2SQR)) - sum_a * sum_a
-    n2_var_b = n * round(cv2.norm(b, cv2.NORM_L2SQR)) - sum_b * sum_b
+    n2_var_a = n * square_a - sum_a * sum_a
+    n2_var_b = n * square_b - sum_b * sum_b
     if n2_var_a == 0 or n2_var_b == 0:
         return 1.0 if np.array_equal(a, b) else 0.0
     n2_cov = n * sum_ab - sum_a * sum_b
@@ -65,13 +78,11 @@ def channel_pair_correlations(planes: Sequence[np.ndarray]) -> list[float]:
 
     Kharrazi et al. use them because colour filter array interpolation
     correlates the channels, differently for each camera's demosaicing.
+    Each channel's sums are taken once for its two pairs.
     """
-    red, green, blue = planes
-    return [
-        pearson_correlation(red, green),
-        pearson_correlation(red, blue),
-        pearson_correlation(green, blue),
-    ]
+    moments = [_plane_moments(plane) for plane in planes]
+    return [_correlation(planes[i], planes[j], moments[i], moments[j])
+            for i, j in ((0, 1), (0, 2), (1, 2))]
 
 
 def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
@@ -97,17 +108,42 @@ def neighbour_distribution_centroid_level(plane: np.ndarray) -> float:
     return lower_sum / n_pairs + 0.5
 
 
-def neighbour_pair_sums(plane: np.ndarray) -> tuple[int, float]:
+def neighbour_pair_sums(plane: np.ndarray, tile_rows: int | None = None) -> tuple[int, float]:
     """The number of 4-connected neighbour pairs of one plane whose values differ
     by exactly 1, and the sum of the lower value over those pairs (the two sums of
-    :func:`neighbour_distribution_centroid_level`, which add up over tiles)."""
+    :func:`neighbour_distribution_centroid_level`, which add up over tiles).
+
+    With ``tile_rows``, the plane is tiles of that many rows stacked top to
+    bottom and the vertical pairs across their borders are left out: the sums
+    are those of the tiles added up (exact integers either way), from passes
+    over the whole stack instead of one set per tile.
+    """
+    n_pairs, lower_sum = _step_pair_sums(((plane[:, :-1], plane[:, 1:]),
+                                          (plane[:-1, :], plane[1:, :])))
+    if tile_rows is not None and plane.shape[0] > tile_rows:
+        borders = np.arange(tile_rows, plane.shape[0], tile_rows)
+        across, across_sum = _step_pair_sums(((plane[borders - 1], plane[borders]),))
+        n_pairs -= across
+        lower_sum -= across_sum
+    return n_pairs, lower_sum
+
+
+def _step_pair_sums(pairs) -> tuple[int, float]:
+    """Over (first, second) pairs of equally shaped uint8 arrays: how many pixels
+    differ by exactly 1 from their partner, and the sum of the lower values."""
     # Exact integer sums with SIMD element-wise passes; no histogram needed.
+    # The work arrays are the thread's reused ones (no first-touch page faults).
+    scratch = _thread_scratch()
     n_pairs = 0
     lower_sum = 0.0
-    for first, second in ((plane[:, :-1], plane[:, 1:]), (plane[:-1, :], plane[1:, :])):
-        step = cv2.compare(cv2.absdiff(first, second), 1, cv2.CMP_EQ)
+    for first, second in pairs:
+        difference = cv2.absdiff(first, second,
+                                 dst=scratch("pair_difference", first.shape, np.uint8))
+        step = cv2.compare(difference, 1, cv2.CMP_EQ,
+                           dst=scratch("pair_step", first.shape, np.uint8))
         n_pairs += cv2.countNonZero(step)
-        lower_sum += cv2.sumElems(cv2.bitwise_and(cv2.min(first, second), step))[0]
+        lower = cv2.min(first, second, dst=difference)
+        lower_sum += cv2.sumElems(cv2.bitwise_and(lower, step, dst=lower))[0]
     return n_pairs, lower_sum
 
 
@@ -147,12 +183,23 @@ def haar_detail_mean_abs_level(plane: np.ndarray) -> list[float]:
     # and c, d the bottom pixels of a 2x2 block: cH = (a+b) - (c+d),
     # cV = (a+c) - (b+d), cD = (a-b) - (c-d), each sum of |.| one cv2.norm of
     # a difference of int16 images.
-    even, odd = cv2.split(x.reshape(rows, cols // 2, 2))
+    # The work arrays are the thread's reused ones (no first-touch page faults).
+    scratch = _thread_scratch()
+    half_shape = (rows, cols // 2)
+    even, odd = cv2.split(x.reshape(rows, cols // 2, 2),
+                          [scratch("haar_even", half_shape, np.uint8),
+                           scratch("haar_odd", half_shape, np.uint8)])
     a, b, c, d = even[0::2], odd[0::2], even[1::2], odd[1::2]
+    band_shape = (rows // 2, cols // 2)
+
+    def combined(operation, first, second, name):
+        return operation(first, second, dst=scratch(name, band_shape, np.int16),
+                         dtype=cv2.CV_16S)
+
     pairs = (
-        (cv2.add(a, b, dtype=cv2.CV_16S), cv2.add(c, d, dtype=cv2.CV_16S)),  # horizontal (cH)
-        (cv2.add(a, c, dtype=cv2.CV_16S), cv2.add(b, d, dtype=cv2.CV_16S)),  # vertical (cV)
-        (cv2.subtract(a, b, dtype=cv2.CV_16S), cv2.subtract(c, d, dtype=cv2.CV_16S)),  # diagonal
+        (combined(cv2.add, a, b, "haar_h0"), combined(cv2.add, c, d, "haar_h1")),  # cH
+        (combined(cv2.add, a, c, "haar_v0"), combined(cv2.add, b, d, "haar_v1")),  # cV
+        (combined(cv2.subtract, a, b, "haar_d0"), combined(cv2.subtract, c, d, "haar_d1")),  # cD
     )
     n_coefficients = (rows // 2) * (cols // 2)
     # The orthonormal Haar filters carry 1/sqrt(2) per pass: 1/2 in total.

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from lensprint.worker.analysis.kharrazi.scratch_buffers import _thread_scratch
+
 #: Side of a tile in pixels.
 TILE_SIDE_PX = 256
 
@@ -146,43 +148,65 @@ class _Screening:
         # A strided view, not a copy: OpenCV takes any row step.
         sample = image[::_SCREEN_ROW_STEP]
         channels = sample.shape[2] if sample.ndim == 3 else 1
-        planes = cv2.split(sample) if channels == 3 else [np.ascontiguousarray(sample)]
+        # The planes go into the thread's reused work arrays: fresh ones cost
+        # their first-touch page faults, about 3 us a page here (a 12 MP
+        # photo's screening touched some 1,900 new pages per call).
+        scratch = _thread_scratch()
+        shape = sample.shape[:2]
+        if channels == 3:
+            planes = cv2.split(sample, [scratch(f"screen_plane{k}", shape, np.uint8)
+                                        for k in range(3)])
+        else:
+            planes = [scratch("screen_plane0", shape, np.uint8)]
+            np.copyto(planes[0], sample)
         # A channel >= CLIP_HIGH_LEVEL, or all channels <= CLIP_LOW_LEVEL: both
         # depend on the brightest channel only, so one look-up of it gives both.
-        brightest = planes[0] if channels == 1 else cv2.max(cv2.max(planes[0], planes[1]),
-                                                             planes[2])
-        clipped = cv2.LUT(brightest, _CLIPPED_LEVEL)
+        if channels == 1:
+            brightest = planes[0]
+        else:
+            brightest = cv2.max(planes[0], planes[1], dst=scratch("screen_brightest", shape,
+                                                                  np.uint8))
+            cv2.max(brightest, planes[2], dst=brightest)
+        clipped = cv2.LUT(brightest, _CLIPPED_LEVEL,
+                          dst=scratch("screen_clipped", shape, np.uint8))
         green = planes[1] if channels == 3 else planes[0]
         # Squares of 8-bit levels summed over at most 16 rows are exact in float32.
-        squares = cv2.multiply(green, green, dtype=cv2.CV_32F)
-        steps = cv2.absdiff(green[:, 1:], green[:, :-1])
+        squares = cv2.multiply(green, green, dst=scratch("screen_squares", shape),
+                               dtype=cv2.CV_32F)
+        steps = cv2.absdiff(green[:, 1:], green[:, :-1],
+                            dst=scratch("screen_steps", (shape[0], shape[1] - 1), np.uint8))
         self._band = {row: index for index, row in enumerate(row_starts)}
-        self._sampled_rows = []
-        tables = []
-        for row in row_starts:
-            r0 = -(-row // _SCREEN_ROW_STEP)  # first sampled row in the band
-            r1 = -(-(row + rows) // _SCREEN_ROW_STEP)
-            self._sampled_rows.append(r1 - r0)
-            # float64 running sums of integers: exact.
-            tables.append([np.concatenate(([0.0], np.cumsum(
-                cv2.reduce(plane[r0:r1], 0, cv2.REDUCE_SUM, dtype=cv2.CV_64F)[0])))
-                for plane in (clipped, green, squares, steps)])
+        first = [-(-row // _SCREEN_ROW_STEP) for row in row_starts]  # first sampled row
+        last = [-(-(row + rows) // _SCREEN_ROW_STEP) for row in row_starts]
+        self._sampled_rows = np.subtract(last, first)
         self._clipped, self._sum, self._square, self._step = (
-            [table[k] for table in tables] for k in range(4))
+            self._band_tables(plane, first, last) for plane in (clipped, green, squares, steps))
+
+    @staticmethod
+    def _band_tables(plane: np.ndarray, first: list[int], last: list[int]) -> np.ndarray:
+        """(bands, columns + 1): per band, the running sums along the columns of
+        its sampled rows' column sums, with a leading 0 (float64 sums of
+        integers: exact).  All bands' running sums in one call."""
+        sums = np.empty((len(first), plane.shape[1]))
+        for band, (r0, r1) in enumerate(zip(first, last, strict=True)):
+            cv2.reduce(plane[r0:r1], 0, cv2.REDUCE_SUM, dst=sums[band:band + 1],
+                       dtype=cv2.CV_64F)
+        tables = np.zeros((len(first), plane.shape[1] + 1))
+        np.cumsum(sums, axis=1, out=tables[:, 1:])
+        return tables
 
     def statistics(self, corners: list[tuple[int, int]], rows: int,
                    cols: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(clipped, flat, focus measure) of the tiles of that size at ``corners``
         (row, col), as three arrays in the order of the corners; the corners'
         rows must be among the ``row_starts`` given at construction."""
-        bands = [self._band[row] for row, _ in corners]
+        bands = np.array([self._band[row] for row, _ in corners])
         col = np.array([c for _, c in corners])
 
-        def box(tables: list[np.ndarray], width: int) -> np.ndarray:
-            return np.array([tables[b][c + width] - tables[b][c]
-                             for b, c in zip(bands, col.tolist(), strict=True)])
+        def box(tables: np.ndarray, width: int) -> np.ndarray:
+            return tables[bands, col + width] - tables[bands, col]
 
-        sampled = np.array([self._sampled_rows[b] for b in bands])
+        sampled = self._sampled_rows[bands]
         n = sampled * cols
         clipped = box(self._clipped, cols) / n
         mean = box(self._sum, cols) / n
