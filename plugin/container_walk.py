@@ -26,6 +26,8 @@ from lensprint.worker.evidence.sources import (
     EwfMedia,
     corrupt_chunks_under,
     prefetch,
+    read_buffer,
+    read_into,
 )
 
 _CHUNK_BYTES = 4 << 20  # fewer TSK calls: a read crosses Python, TSK and libewf
@@ -128,21 +130,25 @@ class _Budget:
     exceeded: str | None = None
     # Files whose bytes lie (partly) in EWF chunks read as zeros.
     over_corrupt_chunks: list[str] = field(default_factory=list)
+    # Every file of the walk is read through this one buffer.
+    buffer: memoryview = field(default_factory=lambda: read_buffer(_CHUNK_BYTES))
 
 
-def _hash_member(member: Member, source: ByteSource) -> tuple[str, bytes, list[int]]:
+def _hash_member(member: Member, source: ByteSource,
+                 buffer: memoryview) -> tuple[str, bytes, list[int]]:
     """(sha256 of the bytes as read from ``member.open()``'s ``source``, their head,
-    media offsets of corrupt EWF chunks under them)."""
+    media offsets of corrupt EWF chunks under them); read through ``buffer``, which
+    the walk reuses for every file (no fresh allocation, no joined copy per read)."""
     digest = hashlib.sha256()
     head, offset = b"", 0
     while offset < member.size:
-        chunk = source.read_at(offset, min(_CHUNK_BYTES, member.size - offset))
-        if not chunk:
+        count = read_into(source, offset, buffer[:min(len(buffer), member.size - offset)])
+        if not count:
             raise OSError(f"only {offset} of {member.size} bytes readable")
         if offset == 0:
-            head = chunk[:sniff.HEAD_BYTES]
-        digest.update(chunk)
-        offset += len(chunk)
+            head = bytes(buffer[:min(count, sniff.HEAD_BYTES)])
+        digest.update(buffer[:count])
+        offset += count
     return digest.hexdigest(), head, corrupt_chunks_under(source, 0, member.size)
 
 
@@ -275,7 +281,7 @@ def _member_events(member: Member, source: ByteSource | None, prefix: str, depth
                    budget: _Budget) -> Iterator[Event]:
     path = inside(prefix, member.inner_path)
     try:
-        sha256, head, corrupt = _hash_member(member, source or member.open())
+        sha256, head, corrupt = _hash_member(member, source or member.open(), budget.buffer)
     except (OSError, ContainerError) as exc:
         code = "deleted_unreadable" if member.deleted else "read_failed"
         yield FoundPath(path, code, f"cannot read inside its container: {exc}")

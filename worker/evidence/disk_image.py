@@ -23,6 +23,7 @@ from lensprint.worker.evidence.sources import (
     Slice,
     corrupt_chunks_under,
     prefetch,
+    read_into,
 )
 
 # TSK's virtual entries: files it makes up ($MBR, $FAT1) and the orphan folder,
@@ -138,6 +139,8 @@ class _FileSource:
 
     def _data_runs(self) -> list[tuple[int, int, int]]:
         """(byte offset in the file, byte offset in the file system, bytes) per run."""
+        if self._runs is None and self._plain is not None:
+            self._runs = self._plain  # the same runs, already listed
         if self._runs is None:
             self._runs = [(first, addr, count) for _, _, runs in self._data_attributes()
                           for first, addr, count, flags in runs if not flags & _NO_BLOCKS]
@@ -169,6 +172,22 @@ class _FileSource:
             return self._file.read_random(offset, length)
         except OSError as exc:
             raise OSError(f"TSK cannot read at {offset}: {exc}") from None
+
+    def read_into(self, offset: int, buffer: memoryview) -> int:
+        """:func:`read_into` for the file: plain runs are read into ``buffer`` from
+        the volume, anything else through TSK."""
+        length = max(0, min(len(buffer), self.size - offset))
+        if not length or self._plain is None:
+            data = self.read_at(offset, length) if length else b""
+            buffer[:len(data)] = data
+            return len(data)
+        done = 0
+        for at, stop in _volume_spans(self._plain, offset, offset + length):
+            count = read_into(self._volume, at, buffer[done:done + stop - at])
+            done += count
+            if count < stop - at:
+                break
+        return done
 
     def _read_runs(self, start: int, end: int) -> bytes:
         parts = [self._volume.read_at(at, stop - at)

@@ -49,6 +49,11 @@ _TABLE_HEADER = struct.Struct("<I4xQ4xI")  # entries, base offset, Adler-32
 _MAX_SECTIONS = 1 << 20  # per segment: a chain longer than this is a loop
 _CACHED_TABLES = 8  # entry arrays kept (≤ 256 KiB each), so memory stays flat
 _COMPRESSED = 1 << 31
+_RUN_BYTES = 4 << 20  # the most stored bytes one pread takes
+
+# (media bytes or None, the stored bytes failed a checksum); libdeflate gives a
+# bytearray, a stored chunk is a view of the bytes read from its segment.
+Chunk = tuple[bytearray | memoryview | None, bool]
 
 
 class UnsupportedLayoutError(Exception):
@@ -192,12 +197,27 @@ class EwfChunks:
     def stored_span(self, index: int) -> tuple[int, int, int, bool] | None:
         """Where chunk ``index`` is stored: (segment index, start, end, compressed),
         or None when its table fails its checksum or the span is implausible."""
-        table_index = bisect_right(self._starts, index) - 1
-        table = self._tables[table_index]
-        entries = self._table_entries(table_index)
-        if entries is None:
-            return None
-        position = index - table.first_chunk
+        return self._spans(index, index)[0]
+
+    def _spans(self, first: int, last: int) -> list[tuple[int, int, int, bool] | None]:
+        """:meth:`stored_span` of chunks ``first`` … ``last``, one table look-up per table."""
+        spans: list[tuple[int, int, int, bool] | None] = []
+        index = first
+        while index <= last:
+            table_index = bisect_right(self._starts, index) - 1
+            table = self._tables[table_index]
+            stop = min(last, table.first_chunk + table.count - 1)
+            entries = self._table_entries(table_index)
+            if entries is None:
+                spans += [None] * (stop - index + 1)
+            else:
+                spans += [self._span(table, entries, position) for position in
+                          range(index - table.first_chunk, stop - table.first_chunk + 1)]
+            index = stop + 1
+        return spans
+
+    def _span(self, table: _Table, entries: array,
+              position: int) -> tuple[int, int, int, bool] | None:
         entry = entries[position]
         start = table.base + (entry & ~_COMPRESSED)
         end = table.base + (entries[position + 1] & ~_COMPRESSED) \
@@ -209,20 +229,50 @@ class EwfChunks:
     def chunk(self, index: int) -> bytes | None:
         """Chunk ``index``'s media bytes, or None when its stored form fails a check
         (a failed checksum is kept in ``failed_checksums``)."""
-        data, failed = self.read_chunk(index)
+        (data, failed), = self.read_chunks(index, index)
         if failed:
             self.failed_checksums.add(index)
-        return data
+        return None if data is None else bytes(data)
 
-    def read_chunk(self, index: int) -> tuple[bytes | None, bool]:
-        """(chunk ``index``'s media bytes or None, whether its stored bytes failed
-        their checksum). Records nothing, so any thread may call it."""
-        span = self.stored_span(index)
-        if span is None:
-            return None, False
-        segment, start, end, compressed = span
-        stored = os.pread(self._fds[segment], end - start, start)
-        want = self.expected_size(index)
+    def read_chunks(self, first: int, last: int) -> list[Chunk]:
+        """(media bytes or None, whether the stored bytes failed their checksum) of
+        chunks ``first`` … ``last``. Records nothing, so any thread may call it.
+
+        A chunk ends where the next begins, so the chunks of a read lie one after
+        another in their segment: they are read with one ``pread`` per run (not one
+        per chunk) and decoded from views of it. None means libewf is to read the
+        chunk: its table fails its checksum, its span is implausible, its stored
+        bytes fail a check, or the segment read failed (libewf then says why).
+        """
+        found: list[Chunk] = []
+        run: list[tuple[int, int, int, bool]] = []  # (chunk, start, end, compressed)
+        segment = -1
+        for index, span in enumerate(self._spans(first, last), first):
+            if run and (span is None or span[0] != segment or span[1] != run[-1][2]
+                        or span[2] - run[0][1] > _RUN_BYTES):
+                found += self._decode_run(segment, run)
+                run = []
+            if span is None:
+                found.append((None, False))
+            else:
+                segment = span[0]
+                run.append((index, span[1], span[2], span[3]))
+        if run:
+            found += self._decode_run(segment, run)
+        return found
+
+    def _decode_run(self, segment: int, run: list[tuple[int, int, int, bool]]) -> list[Chunk]:
+        base = run[0][1]
+        try:
+            stored = memoryview(os.pread(self._fds[segment], run[-1][2] - base, base))
+        except OSError:
+            return [(None, False)] * len(run)
+        return [self._decode(stored[start - base:end - base], compressed,
+                             self.expected_size(index))
+                for index, start, end, compressed in run]
+
+    @staticmethod
+    def _decode(stored: memoryview, compressed: bool, want: int) -> Chunk:
         if compressed:
             try:  # checks the stream's Adler-32; trailing bytes are ignored
                 data = deflate.zlib_decompress(stored, want)
@@ -230,11 +280,11 @@ class EwfChunks:
                 return None, True
             return (data if len(data) == want else None), False
         if len(stored) < want + 4:
-            return None, False
+            return None, False  # cut short (a truncated segment)
         data = stored[:want]
-        if _adler(data) != struct.unpack_from("<I", stored, want)[0]:
+        if _adler(data) != int.from_bytes(stored[want:want + 4], "little"):
             return None, True
-        return data, False
+        return data, False  # a view of the run read: copied once, by whoever keeps it
 
     def close(self) -> None:
         for fd in self._fds:

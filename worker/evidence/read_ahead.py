@@ -11,7 +11,7 @@ read, dropped when reads move elsewhere).
 
 Memory stays flat: at most ``window`` bytes of inflated chunks are kept ahead of
 the reader, plus the read in progress. Nothing changes in what is read: a batch
-inflated ahead holds exactly what :meth:`EwfChunks.read_chunk` gives, and a
+inflated ahead holds exactly what :meth:`EwfChunks.read_chunks` gives, and a
 failed checksum is recorded only when the reader takes that chunk, as if it had
 inflated it itself.
 """
@@ -23,15 +23,13 @@ from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import CancelledError, Future, ThreadPoolExecutor
 
-from lensprint.worker.evidence.ewf_chunks import EwfChunks
+from lensprint.worker.evidence.ewf_chunks import Chunk, EwfChunks
 
 _BATCH_CHUNKS = 8  # one task: 256 KiB of 32 KiB chunks (a thread hand-off costs ~20 us)
 _WINDOW_BYTES = 4 << 20  # inflated ahead of the last read (one long read of a walk)
 _STREAM_READS = 3
 _GATE_EVERY = 16  # reads between two looks at the machine's load
 _GATE_SMOOTHING = 0.3  # weight of the newest look (the runnable count jumps about)
-
-Chunk = tuple[bytes | None, bool]  # (bytes or None, the stored bytes failed a checksum)
 
 
 def _proc_loadavg() -> str:
@@ -100,7 +98,7 @@ class ChunkReadAhead:
     Parameters
     ----------
     chunks : EwfChunks
-        Its ``read_chunk`` is called from the worker thread and the reader alike.
+        Its ``read_chunks`` is called from the worker thread and the reader alike.
     window : int
         Bytes of chunks scheduled past a sequential read, and the most one
         :meth:`prefetch` schedules; four times that may be pending at once.
@@ -160,13 +158,7 @@ class ChunkReadAhead:
         return parts
 
     def _inflate(self, low: int, high: int) -> list[Chunk]:
-        return [self._read_chunk(index) for index in range(low, high + 1)]
-
-    def _read_chunk(self, index: int) -> Chunk:
-        try:
-            return self._chunks.read_chunk(index)
-        except OSError:
-            return None, False  # a segment read failed: libewf reads it and says why
+        return self._chunks.read_chunks(low, high)
 
     def _take(self, batch: int, low: int, high: int) -> list[Chunk]:
         """Chunks ``low`` … ``high`` of ``batch``: the worker's if it has them or is at

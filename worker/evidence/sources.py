@@ -8,6 +8,7 @@ nesting (a ZIP inside a FAT partition inside an E01) needs no special case.
 from __future__ import annotations
 
 import io
+import mmap
 import os
 import re
 from collections import OrderedDict
@@ -28,6 +29,33 @@ class ByteSource(Protocol):
 
     def read_at(self, offset: int, length: int) -> bytes:
         """Up to ``length`` bytes at ``offset`` (fewer only at the end)."""
+
+
+def read_buffer(size: int) -> memoryview:
+    """A writable buffer of ``size`` bytes for :func:`read_into`, page-aligned.
+
+    The kernel copies a read into a destination that is not 64-byte aligned about
+    four times slower (measured here: 108 MB read in 46 ms into a bytearray, whose
+    data sits at 16 mod 64, against 12 ms into a page-aligned buffer), and a
+    bytearray's data is not: an anonymous mapping is.
+    """
+    return memoryview(mmap.mmap(-1, size))
+
+
+def read_into(source: ByteSource, offset: int, buffer: memoryview) -> int:
+    """Fill ``buffer`` with the bytes of ``source`` at ``offset``; the count read
+    (fewer only at the end).
+
+    A layer that offers ``read_into`` itself copies each byte once, into the
+    caller's buffer (which the caller reuses, file after file); others are read
+    with ``read_at`` and copied.
+    """
+    method = getattr(source, "read_into", None)
+    if method is not None:
+        return method(offset, buffer)
+    data = source.read_at(offset, len(buffer))
+    buffer[:len(data)] = data
+    return len(data)
 
 
 def corrupt_chunks_under(source: ByteSource, start: int = 0, end: int | None = None) -> list[int]:
@@ -94,6 +122,21 @@ class HostFiles:
             offset += len(chunk)
         return b"".join(chunks)
 
+    def read_into(self, offset: int, buffer: memoryview) -> int:
+        done, end = 0, min(offset + len(buffer), self.size)
+        while offset < end:
+            index = _segment_of(self._starts, offset)
+            segment_end = (self._starts[index + 1] if index + 1 < len(self._starts)
+                           else self.size)
+            want = min(end, segment_end) - offset
+            count = os.preadv(self._fds[index], [buffer[done:done + want]],
+                              offset - self._starts[index])
+            if not count:
+                break
+            done += count
+            offset += count
+        return done
+
     def close(self) -> None:
         for fd in self._fds:
             os.close(fd)
@@ -131,8 +174,8 @@ def split_raw_segments(path: str) -> list[str]:
     return segments or [path]
 
 
-_BLOCK_BYTES = 256 << 10
-_CACHED_BLOCKS = 32  # 8 MiB per open EWF set
+_LONG_READ = 256 << 10  # hashing, verification: read straight, not through the cache
+_CACHED_BYTES = 8 << 20  # chunks kept for short reads, per open EWF set
 
 
 class EwfIncompleteError(OSError):
@@ -157,8 +200,8 @@ class EwfMedia:
         except (OSError, RuntimeError) as exc:
             raise OSError(str(exc)) from None
         self.size = self.handle.get_media_size()
-        self._blocks: OrderedDict[int, bytes] = OrderedDict()
-        self._chunks = _chunk_reader(self.paths, self.size)
+        self._chunk_size = self.handle.get_chunk_size()
+        self._chunks = _chunk_reader(self.paths, self.size, self._chunk_size)
         # Which reader inflates the media (the bench reports it).
         self.inflater = "libdeflate" if self._chunks is not None else "libewf"
         self.read_ahead = ChunkReadAhead(self._chunks) \
@@ -166,7 +209,6 @@ class EwfMedia:
         # libewf's own checksum-error list: the chunks it read alone (EWF2, tables
         # failing their checksum, layouts the chunk reader does not place) and read
         # as zeros are known from it. None where this pyewf build does not give it.
-        self._chunk_size = self.handle.get_chunk_size()
         self._libewf_failed: set[int] = set()
         try:
             self._libewf_errors: ChecksumErrors | None = ChecksumErrors(
@@ -175,6 +217,8 @@ class EwfMedia:
             self._libewf_errors = None
         # Reads libewf served alone while its checksum errors were not readable.
         self.unchecked_reads = 0
+        self._cached: OrderedDict[int, bytes | bytearray] = OrderedDict()  # chunk -> bytes
+        self._cache_chunks = max(8, _CACHED_BYTES // self._chunk_size)
         # The media's last sector lies in the last segment: a missing or truncated
         # segment shows here, not somewhere in the middle of a walk.
         try:
@@ -188,54 +232,81 @@ class EwfMedia:
         length = max(0, min(length, self.size - offset))
         if not length:
             return b""
-        if length >= _BLOCK_BYTES:  # a long read (hashing, verification) goes straight
-            return self._read(offset, length)
-        first, last = offset // _BLOCK_BYTES, (offset + length - 1) // _BLOCK_BYTES
-        data = b"".join(self._block(index) for index in range(first, last + 1))
-        start = offset - first * _BLOCK_BYTES
-        return data[start:start + length]
-
-    def _block(self, index: int) -> bytes:
-        # TSK asks for one cluster or sector at a time; libewf inflates a whole
-        # 32 KiB chunk for each such read, so blocks of several chunks are kept.
-        block = self._blocks.get(index)
-        if block is None:
-            block = self._read(index * _BLOCK_BYTES,
-                               min(_BLOCK_BYTES, self.size - index * _BLOCK_BYTES))
-            self._blocks[index] = block
-            while len(self._blocks) > _CACHED_BLOCKS:
-                self._blocks.popitem(last=False)
-        else:
-            self._blocks.move_to_end(index)
-        return block
-
-    def _read(self, offset: int, length: int) -> bytes:
-        if self._chunks is None:
-            return self._libewf_read(offset, length)
-        size = self._chunks.chunk_size
+        size = self._chunk_size
         first, last = offset // size, (offset + length - 1) // size
-        if self.read_ahead is not None:
-            parts = self.read_ahead.read(first, last, self._chunks.failed_checksums.add)
-        else:
-            parts = [self._inline_chunk(index) for index in range(first, last + 1)]
-        for position, data in enumerate(parts):
-            if data is None:  # not vouched for by the chunk reader: libewf reads it
-                index = first + position
-                parts[position] = self._libewf_read(index * size,
-                                                    self._chunks.expected_size(index))
-        # Trim the end chunks before joining: one copy of the span, not two.
+        if length >= _LONG_READ and self._chunks is None:
+            return self._libewf_read(offset, length)  # libewf's one call, not one per chunk
+        # TSK asks for one sector, cluster or table at a time, and each reads into a
+        # whole chunk: short reads are served from the chunks last read.
+        parts = self._chunk_parts(first, last) if length >= _LONG_READ else \
+            self._cached_chunks(first, last)
+        # The end chunks trimmed as views: one copy of the span, into immutable bytes
+        # (libdeflate gives bytearrays).
         end = offset + length - last * size
+        start = offset - first * size
+        if len(parts) == 1:
+            only = parts[0]
+            if type(only) is bytes and start == 0 and end == len(only):
+                return only
+            return bytes(memoryview(only)[start:end])
         if end < len(parts[-1]):
-            parts[-1] = parts[-1][:end]
-        if offset > first * size:
-            parts[0] = parts[0][offset - first * size:]
+            parts[-1] = memoryview(parts[-1])[:end]
+        if start:
+            parts[0] = memoryview(parts[0])[start:]
         return b"".join(parts)
 
-    def _inline_chunk(self, index: int) -> bytes | None:
-        try:
-            return self._chunks.chunk(index)
-        except OSError:
-            return None  # a segment read failed: libewf gives the reason
+    def read_into(self, offset: int, buffer: memoryview) -> int:
+        """:func:`read_into` for the media: a long read copies each chunk once, into
+        ``buffer``, with no joined copy of the span."""
+        length = max(0, min(len(buffer), self.size - offset))
+        if length < _LONG_READ or self._chunks is None:
+            data = self.read_at(offset, length)
+            buffer[:len(data)] = data
+            return len(data)
+        size = self._chunk_size
+        first, last = offset // size, (offset + length - 1) // size
+        skip, done = offset - first * size, 0
+        for part in self._chunk_parts(first, last):
+            piece = memoryview(part)[skip:skip + length - done]
+            buffer[done:done + len(piece)] = piece
+            done += len(piece)
+            skip = 0
+        return done
+
+    def _cached_chunks(self, first: int, last: int) -> list[bytes | bytearray]:
+        cached = self._cached
+        missing = [index for index in range(first, last + 1) if index not in cached]
+        if missing:
+            low = missing[0]
+            for index, data in enumerate(self._chunk_parts(low, missing[-1]), low):
+                # A view would keep the whole run it was read in alive: copied.
+                cached[index] = bytes(data) if isinstance(data, memoryview) else data
+            while len(cached) > self._cache_chunks:
+                cached.popitem(last=False)
+        parts = []
+        for index in range(first, last + 1):
+            cached.move_to_end(index)
+            parts.append(cached[index])
+        return parts
+
+    def _chunk_parts(self, first: int, last: int) -> list[bytes | bytearray | memoryview]:
+        """Chunks ``first`` … ``last``: the chunk reader's, libewf's where it cannot
+        vouch for one (or reads alone), a failed checksum recorded."""
+        size = self._chunk_size
+        if self._chunks is None:  # one libewf call for the span, cut into its chunks
+            data = self._libewf_read(first * size, min((last + 1) * size, self.size) - first * size)
+            return [data[at:at + size] for at in range(0, len(data), size)]
+        if self.read_ahead is not None:
+            taken = self.read_ahead.read(first, last, self._chunks.failed_checksums.add)
+        else:
+            chunks = self._chunks.read_chunks(first, last)
+            for index, (_, failed) in enumerate(chunks, first):
+                if failed:
+                    self._chunks.failed_checksums.add(index)
+            taken = [data for data, _ in chunks]
+        return [data if data is not None else  # not vouched for: libewf reads it
+                self._libewf_read(index * size, self._chunks.expected_size(index))
+                for index, data in enumerate(taken, first)]
 
     def _failed_chunks(self) -> set[int]:
         if self._chunks is None:
@@ -271,7 +342,7 @@ class EwfMedia:
         except (OSError, RuntimeError) as exc:  # libewf's read errors are RuntimeError
             raise OSError(f"EWF read at {offset}: {_first_line(exc)}") from None
         self._note_libewf_errors()
-        return data
+        return data if isinstance(data, bytes) else bytes(data)  # pyewf may give a bytearray
 
     def _note_libewf_errors(self) -> None:
         """Add the chunks libewf's checksum-error list holds to the failed ones."""
@@ -297,12 +368,17 @@ class EwfMedia:
         self.handle.close()
 
 
-def _chunk_reader(paths: Sequence[str], media_size: int) -> EwfChunks | None:
-    """The fast chunk reader for this set, or None where libewf reads alone."""
+def _chunk_reader(paths: Sequence[str], media_size: int, chunk_size: int) -> EwfChunks | None:
+    """The fast chunk reader for this set, or None where libewf reads alone (also
+    where the volume section's chunk size is not libewf's)."""
     try:
-        return EwfChunks(paths, media_size)
+        chunks = EwfChunks(paths, media_size)
     except (UnsupportedLayoutError, OSError):
         return None
+    if chunks.chunk_size != chunk_size:
+        chunks.close()
+        return None
+    return chunks
 
 
 def _first_line(exc: BaseException) -> str:
@@ -320,6 +396,10 @@ class Slice:
     def read_at(self, offset: int, length: int) -> bytes:
         length = max(0, min(length, self.size - offset))
         return self.parent.read_at(self.start + offset, length) if length else b""
+
+    def read_into(self, offset: int, buffer: memoryview) -> int:
+        length = max(0, min(len(buffer), self.size - offset))
+        return read_into(self.parent, self.start + offset, buffer[:length]) if length else 0
 
     def corrupt_between(self, start: int, end: int) -> list[int]:
         return corrupt_chunks_under(self.parent, self.start + start, self.start + end)
