@@ -96,8 +96,10 @@ class _FileSource:
     """
 
     def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int, volume: ByteSource,
-                 deleted: bool = False) -> None:
-        self._file = fs.open_meta(inode=inode)
+                 deleted: bool = False, listed: pytsk3.File | None = None) -> None:
+        # ``listed``: the file as its directory listing gave it (the walk holds it),
+        # so that it is not looked up again by its inode.
+        self._file = listed if listed is not None else fs.open_meta(inode=inode)
         self.size = size
         self._volume, self._block = volume, int(fs.info.block_size)
         self._runs: list[tuple[int, int, int]] | None = None
@@ -329,6 +331,7 @@ class DiskImage:
         sequence) → path of each live folder) and ``files`` (file entries found)."""
         root = fs.info.root_inum
         ntfs = _is_ntfs(fs)
+        volume = self._volume_of(fs)
         seen = {root}
         walked_folders[(int(root), int(fs.open_meta(inode=root).info.meta.seq))] = prefix
         stack: list[tuple[str, int, bool, int]] = [(prefix, root, False, 0)]
@@ -367,7 +370,7 @@ class DiskImage:
                             walked_folders[(int(meta.addr), int(meta.seq))] = path
                 elif meta.type == pytsk3.TSK_FS_META_TYPE_REG:
                     files.add(int(meta.addr))
-                    yield _member(fs, path, meta, deleted, self._volume_of(fs))
+                    yield _member(fs, path, meta, deleted, volume, entry)
                 # other types: links, devices, sockets, TSK's virtual files
             stack.extend(reversed(folders))  # walked in name order
 
@@ -460,10 +463,14 @@ def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
                 claimed[block >> 3] |= 1 << (block & 7)
 
 
-def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource) -> Member:
+def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource,
+            listed: pytsk3.File | None = None) -> Member:
+    """``listed``: the allocated file's entry from its directory's listing (a deleted
+    entry is always re-opened by its inode, as its metadata may have been reused)."""
     inode, size = int(meta.addr), int(meta.size)
-    return Member(path, size, lambda: _FileSource(fs, inode, size, volume, deleted), deleted,
-                  inode)
+    listed = None if deleted else listed
+    return Member(path, size, lambda: _FileSource(fs, inode, size, volume, deleted, listed),
+                  deleted, inode)
 
 
 def _is_ntfs(fs: pytsk3.FS_Info) -> bool:

@@ -129,3 +129,46 @@ def test_a_pyewf_build_whose_layout_was_not_checked_gives_no_error_list(tmp_path
         assert _stream(handle, handle.size, 4 << 20) == card.disk.read_bytes()
     finally:
         handle.close()
+
+
+@pytest.mark.parametrize("compression", ["deflate:fast", "none"])
+def test_read_into_gives_the_bytes_of_read_at_through_every_layer(tmp_path, compression):
+    """The walk hashes files through one reused buffer (read_into): the same bytes as
+    read_at, across chunk, segment and run edges, for live and deleted files."""
+    import random
+
+    from lensprint.worker.evidence.disk_image import DiskImage
+    from lensprint.worker.evidence.members import Member
+    from lensprint.worker.evidence.sources import HostFiles, read_buffer, read_into
+
+    card = media.sd_card(tmp_path / "build")
+    e01 = media.ewf(card.disk, tmp_path / "card", compression=compression)[0]
+    disk = card.disk.read_bytes()
+    parts = []  # the raw disk split in three segments of unequal size
+    for number, (start, end) in enumerate(((0, 1_000_003), (1_000_003, 3 << 20),
+                                           (3 << 20, len(disk)))):
+        parts.append(tmp_path / f"card.{number:03d}")
+        parts[-1].write_bytes(disk[start:end])
+    buffer = read_buffer(2 << 20)
+    rng = random.Random(11)
+    live, deleted = card.expected(e01)
+    wanted = {path.split("!/", 1)[1]: data for path, data in {**live, **deleted}.items()}
+    for source in (EwfMedia([str(e01)]), HostFiles(parts)):
+        try:
+            spans = [(0, 512), (32768 - 7, 300_000), (1_000_000, 100), (len(disk) - 1000, 5000)]
+            spans += [(rng.randrange(len(disk)), rng.choice((1, 40000, 262144, 2 << 20)))
+                      for _ in range(40)]
+            for offset, length in spans:
+                count = read_into(source, offset, buffer[:length])
+                assert bytes(buffer[:count]) == disk[offset:offset + length]
+            found = 0
+            for member in DiskImage(source).walk():
+                if isinstance(member, Member) and member.inner_path in wanted:
+                    opened = member.open()
+                    count = read_into(opened, 0, buffer[:member.size])
+                    assert bytes(buffer[:count]) == opened.read_at(0, member.size) == \
+                        wanted[member.inner_path]
+                    found += 1
+            assert found == len(wanted)
+        finally:
+            source.close()
