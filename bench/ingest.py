@@ -36,6 +36,7 @@ machine's own ceiling for that work (:func:`contention_control`).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import io
 import json
 import os
@@ -505,8 +506,13 @@ def _load_now() -> list[float]:
 def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
     import subprocess
 
+    from container_profile import profile_block
+
     from lensprint.worker.evidence import integrity
+    from lensprint.worker.evidence.read_ahead import SpareCoreGate
     from lensprint.worker.evidence.sources import EwfMedia
+
+    gate = SpareCoreGate.__call__
 
     paths = sorted(p for p in folder.rglob("*") if p.is_file())
     load_before = os.getloadavg()[0]  # the others' load on the shared machine
@@ -526,9 +532,10 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     # Interleaved and repeated (best of N, fresh database each): the machine is
     # shared, and a burst of load on one side would otherwise decide the ratio.
     # "_verified" rows also recompute the image's stored MD5 (ingest's default);
-    # "_no_read_ahead" inflates on the walking thread alone (LENSPRINT_EWF_READ_AHEAD=0).
+    # "_no_read_ahead" inflates on the walking thread alone (LENSPRINT_EWF_READ_AHEAD=0);
+    # "_read_ahead_ungated" keeps the read-ahead thread on whatever the machine's load.
     runs = (("folder", folder, False), ("e01", e01, False),
-            ("e01_no_read_ahead", e01, False),
+            ("e01_no_read_ahead", e01, False), ("e01_read_ahead_ungated", e01, False),
             ("e01_uncompressed", e01_none, False), ("raw", image, False),
             ("e01_verified", e01, True), ("e01_uncompressed_verified", e01_none, True))
     timings: dict[str, float] = {}
@@ -545,12 +552,15 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             engine = make_engine(url)
             if name.endswith("_no_read_ahead"):
                 os.environ["LENSPRINT_EWF_READ_AHEAD"] = "0"
+            if name.endswith("_ungated"):
+                SpareCoreGate.__call__ = lambda self, own_busy: True
             t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
             try:
                 summary = register_paths(session_factory(engine), [source], "bench",
                                          verify_containers=verify)
             finally:
                 os.environ.pop("LENSPRINT_EWF_READ_AHEAD", None)
+                SpareCoreGate.__call__ = gate
             every[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
             main_cpu[name].append(time.thread_time() - m0)
@@ -559,6 +569,33 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             registered[name] = summary.registered
     if set(registered.values()) != {registered["folder"]}:
         raise RuntimeError(f"{label}: registered counts differ: {registered}")
+    # Where the CPU goes, phase by phase and file by file (bench/container_profile.py),
+    # beside the same runs unprofiled (best of N above). Of three profiled runs the
+    # one with the least process CPU is kept: a run now and then takes a burst
+    # (100+ ms in one phase) that the others do not repeat.
+    profile: dict[str, object] = {}
+    for name, source in (("folder", folder), ("e01", e01), ("e01_uncompressed", e01_none),
+                         ("raw", image)):
+        blocks = []
+        for repeat in range(_REPEATS):
+            url = f"sqlite:///{work / f'{label}-{name}-profiled-{repeat}.db'}"
+            api.init_database(url)
+            engine = make_engine(url)
+            blocks.append(profile_block(
+                lambda engine=engine, source=source: register_paths(
+                    session_factory(engine), [source], "bench",
+                    verify_containers=False).registered, name))
+            engine.dispose()
+        profile[name] = min(blocks, key=lambda block: block["process_cpu_s"])
+        profile[name]["unprofiled_process_cpu_s"] = min(cpu[name])
+        profile[name]["unprofiled_walking_thread_cpu_s"] = min(main_cpu[name])
+    # sha256 alone over the files' bytes in memory: the floor both paths share.
+    contents = [p.read_bytes() for p in paths]
+    t0 = time.thread_time()
+    for data in contents:
+        hashlib.sha256(data).digest()
+    profile["sha256_in_memory_s"] = time.thread_time() - t0
+    del contents
     # The container's own sha256 (its whole file, free space included) is part of
     # each container row; timed alone to show how much of the gap it is.
     container_hash: dict[str, float] = {}
@@ -615,13 +652,13 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
         "repeats": _CONTAINER_REPEATS,
         "load_1min_and_runnable_at_each_repeat": loads,
+        "profile": profile,
     })
     return row
 
 
 def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]:
     """Photos whose folders were wiped (names gone, clusters intact) carved back."""
-    import hashlib
 
     import pytsk3
 
@@ -684,6 +721,10 @@ def container_bench(argv: list[str]) -> None:
     ratio without it), and the E01's inflate rate by this reader and by libewf alone.
     Each is best of 5 interleaved repeats with the spread of the paired ratios, the
     process and walking-thread CPU seconds, and the machine's load at each repeat.
+    ``_read_ahead_ungated`` runs the read-ahead thread whatever the load (what a
+    spare core buys). Each row's ``profile`` block splits the CPU of the folder, the
+    compressed and uncompressed E01 and the raw image by thread and phase, per file
+    (bench/container_profile.py), with ``sha256_in_memory_s``, the hash alone.
     """
     import os
     import sys
