@@ -276,17 +276,22 @@ class EwfMedia:
     def _cached_chunks(self, first: int, last: int) -> list[bytes | bytearray]:
         cached = self._cached
         missing = [index for index in range(first, last + 1) if index not in cached]
+        fetched: dict[int, bytes | bytearray] = {}
         if missing:
             low = missing[0]
             for index, data in enumerate(self._chunk_parts(low, missing[-1]), low):
                 # A view would keep the whole run it was read in alive: copied.
-                cached[index] = bytes(data) if isinstance(data, memoryview) else data
-            while len(cached) > self._cache_chunks:
-                cached.popitem(last=False)
+                fetched[index] = bytes(data) if isinstance(data, memoryview) else data
         parts = []
         for index in range(first, last + 1):
+            data = fetched[index] if index in fetched else cached[index]
+            cached[index] = data
             cached.move_to_end(index)
-            parts.append(cached[index])
+            parts.append(data)
+        # Only now the oldest go: evicting while filling could drop a chunk this
+        # read still needs.
+        while len(cached) > self._cache_chunks:
+            cached.popitem(last=False)
         return parts
 
     def _chunk_parts(self, first: int, last: int) -> list[bytes | bytearray | memoryview]:

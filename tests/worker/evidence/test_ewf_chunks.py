@@ -172,3 +172,27 @@ def test_read_into_gives_the_bytes_of_read_at_through_every_layer(tmp_path, comp
             assert found == len(wanted)
         finally:
             source.close()
+
+
+def test_a_short_read_whose_chunks_were_cached_long_ago_is_served(tmp_path):
+    """A short read over one chunk cached long ago (the oldest) and one not cached:
+    filling the cache must not evict the first before it is read (it once raised
+    KeyError in the middle of a walk)."""
+    card = media.sd_card(tmp_path / "build")
+    e01 = media.ewf(card.disk, tmp_path / "card", compression="deflate:fast")[0]
+    disk = card.disk.read_bytes()
+    handle = EwfMedia([str(e01)])
+    try:
+        size = handle._chunk_size
+        handle._cache_chunks = 8
+        handle._cached.clear()
+        old = 40
+        assert handle.read_at(old * size, 512) == disk[old * size:old * size + 512]
+        for index in range(old + 2, old + 2 + handle._cache_chunks - 1):  # old is the oldest
+            assert handle.read_at(index * size, 100) == disk[index * size:index * size + 100]
+        assert list(handle._cached)[0] == old and len(handle._cached) == handle._cache_chunks
+        span = (old * size + size - 700, 1400)  # the end of old, the start of old + 1
+        assert handle.read_at(*span) == disk[span[0]:span[0] + span[1]]
+        assert len(handle._cached) <= handle._cache_chunks
+    finally:
+        handle.close()
