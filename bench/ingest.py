@@ -476,18 +476,33 @@ def _fat32_image(folder: Path, image: Path, size_bytes: int | None = None) -> No
 
 
 def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(peak RSS in MB, seconds) of one child process, from its own rusage (wait4)."""
-    import os
+    """(peak RSS in MB, seconds) of one child process: its VmHWM, polled every 20 ms.
+
+    Not its rusage (wait4's ``ru_maxrss``): Linux carries the parent's resident size
+    at the fork over the child's exec (see :class:`ChildMonitor`), so the child
+    reported the bench's own size, the same for every image (257-346 MB in earlier
+    runs, where the ingest itself peaks near 136 MB). VmHWM belongs to the child's
+    own address space and only grows, so the last sample is its peak up to 20 ms
+    before it exits.
+    """
     import subprocess
 
     t0 = time.perf_counter()
     child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
-    if child.returncode != 0:
+    peak_kb = 0
+    while child.poll() is None:
+        try:
+            status = Path(f"/proc/{child.pid}/status").read_text()
+        except OSError:  # exited between the poll and the read
+            break
+        for line in status.splitlines():
+            if line.startswith("VmHWM:"):
+                peak_kb = max(peak_kb, int(line.split()[1]))
+        time.sleep(0.02)
+    if child.wait() != 0:
         raise RuntimeError(f"{command} exited {child.returncode}")
-    return usage.ru_maxrss / 1024, time.perf_counter() - t0
+    return peak_kb / 1024, time.perf_counter() - t0
 
 
 _REPEATS = 3
@@ -697,6 +712,66 @@ def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]
             "carving_mb_per_s": image.stat().st_size / 1e6 / carve_s}
 
 
+def _noise_for(bytes_per_pixel: float, quality: int, width: int, height: int) -> int:
+    """The uniform noise amplitude whose JPEG of a flat grey frame of that size has
+    ``bytes_per_pixel`` (bisected)."""
+    rng = np.random.default_rng(0)
+    flat = np.full((height, width, 3), 180, np.uint8)
+
+    def size_of(amplitude: int) -> float:
+        noisy = cv2.add(flat, rng.integers(0, amplitude, flat.shape, dtype=np.uint8))
+        ok, buffer = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        return len(buffer) / flat[..., 0].size
+
+    low, high = 1, 128  # the size grows with the amplitude up to about 128
+    while low < high:
+        middle = (low + high) // 2
+        if size_of(middle) < bytes_per_pixel:
+            low = middle + 1
+        else:
+            high = middle
+    # The nearer of the two amplitudes around the target (steps are coarse at low noise).
+    return min((low, max(1, low - 1)), key=lambda a: abs(size_of(a) - bytes_per_pixel))
+
+
+def _realdev_like(real: list[Path], folder: Path, seed: int = 0) -> Path:
+    """Simulated JPEGs as many and as large as the real photos: for each real frame
+    size, the same count at that size, with noise chosen so that the bytes per
+    pixel are the real photos' of that size (a parameter taken from real photos).
+
+    The plain simulated set (make_jpegs) is five times smaller per file than real
+    photos of the same size (41 KB against 232 KB at 640x480), which flatters every
+    cost that grows with bytes (inflate, both sha256s) against the per-file ones.
+    """
+    quality = 95  # 88 tops out near 0.5 bytes per pixel; realdev's 640x480 hold 0.75
+    groups: dict[tuple[int, int], list[int]] = {}
+    for path in real:
+        groups.setdefault(_jpeg_size(path), []).append(path.stat().st_size)
+    rng = np.random.default_rng(seed)
+    index = 0
+    for (width, height), sizes in sorted(groups.items()):
+        amplitude = _noise_for(sum(sizes) / len(sizes) / (width * height), quality,
+                               width, height)
+        base = np.full((height, width, 3), 180, np.uint8)
+        for _ in range(25):
+            p1 = tuple(int(v) for v in rng.integers(0, (width, height)))
+            p2 = tuple(int(v) for v in rng.integers(0, (width, height)))
+            cv2.line(base, p1, p2, tuple(int(c) for c in rng.integers(0, 255, 3)), 3,
+                     cv2.LINE_AA)
+        for _ in sizes:
+            image = base.copy()
+            image[index % height, :, :] = index % 251  # every file distinct
+            noisy = cv2.add(image, rng.integers(0, amplitude, image.shape, dtype=np.uint8))
+            ok, buffer = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if not ok:
+                raise RuntimeError(f"OpenCV could not encode bench image {index}")
+            path = folder / f"d{index // 100:02d}" / f"{index:04d}.jpg"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(buffer.tobytes())
+            index += 1
+    return folder
+
+
 def _copied(files: list[Path], folder: Path) -> Path:
     """``files`` copied under short FAT-safe names (100 per folder), suffixes kept."""
     import shutil
@@ -714,7 +789,8 @@ def container_bench(argv: list[str]) -> None:
     Run: ``python bench/ingest.py --containers [--n 2000] [--small-n 100] [--size 640x480]``
     (writes ``bench/results/ingest_containers.json``). Real photos: every JPEG of
     ``../shared/realdev``, and every file of ``../shared/corpus`` (each skipped with a
-    message when absent). Each throughput row times registration in a folder, a
+    message when absent); ``simulated_realdev_like`` is a simulated set with realdev's
+    frame sizes and bytes per pixel (:func:`_realdev_like`), skipped without realdev. Each throughput row times registration in a folder, a
     compressed and an uncompressed E01 and a raw image, without and with the stored
     hash verification (``_verified``), the compressed E01 also without the read-ahead
     thread (``_no_read_ahead``), the time of the container's own sha256 alone (and the
@@ -757,8 +833,13 @@ def container_bench(argv: list[str]) -> None:
             real = _copied(real_jpegs, work / "real")
             result["real_realdev"] = _throughput_row("real", real, work)
             result["carving_real_realdev"] = _carving_row(real, work, "real")
+            # The simulated set made as heavy as the real one, file for file.
+            like = _realdev_like(real_jpegs, work / "realdev-like")
+            result["simulated_realdev_like"] = _throughput_row("like", like, work)
         else:
             result["real_realdev"] = f"skipped: {realdev} not found"
+            result["simulated_realdev_like"] = f"skipped: {realdev} not found (its sizes " \
+                "and bytes per pixel come from the real photos)"
         # Every corpus file (TIFF, MPO, HEIC, THM, non-images too), as a card would hold.
         corpus = realdev.parent / "corpus"
         corpus_files = sorted(p for p in corpus.rglob("*") if p.is_file()) \
