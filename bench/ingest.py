@@ -36,6 +36,7 @@ machine's own ceiling for that work (:func:`contention_control`).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import io
 import json
 import os
@@ -475,18 +476,33 @@ def _fat32_image(folder: Path, image: Path, size_bytes: int | None = None) -> No
 
 
 def _child_peak_rss_mb(command: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(peak RSS in MB, seconds) of one child process, from its own rusage (wait4)."""
-    import os
+    """(peak RSS in MB, seconds) of one child process: its VmHWM, polled every 20 ms.
+
+    Not its rusage (wait4's ``ru_maxrss``): Linux carries the parent's resident size
+    at the fork over the child's exec (see :class:`ChildMonitor`), so the child
+    reported the bench's own size, the same for every image (257-346 MB in earlier
+    runs, where the ingest itself peaks near 136 MB). VmHWM belongs to the child's
+    own address space and only grows, so the last sample is its peak up to 20 ms
+    before it exits.
+    """
     import subprocess
 
     t0 = time.perf_counter()
     child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
-    if child.returncode != 0:
+    peak_kb = 0
+    while child.poll() is None:
+        try:
+            status = Path(f"/proc/{child.pid}/status").read_text()
+        except OSError:  # exited between the poll and the read
+            break
+        for line in status.splitlines():
+            if line.startswith("VmHWM:"):
+                peak_kb = max(peak_kb, int(line.split()[1]))
+        time.sleep(0.02)
+    if child.wait() != 0:
         raise RuntimeError(f"{command} exited {child.returncode}")
-    return usage.ru_maxrss / 1024, time.perf_counter() - t0
+    return peak_kb / 1024, time.perf_counter() - t0
 
 
 _REPEATS = 3
@@ -505,8 +521,13 @@ def _load_now() -> list[float]:
 def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | int | str]:
     import subprocess
 
+    from container_profile import profile_block
+
     from lensprint.worker.evidence import integrity
+    from lensprint.worker.evidence.read_ahead import SpareCoreGate
     from lensprint.worker.evidence.sources import EwfMedia
+
+    gate = SpareCoreGate.__call__
 
     paths = sorted(p for p in folder.rglob("*") if p.is_file())
     load_before = os.getloadavg()[0]  # the others' load on the shared machine
@@ -526,9 +547,10 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
     # Interleaved and repeated (best of N, fresh database each): the machine is
     # shared, and a burst of load on one side would otherwise decide the ratio.
     # "_verified" rows also recompute the image's stored MD5 (ingest's default);
-    # "_no_read_ahead" inflates on the walking thread alone (LENSPRINT_EWF_READ_AHEAD=0).
+    # "_no_read_ahead" inflates on the walking thread alone (LENSPRINT_EWF_READ_AHEAD=0);
+    # "_read_ahead_ungated" keeps the read-ahead thread on whatever the machine's load.
     runs = (("folder", folder, False), ("e01", e01, False),
-            ("e01_no_read_ahead", e01, False),
+            ("e01_no_read_ahead", e01, False), ("e01_read_ahead_ungated", e01, False),
             ("e01_uncompressed", e01_none, False), ("raw", image, False),
             ("e01_verified", e01, True), ("e01_uncompressed_verified", e01_none, True))
     timings: dict[str, float] = {}
@@ -545,12 +567,15 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             engine = make_engine(url)
             if name.endswith("_no_read_ahead"):
                 os.environ["LENSPRINT_EWF_READ_AHEAD"] = "0"
+            if name.endswith("_ungated"):
+                SpareCoreGate.__call__ = lambda self, own_busy: True
             t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
             try:
                 summary = register_paths(session_factory(engine), [source], "bench",
                                          verify_containers=verify)
             finally:
                 os.environ.pop("LENSPRINT_EWF_READ_AHEAD", None)
+                SpareCoreGate.__call__ = gate
             every[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
             main_cpu[name].append(time.thread_time() - m0)
@@ -559,6 +584,33 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
             registered[name] = summary.registered
     if set(registered.values()) != {registered["folder"]}:
         raise RuntimeError(f"{label}: registered counts differ: {registered}")
+    # Where the CPU goes, phase by phase and file by file (bench/container_profile.py),
+    # beside the same runs unprofiled (best of N above). Of three profiled runs the
+    # one with the least process CPU is kept: a run now and then takes a burst
+    # (100+ ms in one phase) that the others do not repeat.
+    profile: dict[str, object] = {}
+    for name, source in (("folder", folder), ("e01", e01), ("e01_uncompressed", e01_none),
+                         ("raw", image)):
+        blocks = []
+        for repeat in range(_REPEATS):
+            url = f"sqlite:///{work / f'{label}-{name}-profiled-{repeat}.db'}"
+            api.init_database(url)
+            engine = make_engine(url)
+            blocks.append(profile_block(
+                lambda engine=engine, source=source: register_paths(
+                    session_factory(engine), [source], "bench",
+                    verify_containers=False).registered, name))
+            engine.dispose()
+        profile[name] = min(blocks, key=lambda block: block["process_cpu_s"])
+        profile[name]["unprofiled_process_cpu_s"] = min(cpu[name])
+        profile[name]["unprofiled_walking_thread_cpu_s"] = min(main_cpu[name])
+    # sha256 alone over the files' bytes in memory: the floor both paths share.
+    contents = [p.read_bytes() for p in paths]
+    t0 = time.thread_time()
+    for data in contents:
+        hashlib.sha256(data).digest()
+    profile["sha256_in_memory_s"] = time.thread_time() - t0
+    del contents
     # The container's own sha256 (its whole file, free space included) is part of
     # each container row; timed alone to show how much of the gap it is.
     container_hash: dict[str, float] = {}
@@ -615,13 +667,13 @@ def _throughput_row(label: str, folder: Path, work: Path) -> dict[str, float | i
         "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
         "repeats": _CONTAINER_REPEATS,
         "load_1min_and_runnable_at_each_repeat": loads,
+        "profile": profile,
     })
     return row
 
 
 def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]:
     """Photos whose folders were wiped (names gone, clusters intact) carved back."""
-    import hashlib
 
     import pytsk3
 
@@ -660,6 +712,66 @@ def _carving_row(folder: Path, work: Path, label: str) -> dict[str, float | int]
             "carving_mb_per_s": image.stat().st_size / 1e6 / carve_s}
 
 
+def _noise_for(bytes_per_pixel: float, quality: int, width: int, height: int) -> int:
+    """The uniform noise amplitude whose JPEG of a flat grey frame of that size has
+    ``bytes_per_pixel`` (bisected)."""
+    rng = np.random.default_rng(0)
+    flat = np.full((height, width, 3), 180, np.uint8)
+
+    def size_of(amplitude: int) -> float:
+        noisy = cv2.add(flat, rng.integers(0, amplitude, flat.shape, dtype=np.uint8))
+        ok, buffer = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        return len(buffer) / flat[..., 0].size
+
+    low, high = 1, 128  # the size grows with the amplitude up to about 128
+    while low < high:
+        middle = (low + high) // 2
+        if size_of(middle) < bytes_per_pixel:
+            low = middle + 1
+        else:
+            high = middle
+    # The nearer of the two amplitudes around the target (steps are coarse at low noise).
+    return min((low, max(1, low - 1)), key=lambda a: abs(size_of(a) - bytes_per_pixel))
+
+
+def _realdev_like(real: list[Path], folder: Path, seed: int = 0) -> Path:
+    """Simulated JPEGs as many and as large as the real photos: for each real frame
+    size, the same count at that size, with noise chosen so that the bytes per
+    pixel are the real photos' of that size (a parameter taken from real photos).
+
+    The plain simulated set (make_jpegs) is five times smaller per file than real
+    photos of the same size (41 KB against 232 KB at 640x480), which flatters every
+    cost that grows with bytes (inflate, both sha256s) against the per-file ones.
+    """
+    quality = 95  # 88 tops out near 0.5 bytes per pixel; realdev's 640x480 hold 0.75
+    groups: dict[tuple[int, int], list[int]] = {}
+    for path in real:
+        groups.setdefault(_jpeg_size(path), []).append(path.stat().st_size)
+    rng = np.random.default_rng(seed)
+    index = 0
+    for (width, height), sizes in sorted(groups.items()):
+        amplitude = _noise_for(sum(sizes) / len(sizes) / (width * height), quality,
+                               width, height)
+        base = np.full((height, width, 3), 180, np.uint8)
+        for _ in range(25):
+            p1 = tuple(int(v) for v in rng.integers(0, (width, height)))
+            p2 = tuple(int(v) for v in rng.integers(0, (width, height)))
+            cv2.line(base, p1, p2, tuple(int(c) for c in rng.integers(0, 255, 3)), 3,
+                     cv2.LINE_AA)
+        for _ in sizes:
+            image = base.copy()
+            image[index % height, :, :] = index % 251  # every file distinct
+            noisy = cv2.add(image, rng.integers(0, amplitude, image.shape, dtype=np.uint8))
+            ok, buffer = cv2.imencode(".jpg", noisy, [cv2.IMWRITE_JPEG_QUALITY, quality])
+            if not ok:
+                raise RuntimeError(f"OpenCV could not encode bench image {index}")
+            path = folder / f"d{index // 100:02d}" / f"{index:04d}.jpg"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(buffer.tobytes())
+            index += 1
+    return folder
+
+
 def _copied(files: list[Path], folder: Path) -> Path:
     """``files`` copied under short FAT-safe names (100 per folder), suffixes kept."""
     import shutil
@@ -677,13 +789,18 @@ def container_bench(argv: list[str]) -> None:
     Run: ``python bench/ingest.py --containers [--n 2000] [--small-n 100] [--size 640x480]``
     (writes ``bench/results/ingest_containers.json``). Real photos: every JPEG of
     ``../shared/realdev``, and every file of ``../shared/corpus`` (each skipped with a
-    message when absent). Each throughput row times registration in a folder, a
+    message when absent); ``simulated_realdev_like`` is a simulated set with realdev's
+    frame sizes and bytes per pixel (:func:`_realdev_like`), skipped without realdev. Each throughput row times registration in a folder, a
     compressed and an uncompressed E01 and a raw image, without and with the stored
     hash verification (``_verified``), the compressed E01 also without the read-ahead
     thread (``_no_read_ahead``), the time of the container's own sha256 alone (and the
     ratio without it), and the E01's inflate rate by this reader and by libewf alone.
     Each is best of 5 interleaved repeats with the spread of the paired ratios, the
     process and walking-thread CPU seconds, and the machine's load at each repeat.
+    ``_read_ahead_ungated`` runs the read-ahead thread whatever the load (what a
+    spare core buys). Each row's ``profile`` block splits the CPU of the folder, the
+    compressed and uncompressed E01 and the raw image by thread and phase, per file
+    (bench/container_profile.py), with ``sha256_in_memory_s``, the hash alone.
     """
     import os
     import sys
@@ -716,8 +833,13 @@ def container_bench(argv: list[str]) -> None:
             real = _copied(real_jpegs, work / "real")
             result["real_realdev"] = _throughput_row("real", real, work)
             result["carving_real_realdev"] = _carving_row(real, work, "real")
+            # The simulated set made as heavy as the real one, file for file.
+            like = _realdev_like(real_jpegs, work / "realdev-like")
+            result["simulated_realdev_like"] = _throughput_row("like", like, work)
         else:
             result["real_realdev"] = f"skipped: {realdev} not found"
+            result["simulated_realdev_like"] = f"skipped: {realdev} not found (its sizes " \
+                "and bytes per pixel come from the real photos)"
         # Every corpus file (TIFF, MPO, HEIC, THM, non-images too), as a card would hold.
         corpus = realdev.parent / "corpus"
         corpus_files = sorted(p for p in corpus.rglob("*") if p.is_file()) \

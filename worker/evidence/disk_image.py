@@ -23,6 +23,7 @@ from lensprint.worker.evidence.sources import (
     Slice,
     corrupt_chunks_under,
     prefetch,
+    read_into,
 )
 
 # TSK's virtual entries: files it makes up ($MBR, $FAT1) and the orphan folder,
@@ -95,8 +96,10 @@ class _FileSource:
     """
 
     def __init__(self, fs: pytsk3.FS_Info, inode: int, size: int, volume: ByteSource,
-                 deleted: bool = False) -> None:
-        self._file = fs.open_meta(inode=inode)
+                 deleted: bool = False, listed: pytsk3.File | None = None) -> None:
+        # ``listed``: the file as its directory listing gave it (the walk holds it),
+        # so that it is not looked up again by its inode.
+        self._file = listed if listed is not None else fs.open_meta(inode=inode)
         self.size = size
         self._volume, self._block = volume, int(fs.info.block_size)
         self._runs: list[tuple[int, int, int]] | None = None
@@ -138,6 +141,8 @@ class _FileSource:
 
     def _data_runs(self) -> list[tuple[int, int, int]]:
         """(byte offset in the file, byte offset in the file system, bytes) per run."""
+        if self._runs is None and self._plain is not None:
+            self._runs = self._plain  # the same runs, already listed
         if self._runs is None:
             self._runs = [(first, addr, count) for _, _, runs in self._data_attributes()
                           for first, addr, count, flags in runs if not flags & _NO_BLOCKS]
@@ -169,6 +174,22 @@ class _FileSource:
             return self._file.read_random(offset, length)
         except OSError as exc:
             raise OSError(f"TSK cannot read at {offset}: {exc}") from None
+
+    def read_into(self, offset: int, buffer: memoryview) -> int:
+        """:func:`read_into` for the file: plain runs are read into ``buffer`` from
+        the volume, anything else through TSK."""
+        length = max(0, min(len(buffer), self.size - offset))
+        if not length or self._plain is None:
+            data = self.read_at(offset, length) if length else b""
+            buffer[:len(data)] = data
+            return len(data)
+        done = 0
+        for at, stop in _volume_spans(self._plain, offset, offset + length):
+            count = read_into(self._volume, at, buffer[done:done + stop - at])
+            done += count
+            if count < stop - at:
+                break
+        return done
 
     def _read_runs(self, start: int, end: int) -> bytes:
         parts = [self._volume.read_at(at, stop - at)
@@ -310,6 +331,7 @@ class DiskImage:
         sequence) → path of each live folder) and ``files`` (file entries found)."""
         root = fs.info.root_inum
         ntfs = _is_ntfs(fs)
+        volume = self._volume_of(fs)
         seen = {root}
         walked_folders[(int(root), int(fs.open_meta(inode=root).info.meta.seq))] = prefix
         stack: list[tuple[str, int, bool, int]] = [(prefix, root, False, 0)]
@@ -348,7 +370,7 @@ class DiskImage:
                             walked_folders[(int(meta.addr), int(meta.seq))] = path
                 elif meta.type == pytsk3.TSK_FS_META_TYPE_REG:
                     files.add(int(meta.addr))
-                    yield _member(fs, path, meta, deleted, self._volume_of(fs))
+                    yield _member(fs, path, meta, deleted, volume, entry)
                 # other types: links, devices, sockets, TSK's virtual files
             stack.extend(reversed(folders))  # walked in name order
 
@@ -441,10 +463,14 @@ def _claim_blocks(fs: pytsk3.FS_Info, inode: int, claimed: bytearray) -> None:
                 claimed[block >> 3] |= 1 << (block & 7)
 
 
-def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource) -> Member:
+def _member(fs: pytsk3.FS_Info, path: str, meta, deleted: bool, volume: ByteSource,
+            listed: pytsk3.File | None = None) -> Member:
+    """``listed``: the allocated file's entry from its directory's listing (a deleted
+    entry is always re-opened by its inode, as its metadata may have been reused)."""
     inode, size = int(meta.addr), int(meta.size)
-    return Member(path, size, lambda: _FileSource(fs, inode, size, volume, deleted), deleted,
-                  inode)
+    listed = None if deleted else listed
+    return Member(path, size, lambda: _FileSource(fs, inode, size, volume, deleted, listed),
+                  deleted, inode)
 
 
 def _is_ntfs(fs: pytsk3.FS_Info) -> bool:
