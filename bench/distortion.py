@@ -4,7 +4,9 @@ Run ``python bench/distortion.py [--n N] [--n-hard M] [--n-street S]``.  For eac
 camera (Canon PowerShot A80, Casio EX-Z4, Ricoh Caplio GX at the wide end) it simulates
 line-rich 1600x1200 photos (facade, interior: ``line_rich``, the first simulator's
 scenes, whose edges wander as real ones do since session 8; their figures with clean
-edges are in ``results/distortion_distortion-4.json``), street photos (thin and
+edges are in ``results/distortion_distortion-4.json``, with the smooth wander only
+(before its pixel-scale jitter) in ``results/distortion_smooth-wander.json``), street
+photos (thin and
 broken lines, brick/render, trees, people, strong perspective, defocus, shake, JPEG
 loss: ``street``; pooled with the first as ``line_rich_new_mix``, the line-rich part
 of the default mix) and line-poor ones (few_lines, central_lines, no_lines) with
