@@ -49,10 +49,11 @@ def test_exif_claiming_a_lens_that_bends_otherwise_is_flagged(a80_photo):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "A known gap of the conservative rule.  With real edge wander (session 8) the A80 "
-    "facade states k1_std 0.0039, k2_std 0.0029 at correlation -0.998; lensfun_check "
-    "adds the marginal stds (4.45 px at r = 0.98), so the tolerance is 25.8 px against "
-    "the EX-Z4's 19.0 px difference.  The covariance would give 15.8 px and flag it, "
+    "A known gap of the conservative rule.  With real edge wander and its pixel-scale "
+    "jitter (session 8) the A80 facade states k1_std 0.0046, k2_std 0.0035 at "
+    "correlation -0.997; lensfun_check adds the marginal stds (5.37 px at r = 0.98), so "
+    "the tolerance is 28.6 px against the EX-Z4's 19.0 px difference.  The covariance "
+    "(1.28 px) would give 16.3 px and flag it, "
     "but on real photos it also flags 2 of 38 genuine ones (bench/lensfun_check.py), "
     "so the product keeps the marginal rule until stated uncertainties hold."))
 def test_a_claim_of_a_lens_with_more_barrel_is_flagged(a80_photo):
