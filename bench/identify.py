@@ -4,7 +4,10 @@ Run ``python bench/identify.py [--quick] [--seed S] [--repeats R]``; prints the
 figures and writes ``bench/results/identify.json`` (``--quick``:
 ``bench/results/identify-quick.json``, a reduced run for development).
 ``--prepare-only`` stops after simulating and analysing (everything is cached, so a
-later run only trains and scores).
+later run only trains and scores).  The simulator groups each camera's shots into
+shooting sessions (``simulate.sessions``); ``--one-session`` runs the simulator
+without them (``identify-one-session.json``, ``identify-quick-one-session.json``),
+the figures before the sessions.
 
 Sets, made with ``lensprint.plugin.simulate.generate_dataset`` (lensfun's calibration of
 each real camera, optical centre off the image centre per unit, k jittered per shot):
@@ -127,24 +130,25 @@ def _write_manifest(folder: Path, rows: list[dict[str, str]]) -> None:
 
 
 def _simulate_one(folder: Path, camera: str, n: int, size: tuple[int, int], seed: int,
-                  zoom_intervals: int | None) -> str:
+                  zoom_intervals: int | None, shooting_sessions: bool) -> str:
     """Simulate one camera's images into its own folder unless already there."""
     if (folder / "manifest.csv").exists() and len(_manifest_rows(folder)) == n:
         return f"  {folder.parent.name}/{folder.name}: cached"
     start = time.time()
-    generate_dataset(folder, camera, n=n, zoom_intervals=zoom_intervals, seed=seed, size=size)
+    generate_dataset(folder, camera, n=n, zoom_intervals=zoom_intervals, seed=seed, size=size,
+                     shooting_sessions=shooting_sessions)
     return f"  simulated {n} {camera} in {folder.parent.name} ({time.time() - start:.0f} s)"
 
 
-def _simulate_all(work: Path, plan: Plan, seed: int) -> None:
+def _simulate_all(work: Path, plan: Plan, seed: int, shooting_sessions: bool) -> None:
     """Every camera's wide and zoom shots, one folder each, two processes at a time."""
     jobs = []
     for camera in WIDE5:
         slug = resolve_camera(camera).slug
         jobs.append((work / "sim" / "wide" / slug, camera, plan.n_wide, plan.size,
-                     _unit_seed(seed, camera, 0), None))
+                     _unit_seed(seed, camera, 0), None, shooting_sessions))
         jobs.append((work / "sim" / "zoom" / slug, camera, plan.n_zoom, plan.size,
-                     _unit_seed(seed, camera, 50), ZOOM_INTERVALS))
+                     _unit_seed(seed, camera, 50), ZOOM_INTERVALS, shooting_sessions))
     with ProcessPoolExecutor(max_workers=PROCESSES) as pool:
         for message in pool.map(_simulate_one, *zip(*jobs, strict=True)):
             print(message, flush=True)
@@ -369,9 +373,9 @@ def _forged_exif(url: str, work: Path, plan: Plan, seed: int) -> dict:
     return result
 
 
-def _prepare(url: str, work: Path, plan: Plan, seed: int) -> None:
+def _prepare(url: str, work: Path, plan: Plan, seed: int, shooting_sessions: bool) -> None:
     """Simulate every set and analyse every image once (cached by sha256)."""
-    _simulate_all(work, plan, seed)
+    _simulate_all(work, plan, seed, shooting_sessions)
     _datasets(work)
     _forged_case_files(work, plan, seed)
     for folder in ("wide5", "zoom", "forged-case"):
@@ -396,17 +400,20 @@ def main() -> None:
     parser.add_argument("--workdir", type=Path, default=Path("/tmp/lensprint-bench"))
     parser.add_argument("--prepare-only", action="store_true")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--one-session", action="store_true",
+                        help="the simulator without shooting sessions (each camera one "
+                             "outing, the figures before the sessions)")
     args = parser.parse_args()
     plan = QUICK if args.quick else FULL
     repeats = args.repeats or plan.repeats
-    mode = "quick" if args.quick else "full"
+    mode = ("quick" if args.quick else "full") + ("-one-session" if args.one_session else "")
     work = (args.workdir / f"identify-{mode}-seed{args.seed}").resolve()
     work.mkdir(parents=True, exist_ok=True)
     url = f"sqlite:///{work / 'lensprint.db'}"
     api.init_database(url)
     started = time.time()
     print(f"{mode} run, seed {args.seed}, {plan.size[0]}x{plan.size[1]}, work in {work}")
-    _prepare(url, work, plan, args.seed)
+    _prepare(url, work, plan, args.seed, not args.one_session)
     if args.prepare_only:
         return
     wide3, wide5, zoom = work / "wide3", work / "wide5", work / "zoom"
@@ -450,10 +457,11 @@ def main() -> None:
     results["forged_exif"] = _forged_exif(url, work, plan, s)
     results["run"] = {
         "mode": mode, "seed": s, "repeats": repeats, "plan": asdict(plan),
+        "shooting_sessions": not args.one_session,
         "processes": PROCESSES, "seconds": round(time.time() - started, 1),
         "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version()},
     }
-    out = args.out or RESULTS / ("identify-quick.json" if args.quick else "identify.json")
+    out = args.out or RESULTS / f"identify{mode.removeprefix('full')}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {out} ({results['run']['seconds']:.0f} s)")

@@ -5,7 +5,9 @@ Run ``nice -n 5 python bench/identify_real.py [--refs 5] [--repeats 3]``; prints
 figures and writes ``bench/results/identify_real.json``.  Skips with a message when
 ``../shared/realdev`` is absent.  ``--simulated N`` runs the identical protocol on
 ``lensprint simulate`` photos of the five ``bench/identify.py`` cameras (N each,
-800x600; SPEC's scene mix) and writes ``bench/results/identify_real_simulated.json``.
+800x600; SPEC's scene mix, shooting sessions: ``simulate.sessions``) and writes
+``bench/results/identify_real_simulated.json`` (``--one-session``: the simulator
+without sessions, each camera one outing).
 
 Six real cameras and phones (Canon PowerShot A10, Nikon D60, Nikon E4200,
 Panasonic DMC-LC80, Samsung SM-G980F, Xiaomi Redmi 4; 12-25 photos each).  Read
@@ -100,11 +102,12 @@ def _photos(folder: Path) -> dict[str, list[Path]]:
     return {c: sorted(v) for c, v in sorted(by_camera.items())}
 
 
-def _simulated(work: Path, n: int, seed: int) -> Path:
+def _simulated(work: Path, n: int, seed: int, shooting_sessions: bool) -> Path:
     folder = work / "simulated"
     if not (folder / "manifest.csv").exists():
         for index, camera in enumerate(SIMULATED_CAMERAS):
-            generate_dataset(folder, camera, n=n, seed=1000 * seed + index, size=(800, 600))
+            generate_dataset(folder, camera, n=n, seed=1000 * seed + index, size=(800, 600),
+                             shooting_sessions=shooting_sessions)
     return folder
 
 
@@ -231,6 +234,9 @@ def main() -> None:
                              "results file")
     parser.add_argument("--simulated", type=int, default=0, metavar="N",
                         help="simulated photos per camera instead of realdev")
+    parser.add_argument("--one-session", action="store_true",
+                        help="with --simulated: the simulator without shooting sessions "
+                             "(each camera one outing)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--session-gap", default=None, metavar="MINUTES|off",
                         help="shooting-session gap of the open-set calibration (default: "
@@ -242,11 +248,12 @@ def main() -> None:
         training.SESSION_GAP_MINUTES = (None if args.session_gap == "off"
                                         else float(args.session_gap))
     started = time.time()
-    kind = f"simulated{args.simulated}" if args.simulated else "real"
+    kind = (f"simulated{args.simulated}" + ("-one-session" if args.one_session else "")
+            if args.simulated else "real")
     work = (args.workdir / f"identify-{kind}-seed{args.seed}").resolve()
     work.mkdir(parents=True, exist_ok=True)
     if args.simulated:
-        dataset = _simulated(work, args.simulated, args.seed)
+        dataset = _simulated(work, args.simulated, args.seed, not args.one_session)
     elif (REALDEV / "manifest.csv").exists():
         dataset = REALDEV
     else:
@@ -333,6 +340,7 @@ def main() -> None:
     if before is not None:
         results["picture_before"] = before
     results["run"] = {"dataset": str(dataset), "model_version": MODEL_VERSION,
+                      "shooting_sessions": bool(args.simulated and not args.one_session),
                       "session_gap_minutes": training.SESSION_GAP_MINUTES,
                       "refs": args.refs, "repeats": args.repeats,
                       "seed": args.seed,

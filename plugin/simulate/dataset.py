@@ -4,6 +4,8 @@ Each shot: an ideal scene with straight 3-D lines, distorted with lensfun's
 calibration of a real camera converted to SPEC §1 (plus per-unit centre offset and
 per-shot focus jitter), developed by that camera model's pipeline, saved as a JPEG
 with EXIF, and listed in ``manifest.csv`` with the k1, k2 actually applied.
+A camera's shots fall into shooting sessions (``sessions``): outings hours to
+months apart, each with its own exposure, ISO, white-balance cast and subject.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 
 from lensprint.plugin.simulate.camera_pipeline import (
     CameraProfile,
+    ShotConditions,
     camera_profile,
     develop,
     random_shot_conditions,
@@ -36,6 +39,7 @@ from lensprint.plugin.simulate.lens import (
 )
 from lensprint.plugin.simulate.scenes import SCENE_KINDS, render_scene
 from lensprint.plugin.simulate.sensor_prnu import unit_prnu
+from lensprint.plugin.simulate.sessions import SessionPlan, plan_sessions
 from lensprint.plugin.simulate.shot_degradation import degrade_shot
 from lensprint.worker.analysis.lensfun_model import (
     LensfunCamera,
@@ -69,7 +73,10 @@ MANIFEST_COLUMNS = (
     "demosaic",
     "jpeg_quality",
     "chroma_subsampling",
+    "session",
 )
+# Manifests written before the shooting sessions: still read and extended.
+_MANIFEST_COLUMNS_BEFORE_SESSIONS = MANIFEST_COLUMNS[:-1]
 
 #: Default scene mix: mostly line-rich scenes, a fifth hard ones.  The plain
 #: facades and interiors of the first simulator stay as part of the mix; the
@@ -224,7 +231,8 @@ def _read_manifest(path: Path) -> list[dict[str, str]]:
         return []
     with path.open(newline="") as handle:
         reader = csv.DictReader(handle)
-        if tuple(reader.fieldnames or ()) != MANIFEST_COLUMNS:
+        if tuple(reader.fieldnames or ()) not in (MANIFEST_COLUMNS,
+                                                  _MANIFEST_COLUMNS_BEFORE_SESSIONS):
             raise ValueError(f"{path} has columns {reader.fieldnames}, not a simulate manifest")
         return list(reader)
 
@@ -246,9 +254,12 @@ def render_shot(
     height: int,
     rng: np.random.Generator,
     prnu: np.ndarray | None = None,
+    in_session: Callable[[ShotConditions], ShotConditions] | None = None,
 ) -> np.ndarray:
     """One developed (pre-JPEG) uint8 RGB image of ``scene`` through ``lens`` (and the
-    unit's sensor non-uniformity ``prnu``, see ``sensor_prnu``)."""
+    unit's sensor non-uniformity ``prnu``, see ``sensor_prnu``); ``in_session`` puts
+    the shot's own exposure/ISO/white-balance draw inside its shooting session's
+    conditions (``sessions.SessionPlan.shot_conditions``)."""
     lookup = undistorted_lookup(width, height, lens)
     if scene in DEGRADED_SCENES:
         # Drawn from a jumped copy of the stream, so every other draw (and every
@@ -262,7 +273,10 @@ def render_shot(
     canvas_h = math.ceil((max_row - origin_row + 3) * SUPERSAMPLING)
     ideal = render_scene(scene, rng, canvas_h, canvas_w)
     distorted = apply_distortion(ideal, lookup, origin_col, origin_row, SUPERSAMPLING)
-    developed = develop(distorted, camera.profile, random_shot_conditions(rng), rng, prnu)
+    shot = random_shot_conditions(rng)
+    if in_session is not None:
+        shot = in_session(shot)
+    developed = develop(distorted, camera.profile, shot, rng, prnu)
     if scene in DEGRADED_SCENES:
         developed, _ = degrade_shot(rng, developed)
     return developed
@@ -279,6 +293,7 @@ def generate_dataset(
     size: tuple[int, int] = (1600, 1200),
     progress: Callable[[int], None] | None = None,
     scene_mix: Mapping[str, float] | None = None,
+    shooting_sessions: bool = True,
 ) -> Path:
     """Write ``n`` known-answer JPEGs of a real camera model and their manifest.
 
@@ -306,6 +321,10 @@ def generate_dataset(
     scene_mix : mapping, optional
         Relative weights of scene kinds (see ``scenes.SCENE_KINDS``); default
         :data:`DEFAULT_SCENE_MIX`.
+    shooting_sessions : bool
+        Group the shots into shooting sessions (``sessions``; the manifest's
+        ``session`` column). False: the first simulator's single outing, one shot
+        every 3 minutes under one light (byte-identical to its files).
 
     Returns
     -------
@@ -329,6 +348,10 @@ def generate_dataset(
     base_time = dt.datetime(2004, 1, 1) + dt.timedelta(
         minutes=int(plan_rng.integers(0, 4 * 365 * 24 * 60))
     )
+    outings: SessionPlan | None = None
+    if shooting_sessions:
+        # Their own stream: the lens, focal and per-shot draws stay where they were.
+        outings, scenes = plan_sessions(scenes, np.random.default_rng([unit_seed, 3]))
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -357,8 +380,12 @@ def generate_dataset(
         )
         k1, k2 = round(lensfun_k1 * focus, 8), round(lensfun_k2 * focus, 8)
         lens = LensGeometry(k1=k1, k2=k2, centre_dx_px=centre_dx, centre_dy_px=centre_dy)
-        image = render_shot(simulated, lens, scene, width, height, shot_rng, prnu)
+        in_session = (None if outings is None
+                      else lambda shot, i=index: outings.shot_conditions(shot, i))
+        image = render_shot(simulated, lens, scene, width, height, shot_rng, prnu, in_session)
         taken = base_time + dt.timedelta(minutes=3 * index, seconds=int(shot_rng.integers(0, 170)))
+        if outings is not None:
+            taken = outings.capture_time(base_time, index)
         metadata = ShotMetadata(
             make=simulated.exif_make,
             model=simulated.exif_model,
@@ -391,6 +418,7 @@ def generate_dataset(
                 "demosaic": simulated.profile.demosaic,
                 "jpeg_quality": str(simulated.profile.jpeg_quality),
                 "chroma_subsampling": simulated.profile.chroma_subsampling,
+                "session": "" if outings is None else str(outings.session_of_shot[index]),
             }
         )
         if progress is not None:
