@@ -126,6 +126,8 @@ def enroll(paths: tuple[Path, ...], camera: str, unit: str | None,
         click.echo(f"registry retrained as {training.model.version} on "
                    f"{training.model.n_images} images of {len(training.images_per_camera)} "
                    "cameras")
+        for label, text in sorted(training.session_warnings.items()):
+            click.echo(f"warning: {label}: {text}")
 
 
 @main.command()

@@ -19,7 +19,13 @@ from lensprint.plugin.registry.features import (
     build_feature_table,
     default_kharrazi_names,
 )
-from lensprint.plugin.registry.sessions import parse_capture_time, shooting_sessions
+from lensprint.plugin.registry.sessions import (
+    DEFAULT_GAP_MINUTES,
+    SessionCoverage,
+    parse_capture_time,
+    session_coverage,
+    shooting_sessions,
+)
 from lensprint.plugin.registry.stabilise import DISTORTION_COORDINATES
 from lensprint.plugin.registry.zoom import ZoomRange, interval_profiles
 from lensprint.schema.database import transaction
@@ -91,6 +97,9 @@ class TrainingOutcome:
     model: CameraModelRow | None
     reason: str | None
     images_per_camera: dict[str, int]
+    # Per camera label: why its references cover too few shooting sessions
+    # (`SessionCoverage.warning`); cameras whose references are fine are absent.
+    session_warnings: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 def capture_times(session: Session, file_ids: list[int]) -> list[dt.datetime | None]:
@@ -107,10 +116,28 @@ def reference_sessions(session: Session, file_ids: list[int], labels: list[str]
     """Shooting session of each reference from its capture time, split at
     pauses over `SESSION_GAP_MINUTES` (read at the call, so a bench can switch
     it; None when that is None: the calibration leaves out each reference alone)."""
+    return _sessions(capture_times(session, file_ids), labels)
+
+
+def _sessions(times: list[dt.datetime | None], labels: list[str]) -> list[int] | None:
     gap_minutes = SESSION_GAP_MINUTES
     if gap_minutes is None:
         return None
-    return shooting_sessions(capture_times(session, file_ids), labels, gap_minutes).tolist()
+    return shooting_sessions(times, labels, gap_minutes).tolist()
+
+
+def reference_coverage(times: list[dt.datetime | None], labels: list[str]
+                       ) -> dict[str, SessionCoverage]:
+    """Each camera's shooting sessions among its references, at the calibration's
+    gap when sessions are on, else `sessions.DEFAULT_GAP_MINUTES` (the warning
+    concerns the references, whichever calibration the test uses)."""
+    gap = DEFAULT_GAP_MINUTES if SESSION_GAP_MINUTES is None else SESSION_GAP_MINUTES
+    return session_coverage(times, labels, gap)
+
+
+def session_warnings(coverage: dict[str, SessionCoverage]) -> dict[str, str]:
+    """The cameras whose references cover too few sessions, with why."""
+    return {label: text for label, c in coverage.items() if (text := c.warning())}
 
 
 def _lens_ranges(refs: ReferenceSet) -> dict[int, tuple[float, float] | None]:
@@ -160,7 +187,9 @@ def train_registry(factory: sessionmaker[Session], *,
     with factory() as session:
         refs = load_reference_set(session)
         labels = refs.labels
-        sessions = reference_sessions(session, [i.file_id for i in refs.images], labels)
+        times = capture_times(session, [i.file_id for i in refs.images])
+    sessions = _sessions(times, labels)
+    coverage = reference_coverage(times, labels)
     counts: dict[str, int] = defaultdict(int)
     for label in labels:
         counts[label] += 1
@@ -179,6 +208,7 @@ def train_registry(factory: sessionmaker[Session], *,
         "seed": seed,
         "registry_format": REGISTRY_FORMAT,
         "distortion_coordinates": DISTORTION_COORDINATES,
+        "reference_sessions": {label: c.to_mapping() for label, c in coverage.items()},
     }
     lens_ranges = _lens_ranges(refs)  # lensfun's database, outside the transaction
     with transaction(factory) as session:
@@ -193,7 +223,7 @@ def train_registry(factory: sessionmaker[Session], *,
         for profile in _profiles(refs, n_intervals, lens_ranges):
             profile.model_id = row.id
             session.add(profile)
-    return TrainingOutcome(row, None, dict(counts))
+    return TrainingOutcome(row, None, dict(counts), session_warnings(coverage))
 
 
 def stale_features_reason(row: CameraModelRow) -> str | None:

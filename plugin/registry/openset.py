@@ -78,6 +78,7 @@ import numpy as np
 from sklearn.covariance import LedoitWolf
 
 from lensprint.plugin.registry.features import FeatureTable
+from lensprint.plugin.registry.sessions import MIN_REFERENCES_OUTSIDE_SESSION
 
 # Level of the conformal test: a photo of an enrolled camera is rejected with
 # probability at most this (see the module docstring for the assumption).
@@ -353,11 +354,11 @@ def fit_group_novelty(
 def _left_out(sessions: np.ndarray, own: np.ndarray, i: int) -> np.ndarray:
     """Which of a camera's rows `own` are left out when row `i` is scored: its
     whole shooting session, or `i` alone when the session would leave fewer
-    than ``MIN_IMAGES_FOR_PROFILE - 1`` rows to form a mean and a spread (a
-    camera enrolled in one session: plain leave-one-out, exchangeable only
-    with new photos of that session)."""
+    than `sessions.MIN_REFERENCES_OUTSIDE_SESSION` rows to form a mean and a
+    spread (a camera enrolled in one session: plain leave-one-out,
+    exchangeable only with new photos of that session)."""
     block = sessions[own] == sessions[i]
-    if len(own) - block.sum() < MIN_IMAGES_FOR_PROFILE - 1:
+    if len(own) - block.sum() < MIN_REFERENCES_OUTSIDE_SESSION:
         return own == i
     return block
 

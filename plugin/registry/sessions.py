@@ -31,7 +31,9 @@ references per camera the blocked calibration changed no product-path verdict
 from __future__ import annotations
 
 import datetime as dt
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -88,4 +90,99 @@ def shooting_sessions(times: Sequence[dt.datetime | None], labels: Sequence[str]
     for i in np.flatnonzero(out < 0):
         next_id += 1
         out[i] = next_id
+    return out
+
+
+# References a held-out session must leave for the blocked calibration to
+# describe the camera without it, a mean and a spread (`openset._left_out`
+# falls back to leave-one-out below it).
+MIN_REFERENCES_OUTSIDE_SESSION = 2
+
+
+@dataclass(frozen=True)
+class SessionCoverage:
+    """How many shooting sessions one camera's references come from.
+
+    Attributes
+    ----------
+    n_references : int
+    n_sessions : int
+        Sessions among the references with a capture time.
+    largest_session : int
+        References in the largest of them.
+    n_without_time : int
+        References without a parsable EXIF capture time (their session is unknown).
+    """
+
+    n_references: int
+    n_sessions: int
+    largest_session: int
+    n_without_time: int
+
+    @classmethod
+    def from_mapping(cls, stored: Mapping) -> SessionCoverage:
+        """From its stored form (`asdict`, a model summary's ``reference_sessions``)."""
+        return cls(**{k: int(stored[k]) for k in
+                      ("n_references", "n_sessions", "largest_session", "n_without_time")})
+
+    def to_mapping(self) -> dict[str, int]:
+        return asdict(self)
+
+    def warning(self) -> str | None:
+        """Why this camera's open-set test will reject its genuine photos from other
+        outings more often than alpha, or None when its references span enough
+        sessions (and all have a capture time).
+
+        Sessions differ in light, place and subject, and the picture's statistics
+        follow them: on realdev, with 5 references drawn at random, the Nikon
+        D60 rejected 7.2 % of its genuine photos against alpha = 5 %, nearly all
+        of one outing none of its references came from (the other cameras
+        0-2.4 %; bench/identify_real.py).  A camera is warned about when its largest
+        session, left out, would leave fewer than
+        `MIN_REFERENCES_OUTSIDE_SESSION` references (one session, or all but one
+        reference from one): its calibration then never sees a photo from an
+        outing it was not enrolled with.
+        """
+        timed = self.n_references - self.n_without_time
+        consequence = ("genuine photos from other outings (other light, place, subject) are "
+                       "rejected as unknown_camera more often than alpha; enroll references "
+                       "from several shooting sessions")
+        if timed and timed - self.largest_session < MIN_REFERENCES_OUTSIDE_SESSION:
+            where = ("all from one shooting session" if self.n_sessions == 1 else
+                     f"{self.largest_session} from one shooting session")
+            return f"{self.n_references} references, {where}: {consequence}"
+        if self.n_without_time:
+            return (f"{self.n_without_time} of {self.n_references} references have no EXIF "
+                    "capture time, so their shooting sessions are unknown; if they come from "
+                    f"one outing, {consequence}")
+        return None
+
+
+def session_coverage(times: Sequence[dt.datetime | None], labels: Sequence[str],
+                     gap_minutes: float = DEFAULT_GAP_MINUTES) -> dict[str, SessionCoverage]:
+    """Each camera's `SessionCoverage`, sessions as `shooting_sessions` forms them.
+
+    Parameters
+    ----------
+    times : sequence of datetime or None
+        Capture time of each reference (None: unknown).
+    labels : sequence of str
+        Camera of each reference.
+    gap_minutes : float
+        Largest pause within one session.
+
+    Returns
+    -------
+    dict of str to SessionCoverage
+        Keyed by camera label, in sorted order.
+    """
+    sessions = shooting_sessions(times, labels, gap_minutes)
+    out = {}
+    for camera in sorted({str(label) for label in labels}):
+        rows = [i for i, label in enumerate(labels) if str(label) == camera]
+        sizes = Counter(int(sessions[i]) for i in rows if times[i] is not None)
+        out[camera] = SessionCoverage(
+            n_references=len(rows), n_sessions=len(sizes),
+            largest_session=max(sizes.values(), default=0),
+            n_without_time=sum(times[i] is None for i in rows))
     return out

@@ -123,6 +123,12 @@ def _plots(view: RegistryView, summary: CaseSummary, rows: Sequence[dict[str, An
     parts.append(f"<p>Current model {_e(view.model_version)} (id {_e(view.model_id)}), "
                  f"feature set {_e(view.feature_set)}, trained on {_e(view.n_images)} images "
                  f"of {_e(len(view.classes))} cameras at {_e(view.model_created_at)}.</p>")
+    if view.session_warnings:
+        parts.append('<div class="notice" id="session-warnings"><p>Enrollment warning: '
+                     "references from too few shooting sessions (told apart by the pauses "
+                     "between their EXIF capture times).</p><ul>"
+                     + "".join(f"<li>{_e(camera)}: {_e(text)}</li>"
+                               for camera, text in view.session_warnings) + "</ul></div>")
     case_points = [(r["zoom_interval"], r["k1"], r["k2"]) for r in rows
                    if r["k1"] is not None and r["k2"] is not None]
     if view.profiles or view.references:

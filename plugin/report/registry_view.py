@@ -15,6 +15,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from lensprint.plugin.registry.sessions import SessionCoverage
 from lensprint.plugin.registry.zoom import FOCAL_ROUNDING_TOLERANCE_MM, ZoomRange
 from lensprint.schema.measurements import DistortionEstimateRow, ExifRecordRow
 from lensprint.schema.registry import Camera, CameraModelRow, ReferenceImage, ZoomProfile
@@ -94,6 +95,9 @@ class RegistryView:
     references: tuple[ReferencePoint, ...]
     confusions: tuple[Confusion, ...]
     reliabilities: tuple[Reliability, ...] = ()
+    # (camera, why) for each camera whose references cover too few shooting
+    # sessions (`sessions.SessionCoverage.warning`).
+    session_warnings: tuple[tuple[str, str], ...] = ()
 
 
 def _entry_title(entry: Mapping, fallback_title: str) -> str:
@@ -232,6 +236,24 @@ def _references(session: Session, profiles: Sequence[Profile]) -> tuple[Referenc
     return tuple(points)
 
 
+def session_warnings_from_summary(summary: Any) -> tuple[tuple[str, str], ...]:
+    """(camera, why) per camera of a model summary's ``reference_sessions`` whose
+    references cover too few shooting sessions; () for models trained before
+    sessions were counted, or with an unreadable entry."""
+    stored = summary.get("reference_sessions") if isinstance(summary, Mapping) else None
+    if not isinstance(stored, Mapping):
+        return ()
+    out = []
+    for camera, entry in sorted(stored.items()):
+        try:
+            text = SessionCoverage.from_mapping(entry).warning()
+        except (KeyError, TypeError, ValueError):
+            continue
+        if text:
+            out.append((str(camera), text))
+    return tuple(out)
+
+
 def current_model(session: Session) -> tuple[int | None, str | None]:
     """(id, version) of the current model (the newest row), or (None, None)."""
     row = session.execute(select(CameraModelRow.id, CameraModelRow.version)
@@ -280,4 +302,5 @@ def load_registry(session: Session) -> RegistryView:
         references=_references(session, profiles),
         confusions=confusions_from_summary(model.summary) if model else (),
         reliabilities=reliabilities_from_summary(model.summary) if model else (),
+        session_warnings=session_warnings_from_summary(model.summary) if model else (),
     )
