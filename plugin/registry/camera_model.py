@@ -36,6 +36,9 @@ from lensprint.plugin.registry.openset import (
     low_confidence,
 )
 
+# /12: OpenSetTest keeps the number of reference rows (n_references) instead of
+# each reference's p-value against the others (reference_p), unread since /9's
+# full conformal p-values; same verdicts.
 # /11: a group is neutral in the fused posterior on a camera it has fewer than
 # fusion.FUSION_MIN_REFERENCES references of (fitted on, never checked out of fold).
 # /10: the conformal calibration can leave out each reference's shooting session
@@ -53,7 +56,7 @@ from lensprint.plugin.registry.openset import (
 # product (SubModelSummary.weights); /3: one SVM per feature group, product-rule
 # fusion; /2: open-set profiles changed (openset.ClassProfile.space).
 # Older pickles cannot score.
-MODEL_VERSION = "registry-svm-rbf-sigmoid-product/11"
+MODEL_VERSION = "registry-svm-rbf-sigmoid-product/12"
 
 
 class ModelFormatError(ValueError):

@@ -87,6 +87,7 @@ from lensprint.plugin.registry.distortion_novelty import fit_curve_novelty
 from lensprint.plugin.registry.features import FeatureGroup, FeatureTable, scorable_patterns
 from lensprint.plugin.registry.fusion import (
     FUSION_MIN_REFERENCES,
+    MIN_IMAGES_PER_CLASS,
     choose_weights,
     out_of_fold_score,
     photo_reliability,
@@ -105,9 +106,6 @@ __all__ = [
 ]
 
 MAX_CV_FOLDS = 5
-# Every class needs this many images in a sub-model: calibration needs at least
-# two stratified folds, each holding one image of every class.
-MIN_IMAGES_PER_CLASS = 2
 # A small grid keeps the paper's repeated-split protocol fast. Features are
 # standardised, so gamma is given relative to sklearn's "scale" (1 / n_features).
 # The 34 Kharrazi columns want near-linear kernels (factor 0.01) and larger C: on

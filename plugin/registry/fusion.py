@@ -23,6 +23,10 @@ import numpy as np
 # Calibrated (Platt) probabilities are never exactly 0 in theory; the floor guards
 # the logarithm and bounds the veto of one group at a likelihood ratio of 1e6.
 PROBABILITY_FLOOR = 1e-6
+# Every class needs this many images in a sub-model: calibration needs at least
+# two stratified folds, each holding one image of every class (`classifier`,
+# which re-exports it; defined here so that `FUSION_MIN_REFERENCES` follows it).
+MIN_IMAGES_PER_CLASS = 2
 # References of a camera a group needs before the fused posterior trusts that
 # group on it: the fusion weights and temperature are fitted on out-of-fold
 # posteriors that refit the Platt calibration on every training fold, which
@@ -31,7 +35,7 @@ PROBABILITY_FLOOR = 1e-6
 # it saw twice (k measured on 2 of 5 references) was never checked out of fold,
 # and its SVM learned the camera from 2 points: fused, it is neutral there
 # (`camera_model.GroupClassifier.fusion_terms`), as on a camera it never saw.
-FUSION_MIN_REFERENCES = 3
+FUSION_MIN_REFERENCES = MIN_IMAGES_PER_CLASS + 1
 
 
 def product_rule(

@@ -449,16 +449,14 @@ class OpenSetTest:
     Attributes
     ----------
     groups : tuple of GroupTest
-    reference_p : numpy.ndarray
-        (n_references, n_conformal_groups) each reference's p-value per
-        conformal group (order of `groups` without the parametric ones) against
-        the *other* references' scores (NaN where the group was not tested on it).
+    n_references : int
+        Rows of the reference table (the groups' ``reference_rows`` index them).
     alpha : float
     parametric_share : float
     """
 
     groups: tuple[GroupTest, ...]
-    reference_p: np.ndarray
+    n_references: int
     alpha: float
     parametric_share: float = 0.0
 
@@ -468,7 +466,7 @@ class OpenSetTest:
         references pooled for a conformal p-value to reach alpha."""
         if any(getattr(g, "parametric", False) for g in self.groups):
             return True
-        n = int(np.sum(np.isfinite(self.reference_p).any(axis=1)))
+        n = len(set().union(*(g.reference_rows.tolist() for g in self.groups)))
         return n > 0 and 1.0 / (n + 1) <= self.alpha
 
     def evaluate(self, values: np.ndarray, predicted: Sequence[str | None],
@@ -545,7 +543,7 @@ class OpenSetTest:
         taken with the photo among the references (`references`: group ->
         p-values in the order of its ``reference_rows``), and the smallest
         value it can take."""
-        block = np.full((len(self.reference_p), len(tested)), np.nan)
+        block = np.full((self.n_references, len(tested)), np.nan)
         for k, g in enumerate(tested):
             block[self.groups[g].reference_rows, k] = references[g]
         usable = np.isfinite(block).all(axis=1)
@@ -595,13 +593,7 @@ def fit_open_set(
     fitted += [g for g in (fit_group_novelty(values, y, *spec, sessions=sessions)
                                   for spec in groups)
                if g is not None]
-    conformal = [g for g in fitted if not getattr(g, "parametric", False)]
-    reference_p = np.full((len(y), len(conformal)), np.nan)
-    for k, g in enumerate(conformal):
-        for s, row in zip(g.calibration, g.reference_rows, strict=True):
-            others = g.calibration[g.reference_rows != row]
-            reference_p[row, k] = tail_p_values([s], others)[0]
-    return OpenSetTest(tuple(fitted), reference_p, alpha, PARAMETRIC_SHARE)
+    return OpenSetTest(tuple(fitted), len(y), alpha, PARAMETRIC_SHARE)
 
 
 def low_confidence(

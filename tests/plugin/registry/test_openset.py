@@ -88,6 +88,17 @@ def test_too_few_references_cannot_reject():
     assert fit_group_novelty(values[:4], labels[:4], "lens", (0, 1)) is None
 
 
+def test_can_reject_counts_the_references_the_groups_were_tested_on():
+    rng = np.random.default_rng(3)
+    _, values, labels = _gaussian_cameras(rng, 3, 7, 2)
+    test = fit_open_set(values, labels, [("lens", (0, 1), None)])
+    assert test.n_references == 21 and test.can_reject  # p can reach 1/22 <= 0.05
+    # Unmeasured on 3 rows: 18 tested references, p >= 1/19 > 0.05.
+    values[[0, 7, 14]] = np.nan
+    sparse = fit_open_set(values, labels, [("lens", (0, 1), None)])
+    assert sparse.n_references == 21 and not sparse.can_reject
+
+
 class _FixedParametric:
     """A parametric group test whose p-value is the row's first column."""
 
