@@ -43,7 +43,8 @@ Everything runs the product path (`attribution_cases`): enroll, ingest, score.
 ``--session-gap MINUTES`` (or ``off``) sets the open-set calibration's
 shooting sessions (`training.SESSION_GAP_MINUTES`, `registry.sessions`) for the
 run; ``--out bench/results/identify_real_sessions.json --session-gap 60`` is
-the measured blocked run.
+the measured blocked run (``--simulated 20 --session-gap 60 --out
+bench/results/identify_real_simulated_sessions.json`` on the simulator).
 
 Known-camera rejections are also given per camera (``genuine_unknown_by_camera``,
 ``picture.splits.*.known_rejected_by_camera``): alpha bounds the rate over the

@@ -48,7 +48,10 @@ MIN_CAMERAS = 2
 # identify_real.json) it changed no product-path attribution (96.4 % both, the
 # D60's 8 of 45 unknown_camera both: its ornament photos are 3-4x farther than
 # any reference's score, blocked or not) while the picture alone rejected
-# 5.3 % of strangers instead of 26.5 % (known 1.9 % instead of 6.0 %).
+# 5.3 % of strangers instead of 26.5 % (known 1.9 % instead of 6.0 %); on the
+# simulator with shooting sessions (identify_real_simulated_sessions.json) no
+# product-path verdict changed either, and the picture alone rejected 3.0 %
+# of strangers instead of 5.0 % (known 2.3 % instead of 3.0 %).
 SESSION_GAP_MINUTES: float | None = None
 # What a stored model's registry rows mean beyond the classifier's own pickle
 # (`CameraModel.version`): 2 = distortion columns as the lensfun-prior posterior

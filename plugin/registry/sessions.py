@@ -25,7 +25,16 @@ of 20-70 minutes (18 sessions at 10 min, 10 at 60, 9 at 3 h).
 
 Measured, and off by default (`training.SESSION_GAP_MINUTES`): on realdev with 5
 references per camera the blocked calibration changed no product-path verdict
-(bench/results/identify_real_sessions.json against identify_real.json).
+(bench/results/identify_real_sessions.json against identify_real.json), and
+neither did it on the simulator with shooting sessions (`simulate.sessions`;
+identify_real_simulated_sessions.json against identify_real_simulated.json:
+96.4 % attributed both, the same 8 of 225 genuine photos unknown_camera, each
+at the smallest p-value its references allow).  It takes the picture's own test
+from 15.0 to 5.3 % of strangers rejected (known 4.3 to 1.9 %) on realdev, 5.0 to
+3.0 % (known 3.0 to 2.3 %) simulated.
+
+`session_coverage` tells, at enrollment, which cameras' references come from
+too few sessions for any of this (`SessionCoverage.warning`).
 """
 
 from __future__ import annotations
