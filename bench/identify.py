@@ -461,7 +461,8 @@ def main() -> None:
         "processes": PROCESSES, "seconds": round(time.time() - started, 1),
         "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version()},
     }
-    out = args.out or RESULTS / f"identify{mode.removeprefix('full')}.json"
+    suffix = mode.removeprefix("full").lstrip("-")
+    out = args.out or RESULTS / f"identify{'-' + suffix if suffix else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {out} ({results['run']['seconds']:.0f} s)")
