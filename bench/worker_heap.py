@@ -121,16 +121,19 @@ def _simulated(folder: Path, size: tuple[int, int], n: int) -> list[Path]:
     return sorted(folder.glob("*.jpg"))
 
 
-def _sets(tmp: Path) -> tuple[dict[str, list[Path]], list[str]]:
+def _sets(tmp: Path, only: list[str] | None) -> tuple[dict[str, list[Path]], list[str]]:
     sets, skipped = {}, []
     for name, (folder, pattern, n) in REAL_SETS.items():
+        if only and name not in only:
+            continue
         photos = sorted(folder.glob(pattern))[:n] if folder.is_dir() else []
         if photos:
             sets[name] = photos
         else:
             skipped.append(f"{name}: {folder} absent (../shared not here)")
     for name, (size, n) in SIMULATED_SETS.items():
-        sets[name] = _simulated(tmp / name, size, n)
+        if not only or name in only:
+            sets[name] = _simulated(tmp / name, size, n)
     return sets, skipped
 
 
@@ -153,7 +156,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--loops", type=int, default=3, help="passes over a set per process")
-    parser.add_argument("--sets", nargs="*", default=None, help="only these sets")
+    parser.add_argument("--sets", nargs="*", default=None,
+                        help="only these sets (their rows replace those of the results file)")
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     parser.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -165,13 +169,16 @@ def main() -> None:
                      "machine": platform.platform(), "glibc": platform.libc_ver()[1],
                      "targets": TARGETS, "sets": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        sets, skipped = _sets(Path(tmp))
+        sets, skipped = _sets(Path(tmp), args.sets)
         results["skipped"] = skipped
+        if args.sets and RESULTS.exists():  # re-measure some rows, keep the others
+            previous = json.loads(RESULTS.read_text())
+            results["sets"] = previous["sets"]
+            results["command"] = previous["command"] + " ; then " + results["command"] + \
+                " --sets " + " ".join(args.sets)
         for message in skipped:
             print("skipped:", message)
         for name, photos in sets.items():
-            if args.sets and name not in args.sets:
-                continue
             runs: dict[str, list[dict]] = {s: [] for s in SETTINGS}
             loads = []
             order = list(SETTINGS)

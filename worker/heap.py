@@ -42,7 +42,9 @@ _M_MMAP_THRESHOLD = -3
 
 #: Allocations up to this size come from the heap. Above a 12 MP photo's
 #: float64 plane (4032 x 3024 x 8 = 97.5 MB) and a 50 MP photo's RGB raster
-#: (150 MB): chosen by ``bench/worker_heap.py`` (``bench/results/worker_heap.json``).
+#: (150 MB). Chosen by ``bench/worker_heap.py`` (``bench/results/worker_heap.json``):
+#: 64 MB / 128 MB kept the 12 MP photos' pages too, but at 50 MP still paid 39,000
+#: page faults a photo (0.95x the CPU of glibc's defaults, against 0.76x here).
 MMAP_THRESHOLD_BYTES = 256 << 20
 #: Free heap above this much is returned to the kernel. Chosen by the same bench;
 #: it stays well below the per-task memory limit's default (WorkerLimits) so the

@@ -35,6 +35,7 @@ from lensprint.schema.database import (
 from lensprint.schema.jobs import AnalysisJob, JobStatus
 from lensprint.worker.comparison_jobs import run_comparison
 from lensprint.worker.config import WorkerLimits
+from lensprint.worker.heap import keep_heap
 from lensprint.worker.jobs import fail_job, run_job
 from lensprint.worker.threads import use_single_numeric_thread
 
@@ -84,6 +85,7 @@ def _child_main(database_url: str, limits: WorkerLimits, conn: Connection) -> No
         limit = limits.memory_limit_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     use_single_numeric_thread()
+    keep_heap()
     factory = session_factory(make_engine(database_url))
     name = f"{socket.gethostname()}:{os.getpid()}"
     while True:

@@ -33,9 +33,11 @@ def _limit_process(**_kwargs) -> None:
     import resource
 
     from lensprint.worker.config import WorkerLimits
+    from lensprint.worker.heap import keep_heap
     from lensprint.worker.threads import use_single_numeric_thread
 
     use_single_numeric_thread()
+    keep_heap()
     # SQLAlchemy configures its mappers lazily, on the first query. Inside a task that
     # first query runs under Celery's soft time limit: on a loaded machine the limit
     # fired there and left this process's mappers broken for good, so every later
