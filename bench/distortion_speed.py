@@ -38,24 +38,21 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
-import io
 import json
 import math
 import os
 import statistics
-import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+from baseline_code import load_package
+from distortion import parse_param
 from threadpoolctl import threadpool_limits
 
-from distortion import parse_param
 from lensprint.worker.analysis.distortion import DISTORTION_VERSION, estimate_distortion
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -129,19 +126,8 @@ def differences(before, after) -> list[str]:
 
 def load_baseline(revision: str, workdir: Path):
     """``estimate_distortion`` of ``revision``'s distortion package, importable
-    beside the current one (its absolute imports renamed)."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision,
-                              "worker/analysis/distortion"], check=True,
-                             capture_output=True).stdout
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(workdir, filter="data")
-    package = workdir / "distortion_baseline"
-    (workdir / "worker" / "analysis" / "distortion").rename(package)
-    for module in package.glob("*.py"):
-        module.write_text(module.read_text().replace(
-            "lensprint.worker.analysis.distortion", "distortion_baseline"))
-    sys.path.insert(0, str(workdir))
-    return importlib.import_module("distortion_baseline").estimate_distortion
+    beside the current one (:func:`baseline_code.load_package`)."""
+    return load_package(revision, "worker/analysis/distortion", workdir).estimate_distortion
 
 
 def photos(shared: Path):
